@@ -1,0 +1,5 @@
+"""VISTA's gain and the baseline information metrics behind one `Scorer` interface."""
+
+from vista.score.base import CameraBatch, Scorer, ScoringState
+
+__all__ = ["CameraBatch", "Scorer", "ScoringState"]
