@@ -1,0 +1,1 @@
+"""VoxelMap: occupancy classes, per-voxel view directions, colour and relevance; rolling grid."""

@@ -1,0 +1,1 @@
+"""Image metrics (PSNR, SSIM, LPIPS) and exploration metrics (SR, TTR, SPL)."""

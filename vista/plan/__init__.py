@@ -1,0 +1,1 @@
+"""VISTA-Plan and the exploration baselines."""

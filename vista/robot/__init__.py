@@ -1,0 +1,1 @@
+"""Robot side: MAVLink bridge, waypoint interface, simulated robot adapter."""

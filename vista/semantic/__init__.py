@@ -1,0 +1,1 @@
+"""Open-vocabulary semantics: image / text encoders, the semantic field, relevance."""

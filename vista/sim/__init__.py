@@ -1,0 +1,1 @@
+"""Procedural indoor scenes, the Warp ray-cast RGB-D renderer and the planar robot model."""
