@@ -1,6 +1,19 @@
 """Posed-frame datasets: nerfstudio / instant-ngp, Blender NeRF, the simulator's captures."""
 
+from vista.data.datasets import load_dataset
 from vista.data.frame import PosedFrame, check_same_size, stack_poses
+from vista.data.nerfstudio import load_label_table, normalize_label_table, save_nerfstudio
 from vista.data.streaming import StreamingDataset
+from vista.data.undistort import Distortion
 
-__all__ = ["PosedFrame", "StreamingDataset", "check_same_size", "stack_poses"]
+__all__ = [
+    "Distortion",
+    "PosedFrame",
+    "StreamingDataset",
+    "check_same_size",
+    "load_dataset",
+    "load_label_table",
+    "normalize_label_table",
+    "save_nerfstudio",
+    "stack_poses",
+]

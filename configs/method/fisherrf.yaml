@@ -1,0 +1,3 @@
+# Run only the fisherrf scorer (its parameters: scorers.fisherrf in nbv.yaml).
+name: fisherrf
+names: [fisherrf]

@@ -1,0 +1,3 @@
+# Run only the vista scorer (its parameters: scorers.vista in nbv.yaml).
+name: vista
+names: [vista]

@@ -1,0 +1,77 @@
+# Next-best-view study (paper Sec. V-A): python -m experiments.nbv
+# Protocol: initial views -> train `iterations` -> every method selects `views_per_round` views
+# from the candidate pool -> train `iterations` more -> ... for `rounds` rounds; PSNR / SSIM /
+# LPIPS on fixed test views every `eval_every` iterations. The defaults below are sized for a
+# 2-core CPU (all five methods in < 10 minutes); `+preset=paper` is the paper-sized protocol.
+defaults:
+  - dataset: sim
+  - method: all
+  - splat: default        # training hyper-parameters (configs/splat/default.yaml); overridden below
+  - override hydra/launcher: joblib   # parallel local sweeps (-m)
+  - _self_
+
+seed: 0
+device: null            # null: vista.device.default() (cuda:0 when Warp sees a GPU)
+path: null              # dataset folder for dataset=blender / dataset=nerfstudio
+scene: null             # simulated scene name for dataset=sim (null: the dataset config's)
+force: false            # rerun trials whose results.json is already complete
+
+data:
+  downscale: 16         # blender / nerfstudio: integer image downscale (lego 800 -> 50 px)
+  max_pool: null        # keep at most this many pool views (evenly spaced); null: all
+  max_test: 4           # fixed test views (evenly spaced over the test split)
+  width: 64             # sim: image size of the simulated captures
+  height: 48
+  fov_deg: 70.0
+  pool_size: 24         # sim: candidate poses in the pool
+  test_size: 4          # sim: held-out test poses (disjoint from the pool)
+  use_depth: true       # sim: give the trainer the rendered depth (RGB-only datasets have none)
+
+protocol:
+  initial_views: 3
+  initial: random       # random (seeded) | spread (farthest-point over the pool) | first
+  iterations: 120       # T: training iterations before the first selection and after each
+  rounds: 2             # R: selection rounds
+  views_per_round: 2    # k
+  eval_every: 60        # E: evaluate every E iterations (and at the end of every phase)
+  share_initial: true   # methods of one process share the (identical) initial training phase
+
+splat:
+  train:                # vista.splat.trainer.TrainConfig fields, on top of configs/splat/default.yaml
+    sh_degree: 1
+    sh_degree_interval: 100
+    init_stride: 4
+    init_max_points: 3000
+    init_random_count: 3000
+    strategy:
+      refine_start: 10000 # no densification in the short default runs
+
+scorers:                # parameters of every method (the `method` group picks which run)
+  vista:
+    resolution: 32
+  fisherrf:
+    params: [means, sh_dc, sh_rest, log_scales, opacity_logits]
+    damping: 1.0e-6
+  bayesrays:
+    lod: 5
+  random: {}
+  uniform:
+    angle_weight: 1.0
+
+lpips:
+  backbone: null        # local AlexNet state dict (torchvision keys features.*); null: no LPIPS
+  heads: null           # local LPIPS v0.1 linear heads (lpips/weights/v0.1/alex.pth)
+
+log:
+  rerun: true           # write run.rrd
+  gain_images: 4        # candidates whose gain / uncertainty images go to run.rrd per round
+  test_images: 2        # test renders logged per evaluation at the end of a phase
+
+hydra:
+  run:
+    dir: outputs/nbv/${vista_tag:${dataset.name},${scene},${path}}/${method.name}/seed${seed}
+  sweep:
+    dir: outputs/nbv/sweep
+    subdir: ${vista_tag:${dataset.name},${scene},${path}}/${method.name}/seed${seed}
+  job:
+    chdir: false

@@ -1,0 +1,644 @@
+"""Next-best-view study (paper Sec. V-A): VISTA's gain against FisherRF, Bayes' Rays, random, uniform.
+
+    python -m experiments.nbv                                   # default: sim scene, all methods
+    python -m experiments.nbv dataset=blender path=../shared/data/lego
+    python -m experiments.nbv dataset=nerfstudio path=../shared/data/fox
+    python -m experiments.nbv -m method=vista,fisherrf,bayesrays,random,uniform seed=0,1,2
+    python -m experiments.nbv +preset=paper                     # paper-sized protocol (GPU)
+
+Protocol (configs/nbv.yaml `protocol`): the same seed gives every method the same initial views,
+the same initial splat and the same training noise (frame order, initialisation): methods differ
+only by the views they choose. Initial views -> T iterations -> each method selects k views from
+the remaining pool -> T more iterations -> ... for R rounds; PSNR / SSIM / LPIPS on fixed test
+views every E iterations and at the end of every phase; the wall time of each selection.
+
+Outputs in the Hydra run directory: config.yaml, results.json, results.md, psnr.png, run.rrd.
+
+Decisions:
+- One results.json per run directory holds one trial per method ({scene, method, seed,
+  initial_views, evaluations[], rounds[], complete}); it is rewritten atomically (temp file +
+  os.replace) after every evaluation, so an interrupted run keeps what it finished. A rerun in
+  the same directory skips when the file is complete and its protocol matches (`force=true`
+  reruns); trials that were not complete are rerun from the start (the run is deterministic for
+  a seed, so a resumed trial reproduces the numbers it lost).
+- With several methods in one process (`method=all`, the default) the initial training phase,
+  identical for all of them, runs once and each method continues from a deep copy of that
+  trainer (`protocol.share_initial`); a sweep (one method per job) trains it in every job.
+- Selection time covers everything a method computes to choose (its map or Fisher / Hessian
+  passes over the training views plus the candidates), with the device synchronised before the
+  clock stops.
+- Candidate pool: the dataset's training split (blender: train, nerfstudio: every frame but
+  every 8th, sim: `data.pool_size` generated candidate poses); test views: the test split (or
+  `data.test_size` simulated poses), at most `data.max_test`, evenly spaced.
+- Images logged to run.rrd: the selected cameras with their images, test renders at the end of
+  every phase, and the gain image (VISTA) / uncertainty image (Bayes' Rays) of a few candidates
+  per round, for the methods that define an image.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import json
+import logging
+import math
+import os
+import pathlib
+import sys
+import time
+
+import numpy as np
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+log = logging.getLogger("experiments.nbv")
+
+METHODS = ("vista", "fisherrf", "bayesrays", "random", "uniform")
+DATASETS = ("sim", "blender", "nerfstudio")
+SCHEMA = "vista.nbv/1"
+
+
+# ------------------------------------------------------------------------------------ config
+
+
+def _tag(dataset, scene=None, path=None) -> str:
+    """Directory tag of a trial: the sim scene name or the data folder's name."""
+    if path not in (None, "None", "null", ""):
+        return f"{dataset}_{pathlib.Path(str(path)).name}"
+    if scene not in (None, "None", "null", ""):
+        return f"{dataset}_{scene}"
+    return str(dataset)
+
+
+if not OmegaConf.has_resolver("vista_tag"):
+    OmegaConf.register_new_resolver("vista_tag", _tag)
+
+
+def config_dir() -> pathlib.Path:
+    return pathlib.Path(__file__).resolve().parents[1] / "configs"
+
+
+def protocol_key(cfg: DictConfig) -> dict:
+    """The parts of the config that determine the numbers (compared when resuming)."""
+    keys = ("seed", "path", "scene", "data", "protocol", "splat", "scorers", "dataset", "lpips")
+    return json.loads(json.dumps({k: OmegaConf.to_container(cfg[k], resolve=True) if OmegaConf.is_config(cfg[k]) else cfg[k] for k in keys if k in cfg}))
+
+
+def method_names(cfg: DictConfig) -> list[str]:
+    names = list(cfg.method.names)
+    unknown = [n for n in names if n not in METHODS]
+    if unknown or not names:
+        raise ValueError(f"method: unknown method(s) {unknown}; expected some of {list(METHODS)} (or 'all')")
+    return names
+
+
+def validate(cfg: DictConfig) -> None:
+    """Raise ValueError / FileNotFoundError for a config that cannot run (before any work)."""
+    method_names(cfg)
+    name = cfg.dataset.get("name")
+    if name not in DATASETS:
+        raise ValueError(f"dataset: unknown dataset {name!r}; expected one of {list(DATASETS)}")
+    p = cfg.protocol
+    for key in ("initial_views", "iterations", "rounds", "views_per_round", "eval_every"):
+        value = p[key]
+        minimum = 0 if key == "rounds" else 1
+        if not isinstance(value, int) or value < minimum:
+            raise ValueError(f"protocol.{key}: expected an integer >= {minimum}, got {value!r}")
+    if p.initial not in ("random", "spread", "first"):
+        raise ValueError(f"protocol.initial: expected 'random', 'spread' or 'first', got {p.initial!r}")
+    if name != "sim":
+        path = dataset_path(cfg)
+        if path is None:
+            raise ValueError(f"path: dataset={name} needs path=<folder> (e.g. ../shared/data/{'lego' if name == 'blender' else 'fox'})")
+        if not pathlib.Path(path).exists():
+            raise FileNotFoundError(f"path: data folder {str(path)!r} does not exist")
+
+
+def dataset_path(cfg: DictConfig):
+    path = cfg.get("path") or cfg.dataset.get("path")
+    return None if path in (None, "", "None") else str(path)
+
+
+# ------------------------------------------------------------------------------------ data
+
+
+@dataclasses.dataclass
+class Views:
+    """The candidate pool and the fixed test views of one scene (PosedFrames, CPU tensors)."""
+
+    scene: str
+    pool: list
+    test: list
+
+
+def _evenly(items: list, count) -> list:
+    if count is None or count >= len(items):
+        return list(items)
+    index = np.linspace(0, len(items) - 1, int(count)).round().astype(int)
+    return [items[i] for i in index]
+
+
+def load_views(cfg: DictConfig, device: str) -> Views:
+    """Pool and test frames for the configured dataset (see the module docstring)."""
+    name = cfg.dataset.name
+    d = cfg.data
+    if name == "sim":
+        return _sim_views(cfg, device)
+    from vista.data.datasets import load_dataset
+
+    path = dataset_path(cfg)
+    background = tuple(cfg.dataset.get("background", (1.0, 1.0, 1.0)))
+    pool = load_dataset(path, split="train", downscale=int(d.downscale), background=background)
+    test = load_dataset(path, split="test", downscale=int(d.downscale), background=background)
+    if not cfg.data.get("use_depth_real", False):
+        # RGB-only protocol: the splat is initialised without depth (random points).
+        pool = [dataclasses.replace(f, depth=None) for f in pool]
+    return Views(_tag(name, None, path), _evenly(pool, d.max_pool), _evenly(test, d.max_test))
+
+
+def _sim_views(cfg: DictConfig, device: str) -> Views:
+    from vista import sim
+
+    d = cfg.data
+    scene_name = cfg.get("scene") or cfg.dataset.get("scene")
+    scene = sim.make_scene(scene_name, seed=int(cfg.dataset.get("scene_seed", 0)))
+    K = sim.intrinsics_from_fov(float(d.fov_deg), int(d.width), int(d.height))
+    pool_c2w = sim.candidate_poses(scene, int(d.pool_size), seed=int(cfg.dataset.get("scene_seed", 0)))
+    test_c2w = sim.test_poses(scene, int(d.test_size), seed=int(cfg.dataset.get("scene_seed", 0)) + 1)
+    pool = sim.render_frames(scene, K, pool_c2w, int(d.width), int(d.height), device=device)
+    test = sim.render_frames(scene, K, test_c2w, int(d.width), int(d.height), device=device)
+    if not d.use_depth:
+        pool = [dataclasses.replace(f, depth=None) for f in pool]
+    test = [dataclasses.replace(f, depth=None) for f in test]
+    return Views(f"sim_{scene_name}", list(pool), _evenly(list(test), d.max_test))
+
+
+def initial_indices(cfg: DictConfig, pool: list, seed: int) -> list[int]:
+    """The initial training views (pool indices), identical for every method of a seed."""
+    count = int(cfg.protocol.initial_views)
+    needed = count + int(cfg.protocol.rounds) * int(cfg.protocol.views_per_round)
+    if needed > len(pool):
+        raise ValueError(
+            f"data: the pool has {len(pool)} views but the protocol needs {needed} "
+            f"(initial_views={count} + rounds x views_per_round); enlarge the pool or shrink the protocol"
+        )
+    mode = cfg.protocol.initial
+    if mode == "first":
+        return list(range(count))
+    if mode == "random":
+        return sorted(np.random.default_rng(seed).choice(len(pool), size=count, replace=False).tolist())
+    from vista.score.base import CameraBatch, ScoringState
+    from vista.score.simple import UniformScorer
+
+    batch = _batch(pool)
+    empty = CameraBatch(torch.zeros(0, 4, 4), batch.K, batch.width, batch.height)
+    return UniformScorer().select(ScoringState(None, empty), batch, count)
+
+
+def _batch(frames: list):
+    from vista.score.base import CameraBatch
+
+    K = frames[0].K
+    for f in frames[1:]:
+        if not torch.allclose(f.K, K, rtol=1e-4, atol=1e-3) or (f.width, f.height) != (frames[0].width, frames[0].height):
+            raise ValueError("data: candidate views must share one pinhole model and image size")
+    return CameraBatch(torch.stack([f.c2w for f in frames]), K, frames[0].width, frames[0].height)
+
+
+# ------------------------------------------------------------------------------------ methods
+
+
+def make_scorer(name: str, cfg: DictConfig, seed: int, device: str):
+    """The Scorer of method `name` with its parameters from cfg.scorers."""
+    node = cfg.scorers.get(name)
+    params = OmegaConf.to_container(node, resolve=True) if node is not None else {}
+    if name == "fisherrf":
+        from vista.score.fisherrf import FisherRFScorer
+
+        return FisherRFScorer(**params)
+    if name == "bayesrays":
+        from vista.score.bayesrays import BayesRaysScorer
+
+        return BayesRaysScorer(**params)
+    if name == "random":
+        from vista.score.simple import RandomScorer
+
+        # The selection stream is seeded apart from training so it never shifts training noise.
+        return RandomScorer(np.random.default_rng([seed, 7919]))
+    if name == "uniform":
+        from vista.score.simple import UniformScorer
+
+        return UniformScorer(**params)
+    if name == "vista":
+        from vista.score.vista_gain import VistaScorer
+
+        return VistaScorer(**params, device=device)
+    raise ValueError(f"method: unknown method {name!r}; expected one of {list(METHODS)}")
+
+
+def _sync(device: str) -> None:
+    if device.startswith("cuda"):
+        import warp as wp
+
+        wp.synchronize_device(device)
+        torch.cuda.synchronize()
+
+
+# ------------------------------------------------------------------------------------ evaluation
+
+
+class Evaluator:
+    """PSNR / SSIM / LPIPS of a trainer's renders at the fixed test views."""
+
+    def __init__(self, cfg: DictConfig, test: list, device: str):
+        from vista.metrics.lpips import MIN_SIZE, load_lpips
+
+        self.test = test
+        self.device = device
+        self.lpips, self.lpips_reason = load_lpips(cfg.lpips.backbone, cfg.lpips.heads, device)
+        if self.lpips is not None and min(test[0].width, test[0].height) < MIN_SIZE:
+            self.lpips, self.lpips_reason = None, f"test images {test[0].width}x{test[0].height} are below LPIPS's {MIN_SIZE}x{MIN_SIZE} minimum"
+
+    @torch.no_grad()
+    def __call__(self, trainer) -> tuple[dict, list[torch.Tensor]]:
+        from vista.metrics.image import psnr, ssim
+
+        renders, psnrs, ssims, lpipss = [], [], [], []
+        for frame in self.test:
+            rgb = trainer.render_frame(frame).rgb.clamp(0.0, 1.0)
+            target = frame.rgb.to(self.device)
+            psnrs.append(float(psnr(rgb, target)))
+            ssims.append(float(ssim(rgb, target)))
+            if self.lpips is not None:
+                lpipss.append(float(self.lpips(rgb, target)))
+            renders.append(rgb)
+        metrics = {
+            "psnr": float(np.mean(psnrs)),
+            "ssim": float(np.mean(ssims)),
+            "lpips": float(np.mean(lpipss)) if self.lpips is not None else None,
+            "lpips_reason": self.lpips_reason,
+        }
+        return metrics, renders
+
+
+# ------------------------------------------------------------------------------------ results
+
+
+class Results:
+    """results.json, written atomically after every change."""
+
+    def __init__(self, path: pathlib.Path, header: dict):
+        self.path = path
+        self.data = {"schema": SCHEMA, **header, "complete": False, "trials": []}
+
+    @staticmethod
+    def load(path: pathlib.Path) -> dict | None:
+        if not path.is_file():
+            return None
+        try:
+            return json.loads(path.read_text())
+        except (OSError, json.JSONDecodeError):
+            log.warning("%s is unreadable; rerunning", path)
+            return None
+
+    def trial(self, record: dict) -> dict:
+        self.data["trials"].append(record)
+        self.save()
+        return record
+
+    def save(self) -> None:
+        tmp = self.path.with_suffix(".json.tmp")
+        tmp.write_text(json.dumps(self.data, indent=1))
+        os.replace(tmp, self.path)
+
+
+def validate_results(data: dict) -> None:
+    """Schema check of a results.json document; raises ValueError naming the offending field."""
+
+    def need(obj, key, types, where):
+        if key not in obj:
+            raise ValueError(f"{where}: missing {key!r}")
+        if not isinstance(obj[key], types):
+            raise ValueError(f"{where}.{key}: expected {types}, got {type(obj[key]).__name__}")
+        return obj[key]
+
+    if need(data, "schema", str, "results") != SCHEMA:
+        raise ValueError(f"results.schema: expected {SCHEMA!r}")
+    need(data, "complete", bool, "results")
+    need(data, "scene", str, "results")
+    need(data, "seed", int, "results")
+    for t, trial in enumerate(need(data, "trials", list, "results")):
+        where = f"results.trials[{t}]"
+        if need(trial, "method", str, where) not in METHODS:
+            raise ValueError(f"{where}.method: unknown method {trial['method']!r}")
+        need(trial, "scene", str, where)
+        need(trial, "seed", int, where)
+        need(trial, "complete", bool, where)
+        need(trial, "initial_views", list, where)
+        for r, rnd in enumerate(need(trial, "rounds", list, where)):
+            w = f"{where}.rounds[{r}]"
+            need(rnd, "round", int, w)
+            need(rnd, "selected", list, w)
+            need(rnd, "selected_names", list, w)
+            if need(rnd, "selection_seconds", (int, float), w) < 0:
+                raise ValueError(f"{w}.selection_seconds: negative")
+        for e, ev in enumerate(need(trial, "evaluations", list, where)):
+            w = f"{where}.evaluations[{e}]"
+            for key in ("round", "num_views", "iteration"):
+                need(ev, key, int, w)
+            for key in ("psnr", "ssim", "selection_seconds"):
+                value = need(ev, key, (int, float), w)
+                if not math.isfinite(value):
+                    raise ValueError(f"{w}.{key}: not finite")
+            need(ev, "selected", list, w)
+            if ev.get("lpips") is None:
+                if not isinstance(ev.get("lpips_reason"), str) or not ev["lpips_reason"]:
+                    raise ValueError(f"{w}: lpips is null without lpips_reason")
+            elif not isinstance(ev["lpips"], (int, float)):
+                raise ValueError(f"{w}.lpips: expected a number or null")
+
+
+def results_table(data: dict) -> str:
+    """Markdown table: one row per method and round (the round's last evaluation)."""
+    rows = []
+    for trial in data["trials"]:
+        last = {}
+        for ev in trial["evaluations"]:
+            last[ev["round"]] = ev
+        for rnd, ev in sorted(last.items()):
+            lp = "n/a" if ev["lpips"] is None else f"{ev['lpips']:.4f}"
+            rows.append(
+                f"| {trial['method']} | {rnd} | {ev['num_views']} | {ev['iteration']} | {ev['psnr']:.3f} | "
+                f"{ev['ssim']:.4f} | {lp} | {ev['selection_seconds']:.3f} |"
+            )
+    head = "| method | round | views | iteration | PSNR | SSIM | LPIPS | selection s |\n|---|---|---|---|---|---|---|---|"
+    notes = {ev.get("lpips_reason") for t in data["trials"] for ev in t["evaluations"] if ev.get("lpips") is None}
+    note = f"\n\nLPIPS n/a: {sorted(notes)[0]}" if notes else ""
+    return f"Scene {data['scene']}, seed {data['seed']}, device {data.get('device', '?')}\n\n{head}\n" + "\n".join(rows) + note
+
+
+def plot_psnr(data: dict, path: pathlib.Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for trial in data["trials"]:
+        its = [ev["iteration"] for ev in trial["evaluations"]]
+        ax.plot(its, [ev["psnr"] for ev in trial["evaluations"]], marker="o", label=trial["method"])
+    ax.set_xlabel("training iteration")
+    ax.set_ylabel("test PSNR (dB)")
+    ax.set_title(f"{data['scene']} (seed {data['seed']})")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+# ------------------------------------------------------------------------------------ trial
+
+
+class Logger:
+    """run.rrd through vista.viz.Recorder, or nothing (log.rerun=false)."""
+
+    def __init__(self, path: pathlib.Path | None):
+        self.recorder = None
+        if path is not None:
+            from vista.viz.recorder import Recorder
+
+            self.recorder = Recorder(path, application_id="vista-nbv")
+
+    def camera(self, entity: str, frame, rgb=None, step: int | None = None) -> None:
+        if self.recorder is None:
+            return
+        if step is not None:
+            self.recorder.set_time(step=step)
+        self.recorder.log_camera(entity, frame.K, frame.c2w, frame.width, frame.height, rgb=rgb)
+
+    def gray(self, entity: str, K, c2w, width: int, height: int, image: torch.Tensor, step: int) -> None:
+        if self.recorder is None:
+            return
+        self.recorder.set_time(step=step)
+        rgb = image.detach().float().clamp(0, 1)[..., None].expand(height, width, 3).cpu()
+        self.recorder.log_camera(entity, K, c2w, width, height, rgb=rgb)
+
+    def scalar(self, entity: str, value: float, step: int) -> None:
+        if self.recorder is not None and value is not None and math.isfinite(value):
+            self.recorder.log_scalar(entity, value, step)
+
+    def close(self) -> None:
+        if self.recorder is not None:
+            self.recorder.close()
+
+
+def _scoring_state(trainer, frames: list, pool_batch):
+    from vista.score.base import CameraBatch, ScoringState
+
+    train = CameraBatch(torch.stack([f.c2w for f in frames]), frames[0].K, frames[0].width, frames[0].height)
+    return ScoringState(model=trainer.model, train=train, train_frames=list(frames))
+
+
+def _images(scorer, state, candidates):
+    """Gain / uncertainty images [B, H, W] of a scorer that defines them, else None."""
+    fn = getattr(scorer, "images", None)
+    if fn is None:
+        return None
+    try:
+        return fn(state, candidates)
+    except NotImplementedError:
+        return None
+
+
+class Trial:
+    """One method on one scene and seed, driven phase by phase."""
+
+    def __init__(self, cfg, method, views, trainer, train_ids, evaluator, results, logger, device, seed):
+        self.cfg, self.method, self.views = cfg, method, views
+        self.trainer, self.train_ids = trainer, list(train_ids)
+        self.evaluator, self.results, self.logger = evaluator, results, logger
+        self.device, self.seed = device, seed
+        self.record = None
+
+    def start(self, evaluations: list[dict] | None = None) -> None:
+        self.record = self.results.trial(
+            {
+                "scene": self.views.scene,
+                "method": self.method,
+                "seed": self.seed,
+                "initial_views": list(self.train_ids),
+                "initial_names": [self.views.pool[i].name for i in self.train_ids],
+                "rounds": [],
+                "evaluations": [dict(e) for e in (evaluations or [])],
+                "complete": False,
+            }
+        )
+
+    def evaluate(self, rnd: int, seconds: float, selected: list[int], log_images: bool) -> dict:
+        metrics, renders = self.evaluator(self.trainer)
+        ev = {
+            "round": rnd,
+            "num_views": len(self.train_ids),
+            "iteration": int(self.trainer.step_count),
+            **metrics,
+            "selection_seconds": float(seconds),
+            "selected": list(selected),
+        }
+        if self.record is not None:
+            self.record["evaluations"].append(ev)
+            self.results.save()
+        step = ev["iteration"]
+        for key in ("psnr", "ssim", "lpips"):
+            if ev[key] is not None:
+                self.logger.scalar(f"metrics/{self.method}/{key}", ev[key], step)
+        if log_images:
+            for t, (frame, rgb) in enumerate(zip(self.views.test[: int(self.cfg.log.test_images)], renders)):
+                self.logger.camera(f"world/nbv/{self.method}/test_{t}", frame, rgb=rgb.cpu(), step=step)
+        return ev
+
+    def train_phase(self, rnd: int, seconds: float, selected: list[int]) -> list[dict]:
+        every = int(self.cfg.protocol.eval_every)
+        total = int(self.cfg.protocol.iterations)
+        done, out = 0, []
+        while done < total:
+            chunk = min(every - (self.trainer.step_count % every) if every else total, total - done)
+            self.trainer.train(chunk)
+            done += chunk
+            if self.trainer.step_count % every == 0 or done == total:
+                out.append(self.evaluate(rnd, seconds, selected, log_images=done == total))
+        return out
+
+    def select(self, rnd: int, scorer) -> tuple[list[int], float]:
+        remaining = [i for i in range(len(self.views.pool)) if i not in self.train_ids]
+        k = int(self.cfg.protocol.views_per_round)
+        if k > len(remaining):
+            raise ValueError(f"protocol.views_per_round: {k} views asked from a pool of {len(remaining)} remaining")
+        frames = [self.views.pool[i] for i in self.train_ids]
+        candidates = _batch([self.views.pool[i] for i in remaining])
+        state = _scoring_state(self.trainer, frames, candidates)
+        _sync(self.device)
+        start = time.perf_counter()
+        local = scorer.select(state, candidates, k)
+        _sync(self.device)
+        seconds = time.perf_counter() - start
+        chosen = [remaining[i] for i in local]
+        step = int(self.trainer.step_count)
+        for i in chosen:
+            self.logger.camera(f"world/nbv/{self.method}/selected/{self.views.pool[i].name or i}", self.views.pool[i], rgb=self.views.pool[i].rgb, step=step)
+        count = int(self.cfg.log.gain_images)
+        if count and self.logger.recorder is not None:
+            shown = candidates.subset(list(range(min(count, len(candidates)))))
+            images = _images(scorer, state, shown)
+            if images is not None:
+                for b in range(len(shown)):
+                    frame = self.views.pool[remaining[b]]
+                    self.logger.gray(f"world/nbv/{self.method}/gain_{b}", frame.K, frame.c2w, frame.width, frame.height, images[b], step)
+        for i in chosen:
+            self.trainer.add_view(self.views.pool[i])
+        self.train_ids += chosen
+        self.record["rounds"].append(
+            {"round": rnd, "selected": chosen, "selected_names": [self.views.pool[i].name for i in chosen], "selection_seconds": float(seconds)}
+        )
+        self.results.save()
+        return chosen, seconds
+
+    def finish(self) -> None:
+        self.record["complete"] = True
+        self.results.save()
+
+
+# ------------------------------------------------------------------------------------ driver
+
+
+def _trainer(cfg, frames, device, seed):
+    from vista.splat.trainer import Trainer
+
+    return Trainer(None, frames, OmegaConf.to_container(cfg.splat.train, resolve=True), device=device, seed=seed)
+
+
+def _snapshot(trainer):
+    """A deep copy of a trainer (model, optimizer moments, strategy state, generator)."""
+    # The last render holds a non-leaf autograd graph, which cannot be copied; nothing reads it
+    # before the next step overwrites it.
+    trainer.last_output = None
+    return copy.deepcopy(trainer)
+
+
+def run(cfg: DictConfig, out_dir: str | os.PathLike) -> dict:
+    """Run the configured study into `out_dir`; returns the results.json document."""
+    validate(cfg)
+    from vista import device as vista_device
+
+    out = pathlib.Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    device = vista_device.resolve(cfg.device)
+    seed = int(cfg.seed)
+    key = protocol_key(cfg)
+    names = method_names(cfg)
+    path = out / "results.json"
+    previous = Results.load(path)
+    if previous is not None and previous.get("complete") and previous.get("protocol") == key and not cfg.force:
+        done = sorted(t["method"] for t in previous.get("trials", []) if t.get("complete"))
+        if done == sorted(names):
+            log.info("%s is complete: skipping (force=true reruns)", path)
+            print(results_table(previous))
+            return previous
+
+    (out / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
+    views = load_views(cfg, device)
+    evaluator = Evaluator(cfg, views.test, device)
+    initial = initial_indices(cfg, views.pool, seed)
+    results = Results(path, {"scene": views.scene, "seed": seed, "device": device, "protocol": key, "methods": names})
+    keep = [t for t in (previous or {}).get("trials", []) if t.get("complete") and (previous or {}).get("protocol") == key and t["method"] in names and not cfg.force]
+    for t in keep:
+        results.data["trials"].append(t)
+    results.save()
+    todo = [n for n in names if n not in {t["method"] for t in keep}]
+    logger = Logger(out / "run.rrd" if cfg.log.rerun else None)
+    try:
+        for i in initial:
+            logger.camera(f"world/nbv/initial/{views.pool[i].name or i}", views.pool[i], rgb=views.pool[i].rgb, step=0)
+        base, base_evals = None, None
+        for name in todo:
+            torch.manual_seed(seed)
+            if base is None or not cfg.protocol.share_initial:
+                trainer = _trainer(cfg, [views.pool[i] for i in initial], device, seed)
+                trial = Trial(cfg, name, views, trainer, initial, evaluator, results, logger, device, seed)
+                trial.start()
+                base_evals = trial.train_phase(0, 0.0, [])
+                base = _snapshot(trainer) if cfg.protocol.share_initial else None
+            else:
+                trainer = _snapshot(base)
+                trial = Trial(cfg, name, views, trainer, initial, evaluator, results, logger, device, seed)
+                trial.start(base_evals)
+            scorer = make_scorer(name, cfg, seed, device)
+            for rnd in range(1, int(cfg.protocol.rounds) + 1):
+                chosen, seconds = trial.select(rnd, scorer)
+                log.info("%s round %d: selected %s in %.3f s", name, rnd, chosen, seconds)
+                trial.train_phase(rnd, seconds, chosen)
+            trial.finish()
+        results.data["trials"].sort(key=lambda t: names.index(t["method"]))
+        results.data["complete"] = True
+        results.save()
+    finally:
+        logger.close()
+    (out / "results.md").write_text(results_table(results.data) + "\n")
+    plot_psnr(results.data, out / "psnr.png")
+    print(results_table(results.data))
+    return results.data
+
+
+def main() -> None:
+    import hydra
+    from hydra.core.hydra_config import HydraConfig
+
+    @hydra.main(version_base=None, config_path=str(config_dir()), config_name="nbv")
+    def _main(cfg: DictConfig) -> None:
+        run(cfg, HydraConfig.get().runtime.output_dir)
+
+    _main()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

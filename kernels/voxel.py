@@ -1,0 +1,464 @@
+"""Voxel-grid kernels for VISTA-Map and VISTA-Score: Amanatides-Woo traversal, free-space carving,
+view-direction registration, and gain / semantic / colour / depth rendering from candidate cameras.
+
+Grid layout: `VoxelGrid.dims = (nx, ny, nz)`, voxel (i, j, k) covers
+[lower + (i, j, k) * s, lower + (i + 1, j + 1, k + 1) * s) with s = voxel_size; per-voxel arrays are
+flat in C order, linear index (i * ny + j) * nz + k. Classes: 0 unobserved, 1 free, 2 occupied.
+Occupied voxels own a slot (compact index) into the per-slot arrays (direction bit masks, colour,
+relevance); `slots[linear] == -1` for voxels without points.
+
+Traversal (Amanatides & Woo 1987): the ray o + t d (d unit) is clipped to the grid box, starts in
+the voxel containing the entry point and steps to the neighbour across the nearest voxel face.
+Tie rule (the ray crosses an edge or a corner, i.e. two or three face crossings at the same t):
+the lowest axis steps first (x, then y, then z), so a ray through a corner visits one voxel per
+crossed face, in axis order. Face-crossing distances are recomputed from the voxel index at each
+step (not accumulated), so long rays do not drift and exact ties stay exact. A voxel is visited
+when its entry distance is < far; the ray stops when it leaves the index range.
+
+View directions are quantised onto a cube map: each of the 6 faces of the direction cube is cut
+into n x n cells that are uniform in angle (equi-angular cube map, u -> atan(u) * 4 / pi), giving
+K = 6 n^2 bins. A voxel stores one bit per bin (int32 words, atomic OR: order independent and
+race free); the stored direction of a bin is its centre. See vista/map/voxel_map.py for the error
+bound this implies.
+"""
+
+import warp as wp
+
+from kernels.camera import Pinhole, camera_position, pixel_ray_world
+
+CLASS_UNOBSERVED = wp.constant(0)
+CLASS_FREE = wp.constant(1)
+CLASS_OCCUPIED = wp.constant(2)
+# Hit kinds of a cast ray (also the class image of `render_rays`): -1 means it stopped nowhere.
+HIT_NONE = wp.constant(-1)
+
+_BIG = wp.constant(1.0e30)
+_FOUR_OVER_PI = wp.constant(1.2732395447351628)
+
+
+@wp.struct
+class VoxelGrid:
+    """Views of a VoxelMap's arrays, passed to every kernel as one argument.
+
+    classes: [nx*ny*nz] int8; slots: [nx*ny*nz] int32 (-1: no slot); masks: [capacity, words]
+    int32 direction bits; colors: [capacity] mean colour; relevance: [capacity];
+    bin_centers: [6 n^2] unit bin directions; bins_per_edge: n.
+    """
+
+    lower: wp.vec3
+    voxel_size: float
+    dims: wp.vec3i
+    classes: wp.array(dtype=wp.int8)
+    slots: wp.array(dtype=wp.int32)
+    masks: wp.array2d(dtype=wp.int32)
+    colors: wp.array(dtype=wp.vec3)
+    relevance: wp.array(dtype=wp.float32)
+    bin_centers: wp.array(dtype=wp.vec3)
+    bins_per_edge: int
+
+
+@wp.struct
+class CameraRays:
+    """B pinhole cameras sharing intrinsics; rays through every `stride`-th pixel centre.
+
+    c2w: [B] OpenCV camera-to-world; rows x cols rays per camera (rows = ceil(height / stride),
+    cols = ceil(width / stride)); ray r of a camera goes through pixel
+    ((r // cols) * stride, (r % cols) * stride). far: draw distance in metres.
+    """
+
+    cam: Pinhole
+    c2w: wp.array(dtype=wp.mat44)
+    stride: int
+    rows: int
+    cols: int
+    far: float
+
+
+@wp.struct
+class Traversal:
+    """State of one Amanatides-Woo walk: current voxel, its entry distance, next face crossings."""
+
+    ijk: wp.vec3i
+    step: wp.vec3i
+    t: float
+    t_next: wp.vec3
+    inv_dir: wp.vec3
+    origin: wp.vec3
+    valid: int
+
+
+@wp.struct
+class Hit:
+    """Where a cast ray stopped: kind (-1 nowhere, 0 unobserved, 2 occupied), slot, entry distance."""
+
+    kind: int
+    slot: int
+    linear: int
+    t: float
+
+
+@wp.func
+def linear_index(grid: VoxelGrid, ijk: wp.vec3i) -> int:
+    return (ijk[0] * grid.dims[1] + ijk[1]) * grid.dims[2] + ijk[2]
+
+
+@wp.func
+def _face_crossing(grid: VoxelGrid, tr: Traversal, axis: int) -> float:
+    """Distance along the ray to the face through which it leaves the current voxel on `axis`."""
+    if tr.step[axis] == 0:
+        return _BIG
+    face = tr.ijk[axis]
+    if tr.step[axis] > 0:
+        face = face + 1
+    return (grid.lower[axis] + float(face) * grid.voxel_size - tr.origin[axis]) * tr.inv_dir[axis]
+
+
+@wp.func
+def traversal_begin(grid: VoxelGrid, origin: wp.vec3, direction: wp.vec3, far: float) -> Traversal:
+    """Clip the ray to the grid box; `valid` is 0 when it misses the box or enters beyond `far`."""
+    tr = Traversal()
+    tr.origin = origin
+    tr.valid = 1
+    t_enter = float(0.0)
+    t_exit = float(_BIG)
+    for a in range(3):
+        lo = grid.lower[a]
+        hi = lo + float(grid.dims[a]) * grid.voxel_size
+        d = direction[a]
+        if d > 0.0:
+            tr.step[a] = 1
+            tr.inv_dir[a] = 1.0 / d
+            t_enter = wp.max(t_enter, (lo - origin[a]) / d)
+            t_exit = wp.min(t_exit, (hi - origin[a]) / d)
+        elif d < 0.0:
+            tr.step[a] = -1
+            tr.inv_dir[a] = 1.0 / d
+            t_enter = wp.max(t_enter, (hi - origin[a]) / d)
+            t_exit = wp.min(t_exit, (lo - origin[a]) / d)
+        else:
+            tr.step[a] = 0
+            tr.inv_dir[a] = 0.0
+            if origin[a] < lo or origin[a] >= hi:
+                tr.valid = 0
+    if t_enter >= t_exit or t_enter >= far:
+        tr.valid = 0
+    tr.t = t_enter
+    for a in range(3):
+        p = origin[a] + t_enter * direction[a]
+        i = int(wp.floor((p - grid.lower[a]) / grid.voxel_size))
+        tr.ijk[a] = wp.clamp(i, 0, grid.dims[a] - 1)
+    for a in range(3):
+        tr.t_next[a] = _face_crossing(grid, tr, a)
+    return tr
+
+
+@wp.func
+def traversal_advance(grid: VoxelGrid, tr: Traversal, far: float) -> Traversal:
+    """Step to the next voxel (lowest axis first on ties); `valid` drops to 0 on leaving the grid
+    or when the next voxel's entry distance reaches `far`."""
+    out = tr
+    axis = int(2)
+    if tr.t_next[0] <= tr.t_next[1] and tr.t_next[0] <= tr.t_next[2]:
+        axis = 0
+    elif tr.t_next[1] <= tr.t_next[2]:
+        axis = 1
+    out.t = tr.t_next[axis]
+    out.ijk[axis] = tr.ijk[axis] + tr.step[axis]
+    if out.ijk[axis] < 0 or out.ijk[axis] >= grid.dims[axis] or out.t >= far:
+        out.valid = 0
+    out.t_next[axis] = _face_crossing(grid, out, axis)
+    return out
+
+
+@wp.func
+def direction_bin(d: wp.vec3, n: int) -> int:
+    """Cube-map bin of the unit direction d: face (+x, -x, +y, -y, +z, -z) x n x n equi-angular cells.
+
+    The dominant axis is the largest |component| (lowest axis on ties); the face cell coordinates
+    are the other two components divided by it, in axis order.
+    """
+    ax = wp.abs(d[0])
+    ay = wp.abs(d[1])
+    az = wp.abs(d[2])
+    axis = int(2)
+    if ax >= ay and ax >= az:
+        axis = 0
+    elif ay >= az:
+        axis = 1
+    m = wp.max(ax, wp.max(ay, az))
+    face = 2 * axis
+    if d[axis] < 0.0:
+        face = face + 1
+    u = float(0.0)
+    v = float(0.0)
+    if axis == 0:
+        u = d[1] / m
+        v = d[2] / m
+    elif axis == 1:
+        u = d[0] / m
+        v = d[2] / m
+    else:
+        u = d[0] / m
+        v = d[1] / m
+    fn = float(n)
+    iu = wp.clamp(int(wp.floor((wp.atan(u) * _FOUR_OVER_PI + 1.0) * 0.5 * fn)), 0, n - 1)
+    iv = wp.clamp(int(wp.floor((wp.atan(v) * _FOUR_OVER_PI + 1.0) * 0.5 * fn)), 0, n - 1)
+    return (face * n + iu) * n + iv
+
+
+@wp.func
+def voxel_gain(grid: VoxelGrid, slot: int, d: wp.vec3) -> float:
+    """g = (min_v(-d_v . d) + 1) / 2 over the voxel's stored bin directions; 1 when none is stored."""
+    best = float(-2.0)
+    words = grid.masks.shape[1]
+    for w in range(words):
+        bits = grid.masks[slot, w]
+        if bits != 0:
+            for b in range(32):
+                if ((bits >> b) & 1) != 0:
+                    best = wp.max(best, wp.dot(grid.bin_centers[w * 32 + b], d))
+    if best < -1.5:
+        return 1.0
+    return wp.clamp((1.0 - best) * 0.5, 0.0, 1.0)
+
+
+@wp.func
+def cast_ray(grid: VoxelGrid, origin: wp.vec3, direction: wp.vec3, far: float) -> Hit:
+    """Walk the ray through free voxels; stop at the first occupied or unobserved voxel."""
+    hit = Hit()
+    hit.kind = HIT_NONE
+    hit.slot = -1
+    hit.linear = -1
+    hit.t = 0.0
+    tr = traversal_begin(grid, origin, direction, far)
+    limit = grid.dims[0] + grid.dims[1] + grid.dims[2]
+    for _ in range(limit):
+        if tr.valid == 0:
+            break
+        lin = linear_index(grid, tr.ijk)
+        cls = int(grid.classes[lin])
+        if cls != CLASS_FREE:
+            hit.kind = cls
+            hit.linear = lin
+            hit.t = tr.t
+            if cls == CLASS_OCCUPIED:
+                hit.slot = grid.slots[lin]
+            break
+        tr = traversal_advance(grid, tr, far)
+    return hit
+
+
+@wp.func
+def hit_gain(grid: VoxelGrid, hit: Hit, direction: wp.vec3) -> float:
+    if hit.kind == CLASS_OCCUPIED:
+        return voxel_gain(grid, hit.slot, direction)
+    if hit.kind == CLASS_UNOBSERVED:
+        return 1.0
+    return 0.0
+
+
+@wp.func
+def hit_relevance(grid: VoxelGrid, hit: Hit) -> float:
+    if hit.kind == CLASS_OCCUPIED:
+        return grid.relevance[hit.slot]
+    return 0.0
+
+
+@wp.func
+def camera_ray(rays: CameraRays, camera: int, ray: int) -> wp.vec3:
+    row = (ray // rays.cols) * rays.stride
+    col = (ray % rays.cols) * rays.stride
+    return pixel_ray_world(rays.cam, rays.c2w[camera], row, col)
+
+
+@wp.kernel
+def locate_points(grid: VoxelGrid, points: wp.array(dtype=wp.vec3), voxels: wp.array(dtype=wp.int32)):
+    """Linear voxel index of each point, -1 outside the grid.
+
+    Launch dim: M. points: [M]; voxels (out): [M].
+    """
+    i = wp.tid()
+    p = points[i]
+    lin = int(0)
+    for a in range(3):
+        c = int(wp.floor((p[a] - grid.lower[a]) / grid.voxel_size))
+        if c < 0 or c >= grid.dims[a]:
+            voxels[i] = -1
+            return
+        lin = lin * grid.dims[a] + c
+    voxels[i] = lin
+
+
+@wp.kernel
+def accumulate_points(
+    slots: wp.array(dtype=wp.int32),
+    voxels: wp.array(dtype=wp.int32),
+    colors: wp.array(dtype=wp.vec3),
+    features: wp.array2d(dtype=wp.float32),
+    point_counts: wp.array(dtype=wp.int32),
+    color_counts: wp.array(dtype=wp.int32),
+    color_sums: wp.array(dtype=wp.vec3),
+    feature_counts: wp.array(dtype=wp.int32),
+    feature_sums: wp.array2d(dtype=wp.float32),
+):
+    """Atomically add each point's count, colour and feature to its voxel's slot.
+
+    Launch dim: M. slots: [nx*ny*nz]; voxels: [M] (-1 skipped); colors: [M] or [0] (no colour);
+    features: [M, l] or [0, *] (no features); point_counts, color_counts, color_sums,
+    feature_counts: [capacity]; feature_sums: [capacity, l].
+    """
+    i = wp.tid()
+    lin = voxels[i]
+    if lin < 0:
+        return
+    slot = slots[lin]
+    wp.atomic_add(point_counts, slot, 1)
+    if colors.shape[0] > 0:
+        wp.atomic_add(color_counts, slot, 1)
+        wp.atomic_add(color_sums, slot, colors[i])
+    if features.shape[0] > 0:
+        wp.atomic_add(feature_counts, slot, 1)
+        for f in range(features.shape[1]):
+            wp.atomic_add(feature_sums, slot, f, features[i, f])
+
+
+@wp.kernel
+def integrate_rays(grid: VoxelGrid, rays: CameraRays, steps: wp.array(dtype=wp.int32)):
+    """Carve free space along every training ray and register its direction where it ends.
+
+    Launch dim: B * rows * cols (camera-major). Voxels crossed before termination that are
+    unobserved become free; the first occupied voxel terminates the ray and gets the bit of the
+    ray's unit direction (camera to point) OR-ed into its mask. Rays also stop at the grid
+    boundary or at rays.far. steps (out): [B * rows * cols] voxels visited per ray, or [0] to skip.
+    """
+    tid = wp.tid()
+    per_camera = rays.rows * rays.cols
+    camera = tid // per_camera
+    d = camera_ray(rays, camera, tid % per_camera)
+    tr = traversal_begin(grid, camera_position(rays.c2w[camera]), d, rays.far)
+    limit = grid.dims[0] + grid.dims[1] + grid.dims[2]
+    visited = int(0)
+    for _ in range(limit):
+        if tr.valid == 0:
+            break
+        visited += 1
+        lin = linear_index(grid, tr.ijk)
+        cls = int(grid.classes[lin])
+        if cls == CLASS_OCCUPIED:
+            b = direction_bin(d, grid.bins_per_edge)
+            wp.atomic_or(grid.masks, grid.slots[lin], b // 32, wp.int32(1) << wp.int32(b % 32))
+            break
+        if cls == CLASS_UNOBSERVED:
+            grid.classes[lin] = wp.int8(CLASS_FREE)
+        tr = traversal_advance(grid, tr, rays.far)
+    if steps.shape[0] > 0:
+        steps[tid] = visited
+
+
+@wp.struct
+class RenderImages:
+    """Per-ray outputs of `render_rays`, each flat [B * rows * cols] (camera-major, row-major)."""
+
+    gain: wp.array(dtype=wp.float32)
+    semantic: wp.array(dtype=wp.float32)
+    depth: wp.array(dtype=wp.float32)
+    color: wp.array(dtype=wp.vec3)
+    hit_class: wp.array(dtype=wp.int8)
+
+
+@wp.kernel
+def render_rays(grid: VoxelGrid, rays: CameraRays, images: RenderImages):
+    """Gain, relevance, depth (ray distance to the stopping voxel's entry), colour and class per ray.
+
+    Launch dim: B * rows * cols. Rays stop at the first occupied or unobserved voxel; a ray that
+    leaves the grid or passes rays.far writes gain 0, relevance 0, depth 0, colour 0, class -1.
+    """
+    tid = wp.tid()
+    per_camera = rays.rows * rays.cols
+    camera = tid // per_camera
+    d = camera_ray(rays, camera, tid % per_camera)
+    hit = cast_ray(grid, camera_position(rays.c2w[camera]), d, rays.far)
+    images.gain[tid] = hit_gain(grid, hit, d)
+    images.semantic[tid] = hit_relevance(grid, hit)
+    color = wp.vec3(0.0, 0.0, 0.0)
+    depth = float(0.0)
+    if hit.kind != HIT_NONE:
+        depth = hit.t
+    if hit.kind == CLASS_OCCUPIED:
+        color = grid.colors[hit.slot]
+    images.depth[tid] = depth
+    images.color[tid] = color
+    images.hit_class[tid] = wp.int8(hit.kind)
+
+
+@wp.kernel
+def accumulate_camera_gains(grid: VoxelGrid, rays: CameraRays, lanes: int, partial: wp.array(dtype=wp.vec2)):
+    """Partial sums of (gain, relevance) over a strided subset of each camera's rays.
+
+    Launch dim: B * lanes. Thread (camera, lane) sums rays lane, lane + lanes, ... of its camera
+    (neighbouring threads take neighbouring pixels) and writes partial[camera * lanes + lane].
+    No per-pixel buffer; `reduce_camera_gains` finishes the mean in a fixed order, so a
+    camera's result does not depend on the batch it was scored in.
+    """
+    tid = wp.tid()
+    camera = tid // lanes
+    lane = tid % lanes
+    per_camera = rays.rows * rays.cols
+    origin = camera_position(rays.c2w[camera])
+    total = wp.vec2(0.0, 0.0)
+    r = lane
+    while r < per_camera:
+        d = camera_ray(rays, camera, r)
+        hit = cast_ray(grid, origin, d, rays.far)
+        total += wp.vec2(hit_gain(grid, hit, d), hit_relevance(grid, hit))
+        r += lanes
+    partial[tid] = total
+
+
+@wp.kernel
+def reduce_camera_gains(
+    partial: wp.array(dtype=wp.vec2),
+    lanes: int,
+    rays_per_camera: int,
+    gains: wp.array(dtype=wp.float32),
+    semantics: wp.array(dtype=wp.float32),
+):
+    """Means per camera from `accumulate_camera_gains`' partial sums.
+
+    Launch dim: B. partial: [B * lanes]; gains, semantics (out): [B].
+    """
+    camera = wp.tid()
+    total = wp.vec2(0.0, 0.0)
+    for lane in range(lanes):
+        total += partial[camera * lanes + lane]
+    scale = 1.0 / float(rays_per_camera)
+    gains[camera] = total[0] * scale
+    semantics[camera] = total[1] * scale
+
+
+@wp.kernel
+def trace_rays(
+    grid: VoxelGrid,
+    origins: wp.array(dtype=wp.vec3),
+    directions: wp.array(dtype=wp.vec3),
+    far: float,
+    voxels: wp.array2d(dtype=wp.int32),
+    entries: wp.array2d(dtype=wp.float32),
+    counts: wp.array(dtype=wp.int32),
+):
+    """Ordered voxels (linear index) and entry distances of each ray's full walk through the grid.
+
+    Ignores classes (a pure traversal). Launch dim: N. origins, directions: [N] (unit);
+    voxels, entries (out): [N, S] (first counts[n] entries used; a walk longer than S is cut);
+    counts (out): [N].
+    """
+    n = wp.tid()
+    tr = traversal_begin(grid, origins[n], directions[n], far)
+    limit = voxels.shape[1]
+    count = int(0)
+    while tr.valid != 0 and count < limit:
+        voxels[n, count] = linear_index(grid, tr.ijk)
+        entries[n, count] = tr.t
+        count += 1
+        tr = traversal_advance(grid, tr, far)
+    counts[n] = count

@@ -1,0 +1,247 @@
+"""Warp rasterizer (vista.splat.renderer) against its dense torch twin (vista.splat.reference)."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from tests.helpers import all_devices
+from vista.splat.reference import rasterize_reference
+from vista.splat.renderer import _bin_tiles, _camera, rasterize
+from vista.splat.reference import prepare_inputs, project_reference
+
+OUTPUTS = ("rgb", "depth", "alpha", "features")
+
+
+def random_scene(n=200, width=64, height=48, sh_degree=None, n_features=5, seed=0, device="cpu"):
+    """Random Gaussians in front of a camera looking down +z, some partly off screen."""
+    gen = torch.Generator().manual_seed(seed)
+    means = torch.randn(n, 3, generator=gen) * torch.tensor([1.2, 0.9, 0.6]) + torch.tensor([0.0, 0.0, 4.0])
+    quats = torch.randn(n, 4, generator=gen)
+    scales = torch.rand(n, 3, generator=gen) * 0.2 + 0.02
+    opacities = torch.rand(n, generator=gen) * 0.9 + 0.05
+    if sh_degree is None:
+        colors = torch.rand(n, 3, generator=gen)
+    else:
+        colors = torch.randn(n, (sh_degree + 1) ** 2, 3, generator=gen) * 0.3
+    features = torch.randn(n, n_features, generator=gen) if n_features else None
+    background = torch.rand(3, generator=gen)
+    viewmat = torch.eye(4)
+    viewmat[:3, 3] = torch.tensor([0.1, -0.2, 0.3])
+    focal = 0.9 * width
+    K = torch.tensor([[focal, 0.0, width / 2], [0.0, focal, height / 2], [0.0, 0.0, 1.0]])
+    tensors = dict(means=means, quats=quats, scales=scales, opacities=opacities, colors=colors,
+                   features=features, background=background)
+    tensors = {k: None if v is None else v.to(device) for k, v in tensors.items()}
+    return tensors, viewmat.to(device), K.to(device), width, height
+
+
+def render_both(tensors, viewmat, K, width, height, grad=False, **kwargs):
+    if grad:
+        tensors = {k: None if v is None else v.clone().requires_grad_(True) for k, v in tensors.items()}
+    args = (tensors["means"], tensors["quats"], tensors["scales"], tensors["opacities"], tensors["colors"],
+            viewmat, K, width, height)
+    kw = dict(features=tensors["features"], background=tensors["background"], **kwargs)
+    return tensors, rasterize(*args, **kw), rasterize_reference(*args, **kw)
+
+
+def assert_outputs_close(ours, ref, atol=1e-4):
+    for name in OUTPUTS:
+        a, b = getattr(ours, name), getattr(ref, name)
+        if b is None:
+            assert a is None
+            continue
+        assert a.shape == b.shape, name
+        err = float((a.detach().cpu() - b.detach().cpu()).abs().max()) if b.numel() else 0.0
+        assert err < atol, f"{name}: max abs error {err}"
+    assert torch.equal(ours.radii.cpu(), ref.radii.cpu())
+
+
+def relative_error(a, b):
+    return float((a - b).norm() / b.norm().clamp_min(1e-12))
+
+
+@all_devices
+@pytest.mark.parametrize("sh_degree", [None, 0, 1, 2, 3])
+def test_forward_matches_reference(device, sh_degree):
+    scene = random_scene(sh_degree=sh_degree, device=device)
+    _, ours, ref = render_both(*scene)
+    assert float(ref.alpha.max()) > 0.9  # the scene covers the image: the test sees real overlap
+    assert ours.rgb.device.type == torch.device(device).type
+    assert_outputs_close(ours, ref)
+
+
+@all_devices
+@pytest.mark.parametrize("sh_degree", [None, 3])
+def test_gradients_match_reference(device, sh_degree):
+    scene = random_scene(sh_degree=sh_degree, device=device)
+    tensors, ours, ref = render_both(*scene, grad=True)
+    gen = torch.Generator().manual_seed(7)
+    cots = [torch.randn(getattr(ref, k).shape, generator=gen).to(device) for k in OUTPUTS]
+    names = list(tensors)
+    params = [tensors[k] for k in names]
+    ours.means2d.retain_grad()
+    ref.means2d.retain_grad()
+    loss_a = sum((getattr(ours, k) * c).sum() for k, c in zip(OUTPUTS, cots))
+    loss_b = sum((getattr(ref, k) * c).sum() for k, c in zip(OUTPUTS, cots))
+    grads_a = torch.autograd.grad(loss_a, params + [ours.means2d])
+    grads_b = torch.autograd.grad(loss_b, params + [ref.means2d])
+    for name, a, b in zip(names + ["means2d"], grads_a, grads_b):
+        assert float(b.abs().max()) > 0, name
+        assert relative_error(a, b) < 1e-3, f"{name}: relative error {relative_error(a, b)}"
+
+
+@all_devices
+def test_image_size_not_multiple_of_tile(device):
+    scene = random_scene(n=120, width=37, height=29, sh_degree=1, seed=3, device=device)
+    tensors, ours, ref = render_both(*scene, grad=True)
+    assert_outputs_close(ours, ref)
+    loss_a = (ours.rgb * ref.rgb.detach()).sum() + ours.depth.sum()
+    loss_b = (ref.rgb * ref.rgb.detach()).sum() + ref.depth.sum()
+    ga = torch.autograd.grad(loss_a, [tensors["means"], tensors["scales"]])
+    gb = torch.autograd.grad(loss_b, [tensors["means"], tensors["scales"]])
+    for a, b in zip(ga, gb):
+        assert relative_error(a, b) < 1e-3
+
+
+@all_devices
+def test_culled_gaussians_behind_and_outside(device):
+    tensors, viewmat, K, w, h = random_scene(n=60, seed=4, device=device)
+    extra = 6
+    means = tensors["means"].clone()
+    # two behind the camera, one between camera and near plane, three far outside the image
+    means[:extra] = torch.tensor(
+        [[0.0, 0.0, -2.0], [0.5, 0.1, -0.4], [0.0, 0.0, -0.295], [40.0, 0.0, 4.0], [0.0, -30.0, 3.0],
+         [-25.0, 25.0, 2.0]], device=device)
+    tensors["means"] = means
+    tensors["scales"] = tensors["scales"].clone()
+    tensors["scales"][:extra] = 0.3
+    full, ours, ref = render_both(tensors, viewmat, K, w, h, grad=True)
+    assert_outputs_close(ours, ref)
+    assert torch.all(ours.radii[:extra] == 0)
+    kept = {k: (v[extra:] if v is not None and v.ndim and v.shape[0] == 60 else v) for k, v in tensors.items()}
+    _, without, _ = render_both(kept, viewmat, K, w, h)
+    for name in OUTPUTS:
+        assert float((getattr(ours, name) - getattr(without, name)).abs().max()) < 1e-6
+    grads = torch.autograd.grad(ours.rgb.sum(), [full["means"], full["opacities"]])
+    assert float(grads[0][:extra].abs().max()) == 0.0 and float(grads[1][:extra].abs().max()) == 0.0
+    assert float(grads[1][extra:].abs().max()) > 0.0
+
+
+@all_devices
+def test_huge_and_tiny_scales(device):
+    tensors, viewmat, K, w, h = random_scene(n=80, seed=5, device=device)
+    scales = tensors["scales"].clone()
+    scales[:5] = 3.0  # covers the whole image, and beyond the frustum margin
+    scales[5:15] = 1e-4  # sub-pixel: the 0.3 blur dominates
+    tensors["scales"] = scales
+    tensors["opacities"] = tensors["opacities"].clone()
+    tensors["opacities"][:5] = 0.3
+    _, ours, ref = render_both(tensors, viewmat, K, w, h)
+    assert_outputs_close(ours, ref)
+    assert int(ours.radii[:5].min()) > w and int(ours.radii[5:15].max()) <= 2
+
+
+@all_devices
+def test_empty_model_returns_background(device):
+    tensors, viewmat, K, w, h = random_scene(n=0, n_features=4, device=device)
+    background = torch.tensor([0.2, 0.5, 0.7], device=device, requires_grad=True)
+    out = rasterize(tensors["means"], tensors["quats"], tensors["scales"], tensors["opacities"],
+                    tensors["colors"], viewmat, K, w, h, features=tensors["features"], background=background)
+    assert torch.allclose(out.rgb, background.detach().expand(h, w, 3))
+    assert float(out.alpha.abs().max()) == 0 and float(out.depth.abs().max()) == 0
+    assert out.features.shape == (h, w, 4)
+    (grad,) = torch.autograd.grad(out.rgb.sum(), [background])
+    assert torch.allclose(grad, torch.full((3,), float(h * w), device=device))
+
+
+@all_devices
+@pytest.mark.parametrize("n_features", [0, 384])
+def test_feature_widths(device, n_features):
+    scene = random_scene(n=60, width=24, height=20, n_features=n_features, seed=6, device=device)
+    tensors, ours, ref = render_both(*scene, grad=True)
+    assert_outputs_close(ours, ref)
+    assert ours.features.shape == (20, 24, n_features)
+    if n_features:
+        cot = torch.randn(ours.features.shape, generator=torch.Generator().manual_seed(1)).to(device)
+        wrt = [tensors["features"], tensors["opacities"], tensors["means"]]
+        ga = torch.autograd.grad((ours.features * cot).sum(), wrt)
+        gb = torch.autograd.grad((ref.features * cot).sum(), wrt)
+        for a, b in zip(ga, gb):
+            assert relative_error(a, b) < 1e-3
+
+
+@all_devices
+def test_depth_order_uses_full_float_depth(device):
+    """Two Gaussians 0.4 mm apart in depth: an integer-truncated key would tie them."""
+    means = torch.tensor([[0.0, 0.0, 2.0004], [0.0, 0.0, 2.0]], device=device)
+    quats = torch.tensor([[1.0, 0.0, 0.0, 0.0]] * 2, device=device)
+    scales = torch.full((2, 3), 0.3, device=device)
+    opacities = torch.tensor([0.99, 0.99], device=device)
+    colors = torch.tensor([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], device=device)
+    K = torch.tensor([[20.0, 0, 8], [0, 20.0, 8], [0, 0, 1]], device=device)
+    out = rasterize(means, quats, scales, opacities, colors, torch.eye(4, device=device), K, 16, 16)
+    centre = out.rgb[8, 8]
+    assert float(centre[1]) > 0.95 and float(centre[0]) < 0.05  # the nearer (green) one wins
+
+
+@all_devices
+def test_tile_binning_matches_brute_force(device):
+    tensors, viewmat, K, w, h = random_scene(n=150, width=40, height=36, seed=8, device=device)
+    inp = prepare_inputs(tensors["means"], tensors["quats"], tensors["scales"], tensors["opacities"],
+                         tensors["colors"], viewmat, K, w, h)
+    means2d, _, depths, radii, _ = project_reference(inp)
+    cam = _camera(inp)
+    r = radii.float()
+    counts = torch.zeros_like(radii)
+    x0 = torch.clamp(torch.floor((means2d[:, 0] - r) / 16), 0, cam.tiles_x)
+    x1 = torch.clamp(torch.ceil((means2d[:, 0] + r) / 16), 0, cam.tiles_x)
+    y0 = torch.clamp(torch.floor((means2d[:, 1] - r) / 16), 0, cam.tiles_y)
+    y1 = torch.clamp(torch.ceil((means2d[:, 1] + r) / 16), 0, cam.tiles_y)
+    counts = torch.where(radii > 0, (x1 - x0) * (y1 - y0), torch.zeros_like(x0)).to(torch.int32)
+    bins = _bin_tiles(means2d.detach().contiguous(), radii, depths.detach().contiguous(), counts, cam, device)
+    ranges = bins.ranges.cpu()
+    ids = bins.gaussian_ids.cpu()
+    assert bins.count == int(counts.sum())
+    for tile in range(cam.tiles_x * cam.tiles_y):
+        tx, ty = tile % cam.tiles_x, tile // cam.tiles_x
+        hit = ((radii > 0) & (x0 <= tx) & (tx < x1) & (y0 <= ty) & (ty < y1)).nonzero().flatten().cpu()
+        expected = hit[torch.argsort(depths.detach().cpu()[hit], stable=True)]
+        got = ids[ranges[tile, 0]:ranges[tile, 1]]
+        assert torch.equal(got, expected), f"tile {tile}"
+
+
+@pytest.mark.parametrize(
+    "field, value, message",
+    [
+        ("means", "nan", "means"),
+        ("quats", torch.ones(10, 3), "quats"),
+        ("scales", -torch.ones(10, 3), "scales"),
+        ("opacities", torch.full((10,), 2.0), "opacities"),
+        ("colors", torch.ones(10, 5), "colors"),
+        ("colors", torch.ones(10, 5, 3), "colors"),
+        ("features", torch.ones(9, 4), "features"),
+        ("background", torch.ones(4), "background"),
+        ("viewmat", torch.eye(3), "viewmat"),
+        ("K", torch.full((3, 3), float("nan")), "K"),
+        ("width", 0, "width"),
+    ],
+)
+@pytest.mark.parametrize("fn", [rasterize, rasterize_reference])
+def test_bad_input_names_the_argument(fn, field, value, message):
+    tensors, viewmat, K, w, h = random_scene(n=10, n_features=4)
+    args = dict(tensors, viewmat=viewmat, K=K, width=w, height=h)
+    if isinstance(value, str):
+        value = args[field].clone()
+        value[3, 1] = float("nan")
+    args[field] = value
+    with pytest.raises(ValueError, match=message):
+        fn(args["means"], args["quats"], args["scales"], args["opacities"], args["colors"], args["viewmat"],
+           args["K"], args["width"], args["height"], features=args["features"], background=args["background"])
+
+
+def test_sh_degree_inconsistent_with_coefficients():
+    tensors, viewmat, K, w, h = random_scene(n=10, sh_degree=1)
+    with pytest.raises(ValueError, match="colors"):
+        rasterize(tensors["means"], tensors["quats"], tensors["scales"], tensors["opacities"], tensors["colors"],
+                  viewmat, K, w, h, sh_degree=2)

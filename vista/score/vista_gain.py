@@ -1,0 +1,187 @@
+"""VISTA-Score: the view-diversity gain of candidate cameras and trajectories (paper Sec. IV-C).
+
+`trajectory_scores` scores T trajectories of P waypoints (all T * P cameras in one traversal
+launch) as G = sum_k gamma^(P-k) (c G_I(x_k) + G_S(x_k)), k = 1..P: the last waypoint has weight
+1 and earlier ones are discounted, exactly the paper's eq. (5). `VistaScorer` is the `Scorer` of
+the next-best-view study: it keeps a VoxelMap of the current splat and its training cameras in
+`state.extras` and scores candidates by G_I (plus c-weighted semantics when asked).
+
+Decisions where the spec is silent:
+- The scorer's grid covers the points' bounding box grown by `padding` (the authors use the
+  object's bounding box); without a voxel size, the longest side gets `resolution` voxels.
+- The cached map is updated recursively when only new training cameras arrive (the carving and
+  the direction bit masks do not depend on camera order, so this equals a rebuild exactly) and
+  rebuilt when the points change (fingerprint: count, sum and sum of squares of the means).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+import warp as wp
+
+from kernels import score as ks
+from vista.checks import as_tensor, check_positive
+from vista.geometry import pose6_to_c2w
+from vista.map.voxel_map import VoxelMap, _stream
+from vista.score.base import CameraBatch, Scorer, ScoringState
+
+_CACHE_KEY = "vista_map"
+
+
+def _poses_to_c2w(poses, device: str) -> torch.Tensor:
+    poses = as_tensor(poses, "poses", None, device=device)
+    if poses.ndim == 3 and poses.shape[2] == 6:
+        c2w = pose6_to_c2w(poses)
+    elif poses.ndim == 4 and tuple(poses.shape[2:]) == (4, 4):
+        c2w = poses
+    else:
+        raise ValueError(f"poses: expected [T, P, 4, 4] camera-to-world or [T, P, 6] (x, y, z, roll, pitch, yaw), "
+                         f"got {list(poses.shape)}")
+    if c2w.shape[0] == 0 or c2w.shape[1] == 0:
+        raise ValueError(f"poses: expected at least one trajectory and one waypoint, got {list(poses.shape)}")
+    return c2w.contiguous()
+
+
+def trajectory_scores(voxel_map: VoxelMap, K, poses, width: int, height: int, *, c: float = 1.0, gamma: float = 0.9,
+                      far=None, pixel_stride: int = 1, return_gains: bool = False):
+    """VISTA score of T candidate trajectories.
+
+    Args:
+        voxel_map: the VoxelMap to render from.
+        K: [3, 3] intrinsics for width x height images.
+        poses: [T, P, 4, 4] OpenCV camera-to-world or [T, P, 6] (x, y, z, roll, pitch, yaw).
+        c: weight of the geometric gain; gamma: discount (waypoint k weighs gamma^(P-k)).
+        far: draw distance (m); pixel_stride: rays through every stride-th pixel.
+        return_gains: also return the per-waypoint G_I and G_S.
+    Returns:
+        scores [T] (torch, on the map's device), or (scores [T], G_I [T, P], G_S [T, P]).
+    """
+    if not np.isfinite(c):
+        raise ValueError(f"c: expected a finite weight, got {c!r}")
+    if not (np.isfinite(gamma) and gamma >= 0):
+        raise ValueError(f"gamma: expected a finite discount >= 0, got {gamma!r}")
+    c2w = _poses_to_c2w(poses, voxel_map.device)
+    t, p = int(c2w.shape[0]), int(c2w.shape[1])
+    partial, lanes, per_camera = voxel_map.camera_gain_partials(K, c2w.view(t * p, 4, 4), width, height, far=far,
+                                                                pixel_stride=pixel_stride)
+    device = voxel_map.device
+    scores = torch.empty(t, device=device)
+    gains = torch.empty(t * p, device=device)
+    semantics = torch.empty(t * p, device=device)
+    with _stream(device):
+        wp.launch(ks.score_trajectories, dim=t, inputs=[partial, lanes, per_camera, p, float(c), float(gamma)],
+                  outputs=[wp.from_torch(scores), wp.from_torch(gains), wp.from_torch(semantics)], device=device)
+    if return_gains:
+        return scores, gains.view(t, p), semantics.view(t, p)
+    return scores
+
+
+@dataclass
+class _Cached:
+    vmap: VoxelMap
+    fingerprint: tuple
+    cameras: torch.Tensor  # [n, 4, 4] training cameras already integrated
+    K: torch.Tensor
+    size: tuple[int, int]
+
+
+class VistaScorer(Scorer):
+    """VISTA's geometric (and optionally semantic) gain of candidate cameras.
+
+    Args:
+        voxel_size: voxel side (m); None: longest side of the box / `resolution`.
+        far: draw distance (m) for candidate rays (None: to the grid boundary).
+        pixel_stride: stride of candidate rays; train_pixel_stride: of training rays (default same).
+        semantic: add G_S to c * G_I (needs a relevance in the map, e.g. a MapSnapshot with features
+            and `query`); default False scores G_I alone, as in the paper's NBV study.
+        query: optional [l] query embedding for the built-in cosine relevance.
+        bounds: optional ([3], [3]) grid box instead of the points' bounding box.
+    """
+
+    name = "vista"
+
+    def __init__(self, voxel_size: float | None = None, far: float | None = None, pixel_stride: int = 1, *,
+                 resolution: int = 100, padding: float = 0.05, train_pixel_stride: int | None = None,
+                 max_directions: int = 486, semantic: bool = False, c: float = 1.0, query=None,
+                 min_opacity: float = 0.0, bounds=None, device=None):
+        if voxel_size is not None:
+            check_positive(voxel_size, "voxel_size")
+        if far is not None:
+            check_positive(far, "far")
+        if resolution <= 0:
+            raise ValueError(f"resolution: expected a positive voxel count, got {resolution!r}")
+        self.voxel_size = voxel_size
+        self.far = far
+        self.pixel_stride = pixel_stride
+        self.train_pixel_stride = pixel_stride if train_pixel_stride is None else train_pixel_stride
+        self.resolution = int(resolution)
+        self.padding = float(padding)
+        self.max_directions = max_directions
+        self.semantic = semantic
+        self.c = float(c)
+        self.query = query
+        self.min_opacity = float(min_opacity)
+        self.bounds = bounds
+        self.device = device
+
+    # The points, colours, features and cameras the map is built from.
+    def _sources(self, state: ScoringState):
+        snapshot = state.extras.get("snapshot")
+        if snapshot is not None:
+            keep = torch.as_tensor(snapshot.opacities) >= self.min_opacity
+            features = None if snapshot.features is None else snapshot.features[keep]
+            return (snapshot.means[keep], snapshot.colors[keep], features, snapshot.K, snapshot.c2w,
+                    (int(snapshot.width), int(snapshot.height)))
+        means = getattr(state.model, "means", None)
+        if means is None:
+            raise ValueError("state: expected state.model.means or a MapSnapshot in state.extras['snapshot']")
+        train = state.train
+        return means.detach(), None, None, train.K, train.c2w, (int(train.width), int(train.height))
+
+    def voxel_map(self, state: ScoringState) -> VoxelMap:
+        """The VoxelMap of `state` (built, updated with new training cameras, or rebuilt; cached)."""
+        means, colors, features, K, c2w, size = self._sources(state)
+        device = self.device
+        means = as_tensor(means, "means", (None, 3), device=str(means.device) if isinstance(means, torch.Tensor) else "cpu")
+        if means.shape[0] == 0:
+            raise ValueError("state: the model has no points (empty point cloud)")
+        m64 = means.double()
+        fingerprint = (int(means.shape[0]), float(m64.sum()), float((m64 * m64).sum()))
+        K = as_tensor(K, "K", (3, 3))
+        c2w = as_tensor(c2w, "c2w", (None, 4, 4))
+        cached: _Cached | None = state.extras.get(_CACHE_KEY)
+        if (cached is not None and cached.fingerprint == fingerprint and cached.size == size
+                and torch.equal(cached.K, K) and c2w.shape[0] >= cached.cameras.shape[0]
+                and torch.equal(c2w[: cached.cameras.shape[0]], cached.cameras)):
+            new = c2w[cached.cameras.shape[0]:]
+            if new.shape[0]:
+                cached.vmap.integrate_cameras(K, new, *size, pixel_stride=self.train_pixel_stride)
+                cached.cameras = c2w.clone()
+            return cached.vmap
+        if self.bounds is not None:
+            lower, upper = self.bounds
+        else:
+            lo, hi = m64.min(0).values.cpu().numpy(), m64.max(0).values.cpu().numpy()
+            extent = np.maximum(hi - lo, 1e-6)
+            step = self.voxel_size or float(extent.max()) / self.resolution
+            lower, upper = lo - self.padding * extent - step, hi + self.padding * extent + step
+        step = self.voxel_size or float(np.max(np.asarray(upper) - np.asarray(lower))) / self.resolution
+        vmap = VoxelMap(lower, upper, step, device=device, max_directions=self.max_directions)
+        vmap.integrate_points(means, colors, features)
+        if self.query is not None:
+            vmap.set_query(self.query)
+        vmap.integrate_cameras(K, c2w, *size, pixel_stride=self.train_pixel_stride)
+        state.extras[_CACHE_KEY] = _Cached(vmap, fingerprint, c2w.clone(), K.clone(), size)
+        return vmap
+
+    def score(self, state: ScoringState, candidates: CameraBatch) -> torch.Tensor:
+        """[B] G_I of each candidate (c * G_I + G_S when `semantic`)."""
+        vmap = self.voxel_map(state)
+        gains, semantics = vmap.image_gains(candidates.K, candidates.c2w, candidates.width, candidates.height,
+                                            far=self.far, pixel_stride=self.pixel_stride)
+        if self.semantic:
+            return self.c * gains + semantics
+        return gains

@@ -1,0 +1,129 @@
+"""Query relevance of embeddings: LERF's pairwise softmax against canonical negatives, or cosine.
+
+LERF (Kerr et al. 2023) scores an embedding phi against a query q and canonical negatives
+n_1..n_k as
+
+    relevance = min_j  exp(t cos(phi, q)) / (exp(t cos(phi, q)) + exp(t cos(phi, n_j)))
+              = min_j  sigmoid(t (cos(phi, q) - cos(phi, n_j))),
+
+with t = 10 (LERF's temperature: its pairwise softmax is taken over 10 * cosine) and the
+negatives "object", "things", "stuff", "texture". Relevance lies in (0, 1); 0.5 means "as close
+to the query as to the closest negative". mode="cosine" gives the raw cosine in [-1, 1].
+
+Changing the query is a text-encoder call and a matrix product: the field, its embeddings and
+the voxel map's stored features do not change.
+
+Decisions: features and query / negatives are L2-normalised here (an all-zero feature gets
+cosine 0 with everything); M = 0 features give an empty result.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F
+
+from vista import device as vista_device
+from vista.checks import as_tensor, check_positive
+
+CANONICAL_NEGATIVES = ("object", "things", "stuff", "texture")
+LERF_TEMPERATURE = 10.0
+MODES = ("lerf", "cosine")
+
+
+def _device_of(value, device) -> str:
+    if device is not None:
+        return vista_device.resolve(device)
+    if isinstance(value, torch.Tensor):
+        return vista_device.resolve(value.device)
+    return vista_device.default()
+
+
+def relevance(
+    features,
+    query,
+    negatives=None,
+    *,
+    mode: str = "lerf",
+    temperature: float = LERF_TEMPERATURE,
+    device: str | None = None,
+) -> torch.Tensor:
+    """Relevance of every feature for a query embedding.
+
+    Args:
+        features: [M, l] embeddings (points, voxels, pixels).
+        query: [l] query embedding (from the encoder's text side).
+        negatives: [k, l] canonical negative embeddings; required for mode="lerf", ignored for
+            "cosine". Use `encode_query` to embed the query and the negatives together.
+        mode: "lerf" (pairwise softmax, min over negatives) or "cosine".
+        temperature: t of the pairwise softmax (LERF: 10).
+        device: default: the features' device (numpy input: vista.device.default()).
+
+    Returns:
+        [M] float32: relevance in (0, 1) (lerf) or cosine in [-1, 1].
+    """
+    if mode not in MODES:
+        raise ValueError(f"mode: expected one of {list(MODES)}, got {mode!r}")
+    device = _device_of(features, device)
+    features = as_tensor(features, "features", (None, None), device=device)
+    dim = features.shape[1]
+    query = as_tensor(query, "query", device=device)
+    if query.dim() != 1 or query.shape[0] != dim:
+        raise ValueError(f"query: expected shape [{dim}] (the features' width), got {list(query.shape)}")
+    if not bool(query.abs().sum() > 0):
+        raise ValueError("query: expected a non-zero embedding")
+    features = F.normalize(features, dim=-1)
+    cos_query = features @ F.normalize(query, dim=0)  # [M]
+    if mode == "cosine":
+        return cos_query
+    check_positive(temperature, "temperature")
+    if negatives is None:
+        raise ValueError(
+            "negatives: mode='lerf' needs canonical negative embeddings [k, l] "
+            f"(e.g. of {list(CANONICAL_NEGATIVES)}, see encode_query), or use mode='cosine'"
+        )
+    negatives = as_tensor(negatives, "negatives", device=device)
+    if negatives.dim() != 2 or negatives.shape[1] != dim or negatives.shape[0] == 0:
+        raise ValueError(f"negatives: expected shape [k, {dim}] with k >= 1, got {list(negatives.shape)}")
+    cos_negatives = features @ F.normalize(negatives, dim=-1).T  # [M, k]
+    pairwise = torch.sigmoid(temperature * (cos_query[:, None] - cos_negatives))
+    return pairwise.min(dim=1).values
+
+
+@dataclass
+class Query:
+    """An embedded open-vocabulary query.
+
+    Attributes:
+        text: the query as typed.
+        positive: [l] unit embedding of the query.
+        negatives: [k, l] unit embeddings of the canonical negatives.
+        negative_texts: the negatives' phrases.
+    """
+
+    text: str
+    positive: torch.Tensor
+    negatives: torch.Tensor
+    negative_texts: tuple[str, ...]
+
+    def relevance(self, features, *, mode: str = "lerf", temperature: float = LERF_TEMPERATURE) -> torch.Tensor:
+        """`relevance(features, self.positive, self.negatives, mode=..., temperature=...)`."""
+        return relevance(features, self.positive, self.negatives, mode=mode, temperature=temperature)
+
+
+def encode_query(text_encoder, text: str, negatives: Sequence[str] = CANONICAL_NEGATIVES) -> Query:
+    """Embed a query and its canonical negatives with `text_encoder` in one batch.
+
+    Raises ValueError for an empty query or an empty / non-string negative.
+    """
+    if not isinstance(text, str) or not text.strip():
+        raise ValueError(f"query: expected a non-empty string, got {text!r}")
+    negatives = tuple(negatives)
+    if not negatives:
+        raise ValueError("negatives: expected at least one canonical negative phrase")
+    if text in negatives:
+        raise ValueError(f"query: {text!r} is one of the canonical negatives {list(negatives)}")
+    embeddings = text_encoder.encode([text, *negatives])
+    return Query(text=text, positive=embeddings[0], negatives=embeddings[1:], negative_texts=negatives)

@@ -1,0 +1,490 @@
+"""Differentiable Gaussian splatting renderer on Warp kernels (torch API).
+
+`rasterize` renders colour, accumulated depth, alpha and any number of feature channels of one
+camera; it is differentiable w.r.t. means, quats, scales, opacities, colours / SH coefficients,
+features and background through three thin torch.autograd.Functions over the kernels:
+
+    _ProjectGaussians  (means, quats, scales)          -> means2d, conics, depths   kernels/splat_project.py
+    _ShadeGaussians    (means, sh)                     -> colours                   kernels/splat_sh.py
+    _RasterizeTiles    (means2d, conics, colours, opacities, depths, features, background)
+                                                       -> rgb, depth, alpha, features  kernels/splat_raster.py,
+                                                                                       kernels/splat_backward.py
+with the (non-differentiable) tile binning in between (kernels/splat_tiles.py). Each stage has
+a dense torch twin in vista/splat/reference.py, and the rules (constants, culling, termination)
+are documented there once.
+
+`fisher_diagonal` is the FisherRF diagonal H_j = sum_p (d sum_c rgb[p, c] / d theta_j)^2 for
+one camera, in one pass (kernels/splat_fisher.py).
+
+Decisions:
+- The device is that of `means` (or `device=`); every tensor input is moved there as
+  contiguous float32. On CUDA the kernels run on torch's current stream, so no extra syncs.
+- One host sync per call: the number of tile intersections, which sizes the sort buffers.
+- Feature channels are padded with zeros to a multiple of 16 (the per-thread register chunk)
+  when F is not one already; F = 16, 64, 384, 512 need no copy.
+- The background gradient sum_p T_final(p) v_rgb(p) is a torch reduction (one atomic target
+  hit by every pixel would serialise on the GPU).
+- `RenderOutput.means2d` is the projection's differentiable output: `retain_grad()` it before
+  backward to read the screen-space gradient used by Inria densification.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from dataclasses import dataclass
+
+import torch
+import warp as wp
+
+from kernels import splat_backward, splat_fisher, splat_project, splat_raster, splat_sh, splat_tiles
+from vista import device as vista_device
+from vista.splat.reference import TILE_SIZE, RenderOutput, SplatInputs, prepare_inputs
+
+__all__ = ["RenderOutput", "fisher_diagonal", "rasterize"]
+
+_CHUNK = splat_raster.FEATURE_CHUNK
+
+
+def _stream(device: str):
+    """Run Warp launches on torch's current CUDA stream (no-op on CPU)."""
+    if device.startswith("cuda"):
+        return wp.ScopedStream(wp.stream_from_torch(torch.cuda.current_stream(device)))
+    return contextlib.nullcontext()
+
+
+def _arr(tensor: torch.Tensor, dtype=None):
+    """Zero-copy Warp view of a contiguous tensor (no Warp-side gradient buffer)."""
+    return wp.from_torch(tensor.detach(), dtype=dtype, requires_grad=False)
+
+
+def _camera(inp: SplatInputs) -> splat_project.SplatCamera:
+    cam = splat_project.SplatCamera()
+    view = inp.viewmat.detach().cpu().double().numpy()
+    k = inp.K.detach().cpu().double().numpy()
+    cam.viewmat = wp.mat44(*view.reshape(-1).tolist())
+    cam.fx, cam.fy, cam.cx, cam.cy = float(k[0, 0]), float(k[1, 1]), float(k[0, 2]), float(k[1, 2])
+    cam.width, cam.height = inp.width, inp.height
+    cam.tiles_x = (inp.width + TILE_SIZE - 1) // TILE_SIZE
+    cam.tiles_y = (inp.height + TILE_SIZE - 1) // TILE_SIZE
+    cam.near, cam.far = inp.near, inp.far
+    return cam
+
+
+def _camera_position(inp: SplatInputs) -> wp.vec3:
+    view = inp.viewmat.detach().cpu().double()
+    centre = -(view[:3, :3].T @ view[:3, 3])
+    return wp.vec3(*centre.tolist())
+
+
+class _ProjectGaussians(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx, means, quats, scales, cam, device):
+        n = means.shape[0]
+        means2d = torch.empty(n, 2, device=device)
+        conics = torch.empty(n, 3, device=device)
+        depths = torch.empty(n, device=device)
+        radii = torch.empty(n, dtype=torch.int32, device=device)
+        counts = torch.empty(n, dtype=torch.int32, device=device)
+        with _stream(device):
+            wp.launch(
+                splat_project.project_gaussians,
+                dim=n,
+                inputs=[_arr(means, wp.vec3), _arr(quats, wp.vec4), _arr(scales, wp.vec3), cam],
+                outputs=[_arr(means2d, wp.vec2), _arr(conics, wp.vec3), _arr(depths), _arr(radii), _arr(counts)],
+                device=device,
+            )
+        ctx.save_for_backward(means, quats, scales, conics, radii)
+        ctx.cam, ctx.device = cam, device
+        ctx.mark_non_differentiable(radii, counts)
+        return means2d, conics, depths, radii, counts
+
+    @staticmethod
+    def backward(ctx, v_means2d, v_conics, v_depths, _v_radii, _v_counts):
+        means, quats, scales, conics, radii = ctx.saved_tensors
+        device = ctx.device
+        v_means2d = torch.zeros_like(means[:, :2]) if v_means2d is None else v_means2d.contiguous()
+        v_conics = torch.zeros_like(means) if v_conics is None else v_conics.contiguous()
+        v_depths = torch.zeros_like(means[:, 0]) if v_depths is None else v_depths.contiguous()
+        v_means = torch.zeros_like(means)
+        v_quats = torch.zeros_like(quats)
+        v_scales = torch.zeros_like(scales)
+        with _stream(device):
+            wp.launch(
+                splat_project.project_gaussians_backward,
+                dim=means.shape[0],
+                inputs=[
+                    _arr(means, wp.vec3), _arr(quats, wp.vec4), _arr(scales, wp.vec3), ctx.cam,
+                    _arr(conics, wp.vec3), _arr(radii), _arr(v_means2d, wp.vec2), _arr(v_conics, wp.vec3),
+                    _arr(v_depths),
+                ],
+                outputs=[_arr(v_means, wp.vec3), _arr(v_quats, wp.vec4), _arr(v_scales, wp.vec3)],
+                device=device,
+            )
+        return v_means, v_quats, v_scales, None, None
+
+
+class _ShadeGaussians(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx, means, sh, campos, degree, device):
+        colors = torch.empty(means.shape[0], 3, device=device)
+        with _stream(device):
+            wp.launch(
+                splat_sh.evaluate_sh_colors,
+                dim=means.shape[0],
+                inputs=[_arr(means, wp.vec3), _arr(sh, wp.vec3), campos, degree],
+                outputs=[_arr(colors, wp.vec3)],
+                device=device,
+            )
+        ctx.save_for_backward(means, sh)
+        ctx.campos, ctx.degree, ctx.device = campos, degree, device
+        return colors
+
+    @staticmethod
+    def backward(ctx, v_colors):
+        means, sh = ctx.saved_tensors
+        v_sh = torch.zeros_like(sh)
+        v_means = torch.zeros_like(means)
+        with _stream(ctx.device):
+            wp.launch(
+                splat_sh.evaluate_sh_colors_backward,
+                dim=means.shape[0],
+                inputs=[_arr(means, wp.vec3), _arr(sh, wp.vec3), ctx.campos, ctx.degree, _arr(v_colors, wp.vec3)],
+                outputs=[_arr(v_sh, wp.vec3), _arr(v_means, wp.vec3)],
+                device=ctx.device,
+            )
+        return v_means, v_sh, None, None, None
+
+
+@dataclass
+class _Bins:
+    """Sorted intersection list and per-tile ranges of one camera (not differentiable)."""
+
+    gaussian_ids: torch.Tensor  # [max(M, 1)] int32, sorted by (tile, depth)
+    ranges: torch.Tensor  # [tiles, 2] int32
+    n_tiles: int
+    count: int
+
+
+def _bin_tiles(means2d, radii, depths, counts, cam, device) -> _Bins:
+    n = means2d.shape[0]
+    n_tiles = cam.tiles_x * cam.tiles_y
+    offsets = torch.empty(n, dtype=torch.int32, device=device)
+    with _stream(device):
+        wp.utils.array_scan(_arr(counts), _arr(offsets), inclusive=True)
+    count = int(offsets[-1].item())  # the one host sync: sizes the sort buffers
+    ranges = torch.zeros(n_tiles, 2, dtype=torch.int32, device=device)
+    if count == 0:
+        return _Bins(torch.zeros(1, dtype=torch.int32, device=device), ranges, n_tiles, 0)
+    keys = torch.empty(2 * count, dtype=torch.int64, device=device)
+    ids = torch.empty(2 * count, dtype=torch.int32, device=device)
+    keys_wp, ids_wp = _arr(keys), _arr(ids)
+    with _stream(device):
+        wp.launch(
+            splat_tiles.emit_tile_keys,
+            dim=n,
+            inputs=[_arr(means2d, wp.vec2), _arr(radii), _arr(depths.view(torch.int32)), _arr(offsets), cam],
+            outputs=[keys_wp, ids_wp],
+            device=device,
+        )
+        # Only the tile bits above the 32 depth bits need sorting passes.
+        wp.utils.radix_sort_pairs(keys_wp, ids_wp, count, end_bit=32 + max(1, (n_tiles - 1).bit_length()))
+        wp.launch(
+            splat_tiles.find_tile_ranges, dim=count, inputs=[keys_wp, count], outputs=[_arr(ranges)], device=device
+        )
+    return _Bins(ids[:count], ranges, n_tiles, count)
+
+
+def _raster_data(means2d, conics, colors, opacities, depths, bins: _Bins, width, height, tiles_x):
+    data = splat_raster.RasterData()
+    data.means2d = _arr(means2d, wp.vec2)
+    data.conics = _arr(conics, wp.vec3)
+    data.opacities = _arr(opacities)
+    data.colors = _arr(colors, wp.vec3)
+    data.depths = _arr(depths)
+    data.gaussian_ids = _arr(bins.gaussian_ids)
+    data.ranges = _arr(bins.ranges)
+    data.width, data.height, data.tiles_x = width, height, tiles_x
+    return data
+
+
+class _RasterizeTiles(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx, means2d, conics, colors, opacities, depths, features, background, bins, cam, device):
+        h, w = cam.height, cam.width
+        data = _raster_data(means2d, conics, colors, opacities, depths, bins, w, h, cam.tiles_x)
+        rgb = torch.empty(h, w, 3, device=device)
+        depth = torch.empty(h, w, device=device)
+        t_final = torch.empty(h, w, device=device)
+        last = torch.empty(h, w, dtype=torch.int32, device=device)
+        threads = bins.n_tiles * splat_raster.TILE_PIXELS
+        bg = wp.vec3(*background.detach().cpu().tolist())
+        with _stream(device):
+            wp.launch(
+                splat_raster.rasterize_pixels,
+                dim=threads,
+                inputs=[data, bg],
+                outputs=[_arr(rgb, wp.vec3), _arr(depth), _arr(t_final), _arr(last)],
+                device=device,
+            )
+            feats = None
+            if features is not None:
+                feats = torch.empty(h, w, features.shape[1], device=device)
+                wp.launch(
+                    splat_raster.rasterize_features,
+                    dim=(threads, features.shape[1] // _CHUNK),
+                    inputs=[data, _arr(features), _arr(last)],
+                    outputs=[_arr(feats)],
+                    device=device,
+                )
+        ctx.save_for_backward(means2d, conics, colors, opacities, depths, features, background, t_final, last)
+        ctx.bins, ctx.cam, ctx.device = bins, cam, device
+        return rgb, depth, 1.0 - t_final, feats
+
+    @staticmethod
+    def backward(ctx, v_rgb, v_depth, v_alpha, v_feats):
+        means2d, conics, colors, opacities, depths, features, background, t_final, last = ctx.saved_tensors
+        bins, cam, device = ctx.bins, ctx.cam, ctx.device
+        h, w = cam.height, cam.width
+        v_rgb = torch.zeros(h, w, 3, device=device) if v_rgb is None else v_rgb.contiguous()
+        v_depth = torch.zeros(h, w, device=device) if v_depth is None else v_depth.contiguous()
+        v_alpha = torch.zeros(h, w, device=device) if v_alpha is None else v_alpha.contiguous()
+        n = means2d.shape[0]
+        g_means2d = torch.zeros(n, 2, device=device)
+        g_conics = torch.zeros(n, 3, device=device)
+        g_opacities = torch.zeros(n, device=device)
+        g_colors = torch.zeros(n, 3, device=device)
+        g_depths = torch.zeros(n, device=device)
+        grads = splat_backward.RasterGrads()
+        grads.v_means2d = _arr(g_means2d, wp.vec2)
+        grads.v_conics = _arr(g_conics, wp.vec3)
+        grads.v_opacities = _arr(g_opacities)
+        grads.v_colors = _arr(g_colors, wp.vec3)
+        grads.v_depths = _arr(g_depths)
+        data = _raster_data(means2d, conics, colors, opacities, depths, bins, w, h, cam.tiles_x)
+        threads = bins.n_tiles * splat_raster.TILE_PIXELS
+        bg = wp.vec3(*background.detach().cpu().tolist())
+        g_features = None
+        with _stream(device):
+            wp.launch(
+                splat_backward.rasterize_pixels_backward,
+                dim=threads,
+                inputs=[data, bg, _arr(t_final), _arr(last), _arr(v_rgb, wp.vec3), _arr(v_depth), _arr(v_alpha)],
+                outputs=[grads],
+                device=device,
+            )
+            if features is not None:
+                g_features = torch.zeros_like(features)
+                if v_feats is not None:
+                    wp.launch(
+                        splat_backward.rasterize_features_backward,
+                        dim=(threads, features.shape[1] // _CHUNK),
+                        inputs=[data, _arr(features), _arr(t_final), _arr(last), _arr(v_feats.contiguous())],
+                        outputs=[_arr(g_features), grads],
+                        device=device,
+                    )
+        g_background = (t_final[..., None] * v_rgb).sum(dim=(0, 1))
+        return g_means2d, g_conics, g_colors, g_opacities, g_depths, g_features, g_background, None, None, None
+
+
+def rasterize(
+    means,
+    quats,
+    scales,
+    opacities,
+    colors,
+    viewmat,
+    K,
+    width,
+    height,
+    *,
+    sh_degree=None,
+    features=None,
+    background=None,
+    near=0.01,
+    far=1e10,
+    device=None,
+) -> RenderOutput:
+    """Render one camera with the Warp tile rasterizer.
+
+    Args:
+        means: [N, 3] world positions (metres).
+        quats: [N, 4] rotations (w, x, y, z), any non-zero norm.
+        scales: [N, 3] standard deviations along the local axes (metres, positive; not logs).
+        opacities: [N] in [0, 1] (not logits).
+        colors: [N, 3] RGB, or SH coefficients [N, K, 3] (K = 1, 4, 9 or 16 or sh_degree given).
+        viewmat: [4, 4] world-to-camera (OpenCV: x right, y down, z forward).
+        K: [3, 3] pinhole intrinsics.
+        width, height: image size in pixels (any size; tiles at the border are partial).
+        sh_degree: SH degree 0..3 when colors is [N, K, 3] (default: sqrt(K) - 1).
+        features: [N, F] per-Gaussian features (any F >= 1), composited with the colour weights.
+        background: [3] colour behind the Gaussians (default black).
+        near, far: clip distances along the camera z axis (metres).
+        device: "cpu" / "cuda:0" (default: the device of `means`, else vista.device.default()).
+    Returns:
+        RenderOutput: rgb [H, W, 3], depth [H, W] (sum_i w_i z_i), alpha [H, W],
+        features [H, W, F] or None, means2d [N, 2], radii [N] int32. Differentiable w.r.t.
+        means, quats, scales, opacities, colors, features and background.
+    Raises:
+        ValueError naming the argument for wrong shapes, NaN / inf, invalid ranges.
+    """
+    inp = prepare_inputs(
+        means, quats, scales, opacities, colors, viewmat, K, width, height, sh_degree=sh_degree,
+        features=features, background=background, near=near, far=far, device=device,
+    )
+    return _render(inp)
+
+
+def _render(inp: SplatInputs) -> RenderOutput:
+    device = vista_device.resolve(inp.device)  # also initialises Warp
+    n = inp.means.shape[0]
+    h, w = inp.height, inp.width
+    n_feat = None if inp.features is None else inp.features.shape[1]
+    if n == 0:
+        rgb = inp.background.expand(h, w, 3) + torch.zeros(h, w, 3, device=device)
+        feats = None if n_feat is None else torch.zeros(h, w, n_feat, device=device)
+        return RenderOutput(
+            rgb, torch.zeros(h, w, device=device), torch.zeros(h, w, device=device), feats,
+            torch.zeros(0, 2, device=device), torch.zeros(0, dtype=torch.int32, device=device),
+        )
+    cam = _camera(inp)
+    means2d, conics, depths, radii, counts = _ProjectGaussians.apply(inp.means, inp.quats, inp.scales, cam, device)
+    if inp.sh_degree is None:
+        colors = inp.colors
+    else:
+        colors = _ShadeGaussians.apply(inp.means, inp.colors, _camera_position(inp), inp.sh_degree, device)
+    bins = _bin_tiles(means2d.detach(), radii, depths.detach(), counts, cam, device)
+    features = inp.features if n_feat else None  # F = 0 renders an empty [H, W, 0] image
+    if features is not None and n_feat % _CHUNK:
+        features = torch.nn.functional.pad(features, (0, _CHUNK - n_feat % _CHUNK))
+    rgb, depth, alpha, feats = _RasterizeTiles.apply(
+        means2d, conics, colors, inp.opacities, depths, features, inp.background, bins, cam, device
+    )
+    if n_feat == 0:
+        feats = torch.zeros(h, w, 0, device=device)
+    elif feats is not None and feats.shape[-1] != n_feat:
+        feats = feats[..., :n_feat]
+    return RenderOutput(rgb, depth, alpha, feats, means2d, radii)
+
+
+def fisher_diagonal(
+    means,
+    quats,
+    scales,
+    opacities,
+    colors,
+    viewmat,
+    K,
+    width,
+    height,
+    *,
+    sh_degree=None,
+    features=None,
+    background=None,
+    near=0.01,
+    far=1e10,
+    wrt="inputs",
+    device=None,
+) -> dict[str, torch.Tensor]:
+    """FisherRF diagonal of one camera: H_j = sum_p (d sum_c rgb[p, c] / d theta_j)^2.
+
+    Same arguments as `rasterize` (features are accepted and ignored: the Fisher information is
+    that of the colour image), plus:
+        wrt: "inputs" -> derivatives w.r.t. the arguments as given (scales, opacities);
+            "training" -> w.r.t. log-scales and opacity logits, the usual training
+            parameters (FisherRF's choice): H_log_s = s^2 H_s and H_logit = (o (1 - o))^2 H_o,
+            exact for a diagonal since each is a per-element chain-rule factor.
+    Returns:
+        dict of tensors on the device: means [N, 3], quats [N, 4] (w.r.t. the raw, unnormalised
+        quaternion), scales [N, 3], opacities [N], and colors [N, 3] for RGB input or sh [N, K, 3]
+        for SH input. Not differentiable (computed under no_grad).
+    """
+    if wrt not in ("inputs", "training"):
+        raise ValueError(f"wrt: expected 'inputs' or 'training', got {wrt!r}")
+    inp = prepare_inputs(
+        means, quats, scales, opacities, colors, viewmat, K, width, height, sh_degree=sh_degree,
+        features=None, background=background, near=near, far=far, device=device,
+    )
+    device = vista_device.resolve(inp.device)
+    with torch.no_grad():
+        return _fisher(inp, device, wrt)
+
+
+def _fisher(inp: SplatInputs, device: str, wrt: str) -> dict[str, torch.Tensor]:
+    n = inp.means.shape[0]
+    means, quats, scales = inp.means.detach(), inp.quats.detach(), inp.scales.detach()
+    opacities, colors = inp.opacities.detach(), inp.colors.detach()
+    out = {
+        "means": torch.zeros(n, 3, device=device),
+        "quats": torch.zeros(n, 4, device=device),
+        "scales": torch.zeros(n, 3, device=device),
+        "opacities": torch.zeros(n, device=device),
+    }
+    color_key = "colors" if inp.sh_degree is None else "sh"
+    out[color_key] = torch.zeros_like(colors)
+    if n == 0:
+        return out
+    cam = _camera(inp)
+    means2d, conics, depths, radii, counts = _ProjectGaussians.apply(means, quats, scales, cam, device)
+    campos = _camera_position(inp)
+    if inp.sh_degree is None:
+        view_colors, degree, sh = colors, -1, colors[:, None, :]
+    else:
+        degree, sh = inp.sh_degree, colors
+        view_colors = _ShadeGaussians.apply(means, sh, campos, degree, device)
+    bins = _bin_tiles(means2d, radii, depths, counts, cam, device)
+    h, w = inp.height, inp.width
+    data = _raster_data(means2d, conics, view_colors, opacities, depths, bins, w, h, cam.tiles_x)
+    threads = bins.n_tiles * splat_raster.TILE_PIXELS
+    bg = wp.vec3(*inp.background.detach().cpu().tolist())
+    rgb = torch.empty(h, w, 3, device=device)
+    depth = torch.empty(h, w, device=device)
+    t_final = torch.empty(h, w, device=device)
+    last = torch.empty(h, w, dtype=torch.int32, device=device)
+    jac = splat_fisher.FisherJacobians()
+    jac.mean = wp.zeros(n, dtype=splat_fisher.Mat83, device=device)
+    jac.quat = wp.zeros(n, dtype=splat_fisher.Mat34, device=device)
+    jac.scale = wp.zeros(n, dtype=wp.mat33, device=device)
+    sums = splat_fisher.FisherSums()
+    sums.means = _arr(out["means"], wp.vec3)
+    sums.quats = _arr(out["quats"], wp.vec4)
+    sums.scales = _arr(out["scales"], wp.vec3)
+    sums.opacities = _arr(out["opacities"])
+    color_sums = out["colors"] if color_key == "colors" else torch.zeros(n, 3, device=device)
+    sums.colors = _arr(color_sums, wp.vec3)
+    with _stream(device):
+        wp.launch(
+            splat_raster.rasterize_pixels,
+            dim=threads,
+            inputs=[data, bg],
+            outputs=[_arr(rgb, wp.vec3), _arr(depth), _arr(t_final), _arr(last)],
+            device=device,
+        )
+        wp.launch(
+            splat_fisher.compute_fisher_jacobians,
+            dim=n,
+            inputs=[
+                _arr(means, wp.vec3), _arr(quats, wp.vec4), _arr(scales, wp.vec3), cam, _arr(conics, wp.vec3),
+                _arr(radii), _arr(sh, wp.vec3), campos, degree,
+            ],
+            outputs=[jac],
+            device=device,
+        )
+        wp.launch(
+            splat_fisher.accumulate_fisher,
+            dim=threads,
+            inputs=[data, bg, _arr(t_final), _arr(last), jac],
+            outputs=[sums],
+            device=device,
+        )
+        if color_key == "sh":
+            wp.launch(
+                splat_fisher.expand_fisher_sh,
+                dim=n,
+                inputs=[_arr(means, wp.vec3), _arr(sh, wp.vec3), campos, degree, _arr(color_sums, wp.vec3)],
+                outputs=[_arr(out["sh"], wp.vec3)],
+                device=device,
+            )
+    if wrt == "training":
+        out["scales"] = out["scales"] * scales * scales
+        out["opacities"] = out["opacities"] * (opacities * (1.0 - opacities)) ** 2
+    return out
