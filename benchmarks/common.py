@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import os
 import pathlib
 import platform
 import statistics
@@ -18,7 +19,8 @@ from collections.abc import Callable
 import torch
 import warp as wp
 
-RESULTS = pathlib.Path(__file__).resolve().parent / "RESULTS.md"
+# VISTA_BENCH_RESULTS redirects the record (e.g. on a remote GPU machine whose files come back later).
+RESULTS = pathlib.Path(os.environ.get("VISTA_BENCH_RESULTS", pathlib.Path(__file__).resolve().parent / "RESULTS.md"))
 
 
 def parser(description: str) -> argparse.ArgumentParser:

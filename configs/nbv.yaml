@@ -4,7 +4,8 @@
 # LPIPS on fixed test views every `eval_every` iterations. The defaults below are sized for a
 # 2-core CPU (all five methods in < 10 minutes); `+preset=paper` is the paper-sized protocol.
 defaults:
-  - dataset: sim
+  - dataset: sim        # sim: generated in-process from the `scene` group; blender / nerfstudio: a folder
+  - scene: default       # simulated scene (configs/scene), used by dataset=sim
   - method: all
   - splat: default        # training hyper-parameters (configs/splat/default.yaml); overridden below
   - override hydra/launcher: joblib   # parallel local sweeps (-m)
@@ -12,12 +13,13 @@ defaults:
 
 seed: 0
 device: null            # null: vista.device.default() (cuda:0 when Warp sees a GPU)
-path: null              # dataset folder for dataset=blender / dataset=nerfstudio
-scene: null             # simulated scene name for dataset=sim (null: the dataset config's)
+path: null              # dataset folder for dataset=blender / nerfstudio (null: the dataset config's)
+dataset_kind: null      # null: the dataset group's choice; sim | blender | nerfstudio for custom configs
 force: false            # rerun trials whose results.json is already complete
 
 data:
-  downscale: 16         # blender / nerfstudio: integer image downscale (lego 800 -> 50 px)
+  downscale: 16         # blender / nerfstudio: image downscale (lego 800 -> 50 px); null: the dataset's
+  scene_seed: 0         # sim: scene generation, candidate and test poses
   max_pool: null        # keep at most this many pool views (evenly spaced); null: all
   max_test: 4           # fixed test views (evenly spaced over the test split)
   width: 64             # sim: image size of the simulated captures
@@ -30,10 +32,10 @@ data:
 protocol:
   initial_views: 3
   initial: random       # random (seeded) | spread (farthest-point over the pool) | first
-  iterations: 120       # T: training iterations before the first selection and after each
+  iterations: 100       # T: training iterations before the first selection and after each
   rounds: 2             # R: selection rounds
   views_per_round: 2    # k
-  eval_every: 60        # E: evaluate every E iterations (and at the end of every phase)
+  eval_every: 50        # E: evaluate every E iterations (and at the end of every phase)
   share_initial: true   # methods of one process share the (identical) initial training phase
 
 splat:
@@ -69,9 +71,9 @@ log:
 
 hydra:
   run:
-    dir: outputs/nbv/${vista_tag:${dataset.name},${scene},${path}}/${method.name}/seed${seed}
+    dir: outputs/nbv/${vista_tag:${hydra:runtime.choices.dataset},${scene.name},${path},${dataset.path},${data.scene_seed}}/${method.name}/seed${seed}
   sweep:
     dir: outputs/nbv/sweep
-    subdir: ${vista_tag:${dataset.name},${scene},${path}}/${method.name}/seed${seed}
+    subdir: ${vista_tag:${hydra:runtime.choices.dataset},${scene.name},${path},${dataset.path},${data.scene_seed}}/${method.name}/seed${seed}
   job:
     chdir: false

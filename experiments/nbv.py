@@ -61,13 +61,12 @@ SCHEMA = "vista.nbv/1"
 # ------------------------------------------------------------------------------------ config
 
 
-def _tag(dataset, scene=None, path=None) -> str:
-    """Directory tag of a trial: the sim scene name or the data folder's name."""
-    if path not in (None, "None", "null", ""):
-        return f"{dataset}_{pathlib.Path(str(path)).name}"
-    if scene not in (None, "None", "null", ""):
-        return f"{dataset}_{scene}"
-    return str(dataset)
+def _tag(kind, scene=None, path=None, dataset_path=None, scene_seed=0) -> str:
+    """Directory tag of a trial: sim_<scene>_<scene seed> or <kind>_<data folder name>."""
+    if str(kind) == "sim":
+        return f"sim_{scene}_{scene_seed}"
+    folder = path if path not in (None, "None", "null", "") else dataset_path
+    return f"{kind}_{pathlib.Path(str(folder)).name}" if folder not in (None, "None", "null", "") else str(kind)
 
 
 if not OmegaConf.has_resolver("vista_tag"):
@@ -81,7 +80,27 @@ def config_dir() -> pathlib.Path:
 def protocol_key(cfg: DictConfig) -> dict:
     """The parts of the config that determine the numbers (compared when resuming)."""
     keys = ("seed", "path", "scene", "data", "protocol", "splat", "scorers", "dataset", "lpips")
-    return json.loads(json.dumps({k: OmegaConf.to_container(cfg[k], resolve=True) if OmegaConf.is_config(cfg[k]) else cfg[k] for k in keys if k in cfg}))
+    out = {k: OmegaConf.to_container(cfg[k], resolve=True) if OmegaConf.is_config(cfg[k]) else cfg[k] for k in keys if k in cfg}
+    out["dataset_kind"] = dataset_kind(cfg)
+    return json.loads(json.dumps(out))
+
+
+def dataset_kind(cfg: DictConfig) -> str:
+    """"sim", "blender" or "nerfstudio": the `dataset` group's choice (or `dataset_kind` when set)."""
+    kind = cfg.get("dataset_kind")
+    if kind in (None, ""):
+        choices = None
+        if "hydra" in cfg:
+            choices = cfg.hydra.runtime.choices
+        else:
+            from hydra.core.hydra_config import HydraConfig
+
+            if HydraConfig.initialized():
+                choices = HydraConfig.get().runtime.choices
+        kind = None if choices is None else choices.get("dataset")
+    if kind not in DATASETS:
+        raise ValueError(f"dataset: unknown dataset {kind!r}; expected one of {list(DATASETS)} (or set dataset_kind)")
+    return str(kind)
 
 
 def method_names(cfg: DictConfig) -> list[str]:
@@ -95,21 +114,19 @@ def method_names(cfg: DictConfig) -> list[str]:
 def validate(cfg: DictConfig) -> None:
     """Raise ValueError / FileNotFoundError for a config that cannot run (before any work)."""
     method_names(cfg)
-    name = cfg.dataset.get("name")
-    if name not in DATASETS:
-        raise ValueError(f"dataset: unknown dataset {name!r}; expected one of {list(DATASETS)}")
+    kind = dataset_kind(cfg)
     p = cfg.protocol
     for key in ("initial_views", "iterations", "rounds", "views_per_round", "eval_every"):
         value = p[key]
         minimum = 0 if key == "rounds" else 1
-        if not isinstance(value, int) or value < minimum:
+        if not isinstance(value, int) or isinstance(value, bool) or value < minimum:
             raise ValueError(f"protocol.{key}: expected an integer >= {minimum}, got {value!r}")
     if p.initial not in ("random", "spread", "first"):
         raise ValueError(f"protocol.initial: expected 'random', 'spread' or 'first', got {p.initial!r}")
-    if name != "sim":
+    if kind != "sim":
         path = dataset_path(cfg)
         if path is None:
-            raise ValueError(f"path: dataset={name} needs path=<folder> (e.g. ../shared/data/{'lego' if name == 'blender' else 'fox'})")
+            raise ValueError(f"path: dataset={kind} needs path=<folder> (e.g. ../shared/data/{'lego' if kind == 'blender' else 'fox'})")
         if not pathlib.Path(path).exists():
             raise FileNotFoundError(f"path: data folder {str(path)!r} does not exist")
 
@@ -140,37 +157,44 @@ def _evenly(items: list, count) -> list:
 
 def load_views(cfg: DictConfig, device: str) -> Views:
     """Pool and test frames for the configured dataset (see the module docstring)."""
-    name = cfg.dataset.name
-    d = cfg.data
-    if name == "sim":
+    kind = dataset_kind(cfg)
+    if kind == "sim":
         return _sim_views(cfg, device)
     from vista.data.datasets import load_dataset
 
+    d = cfg.data
     path = dataset_path(cfg)
-    background = tuple(cfg.dataset.get("background", (1.0, 1.0, 1.0)))
-    pool = load_dataset(path, split="train", downscale=int(d.downscale), background=background)
-    test = load_dataset(path, split="test", downscale=int(d.downscale), background=background)
-    if not cfg.data.get("use_depth_real", False):
-        # RGB-only protocol: the splat is initialised without depth (random points).
-        pool = [dataclasses.replace(f, depth=None) for f in pool]
-    return Views(_tag(name, None, path), _evenly(pool, d.max_pool), _evenly(test, d.max_test))
+    downscale = int(d.downscale if d.downscale is not None else cfg.dataset.get("downscale", 1))
+    background = tuple(cfg.dataset.get("background") or (1.0, 1.0, 1.0))
+    pool = load_dataset(path, split="train", downscale=downscale, background=background)
+    test = load_dataset(path, split="test", downscale=downscale, background=background)
+    # RGB-only protocol: whatever depth a folder carries, the splat initialises without it.
+    pool = [dataclasses.replace(f, depth=None) for f in pool]
+    test = [dataclasses.replace(f, depth=None) for f in test]
+    return Views(_tag(kind, None, path), _evenly(pool, d.max_pool), _evenly(test, d.max_test))
 
 
 def _sim_views(cfg: DictConfig, device: str) -> Views:
-    from vista import sim
+    from vista.sim.capture import candidate_poses, render_frames, test_poses
+    from vista.sim.render import intrinsics_from_fov
+    from vista.sim.scene import make_scene
 
     d = cfg.data
-    scene_name = cfg.get("scene") or cfg.dataset.get("scene")
-    scene = sim.make_scene(scene_name, seed=int(cfg.dataset.get("scene_seed", 0)))
-    K = sim.intrinsics_from_fov(float(d.fov_deg), int(d.width), int(d.height))
-    pool_c2w = sim.candidate_poses(scene, int(d.pool_size), seed=int(cfg.dataset.get("scene_seed", 0)))
-    test_c2w = sim.test_poses(scene, int(d.test_size), seed=int(cfg.dataset.get("scene_seed", 0)) + 1)
-    pool = sim.render_frames(scene, K, pool_c2w, int(d.width), int(d.height), device=device)
-    test = sim.render_frames(scene, K, test_c2w, int(d.width), int(d.height), device=device)
+    scene_name = str(cfg.scene.name)
+    layout = OmegaConf.to_container(cfg.scene.get("layout") or {}, resolve=True)
+    scene_seed = int(d.scene_seed)
+    scene = make_scene(scene_name, seed=scene_seed, **layout)
+    K = intrinsics_from_fov(float(d.fov_deg), int(d.width), int(d.height))
+    # The pool and the test set belong to the scene (scene_seed), not to the trial's seed: every
+    # seed of a sweep draws its initial views from the same pool and is scored on the same views.
+    pool_c2w = candidate_poses(scene, int(d.pool_size), seed=scene_seed)
+    test_c2w = test_poses(scene, int(d.test_size), seed=scene_seed)
+    pool = render_frames(scene, K, pool_c2w, int(d.width), int(d.height), device=device, prefix="pool")
+    test = render_frames(scene, K, test_c2w, int(d.width), int(d.height), device=device, prefix="test")
     if not d.use_depth:
         pool = [dataclasses.replace(f, depth=None) for f in pool]
     test = [dataclasses.replace(f, depth=None) for f in test]
-    return Views(f"sim_{scene_name}", list(pool), _evenly(list(test), d.max_test))
+    return Views(f"sim_{scene_name}_{scene_seed}", list(pool), _evenly(list(test), d.max_test))
 
 
 def initial_indices(cfg: DictConfig, pool: list, seed: int) -> list[int]:
@@ -418,11 +442,17 @@ class Logger:
         self.recorder.log_camera(entity, frame.K, frame.c2w, frame.width, frame.height, rgb=rgb)
 
     def gray(self, entity: str, K, c2w, width: int, height: int, image: torch.Tensor, step: int) -> None:
+        """A [rows, cols] image in [0, 1] at camera c2w; K is for the full image and is scaled
+        when the image was rendered with a pixel stride."""
         if self.recorder is None:
             return
         self.recorder.set_time(step=step)
-        rgb = image.detach().float().clamp(0, 1)[..., None].expand(height, width, 3).cpu()
-        self.recorder.log_camera(entity, K, c2w, width, height, rgb=rgb)
+        rows, cols = image.shape
+        K = K.clone().float()
+        K[0] *= cols / width
+        K[1] *= rows / height
+        rgb = image.detach().float().clamp(0, 1)[..., None].expand(rows, cols, 3).cpu()
+        self.recorder.log_camera(entity, K, c2w, cols, rows, rgb=rgb)
 
     def scalar(self, entity: str, value: float, step: int) -> None:
         if self.recorder is not None and value is not None and math.isfinite(value):
@@ -441,14 +471,14 @@ def _scoring_state(trainer, frames: list, pool_batch):
 
 
 def _images(scorer, state, candidates):
-    """Gain / uncertainty images [B, H, W] of a scorer that defines them, else None."""
+    """Gain / uncertainty images [B, rows, cols] of a scorer that defines them, else None."""
+    if hasattr(scorer, "voxel_map"):  # VISTA: the VoxelMap's gain image, the quantity G_I averages
+        render = scorer.voxel_map(state).render(
+            candidates.K, candidates.c2w, candidates.width, candidates.height, far=scorer.far, pixel_stride=scorer.pixel_stride
+        )
+        return render.gain
     fn = getattr(scorer, "images", None)
-    if fn is None:
-        return None
-    try:
-        return fn(state, candidates)
-    except NotImplementedError:
-        return None
+    return None if fn is None else fn(state, candidates)
 
 
 class Trial:
@@ -533,7 +563,7 @@ class Trial:
             if images is not None:
                 for b in range(len(shown)):
                     frame = self.views.pool[remaining[b]]
-                    self.logger.gray(f"world/nbv/{self.method}/gain_{b}", frame.K, frame.c2w, frame.width, frame.height, images[b], step)
+                    self.logger.gray(f"world/nbv/{self.method}/gain_{b}", frame.K, frame.c2w, frame.width, frame.height, images[b].cpu(), step)
         for i in chosen:
             self.trainer.add_view(self.views.pool[i])
         self.train_ids += chosen
@@ -554,7 +584,11 @@ class Trial:
 def _trainer(cfg, frames, device, seed):
     from vista.splat.trainer import Trainer
 
-    return Trainer(None, frames, OmegaConf.to_container(cfg.splat.train, resolve=True), device=device, seed=seed)
+    config = OmegaConf.to_container(cfg.splat.train, resolve=True)
+    if dataset_kind(cfg) != "sim" and cfg.dataset.get("background") is not None:
+        # Transparent pixels were composited on the dataset's background: train and render on it.
+        config["background"] = list(cfg.dataset.background)
+    return Trainer(None, frames, config, device=device, seed=seed)
 
 
 def _snapshot(trainer):
@@ -585,7 +619,8 @@ def run(cfg: DictConfig, out_dir: str | os.PathLike) -> dict:
             print(results_table(previous))
             return previous
 
-    (out / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
+    plain = OmegaConf.masked_copy(cfg, [k for k in cfg if k != "hydra"])
+    (out / "config.yaml").write_text(OmegaConf.to_yaml(plain, resolve=True))
     views = load_views(cfg, device)
     evaluator = Evaluator(cfg, views.test, device)
     initial = initial_indices(cfg, views.pool, seed)

@@ -34,15 +34,9 @@ class FisherJacobians:
     scale: wp.array(dtype=wp.mat33)
 
 
-@wp.struct
-class FisherSums:
-    """Squared per-pixel gradients summed over pixels (atomic targets, zero-initialised)."""
-
-    means: wp.array(dtype=wp.vec3)
-    quats: wp.array(dtype=wp.vec4)
-    scales: wp.array(dtype=wp.vec3)
-    opacities: wp.array(dtype=float)
-    colors: wp.array(dtype=wp.vec3)
+# Squared per-pixel gradients of one Gaussian, packed: means 3, quats 4, scales 3, opacity 1,
+# colour 3 (the colour entries hold sum_p v_colour^2, expanded to SH by expand_fisher_sh).
+FisherGrad = wp.types.vector(length=14, dtype=wp.float32)
 
 
 @wp.kernel
@@ -104,62 +98,80 @@ def compute_fisher_jacobians(
     jac.scale[i] = js
 
 
+@wp.func
+def pixel_fisher(
+    data: RasterData, jac: FisherJacobians, g: int, px: float, py: float, trans: float, s_rgb: wp.vec3
+):
+    """Squared parameter gradients of sum_c rgb at one pixel for Gaussian g, back to front.
+
+    Returns (packed squares, transmittance before g, updated S_rgb).
+    """
+    alpha, vis, dx, dy, used = gaussian_alpha(data, g, px, py)
+    out = FisherGrad()
+    if used:
+        ra = 1.0 / (1.0 - alpha)
+        trans = trans * ra
+        w = alpha * trans
+        c = data.colors[g]
+        v_alpha = wp.dot(wp.vec3(1.0), c * trans - s_rgb * ra)
+        v_mean2d, v_conic, v_o = alpha_vjp(data, g, vis, dx, dy, v_alpha)
+        jm = jac.mean[g]
+        jq = jac.quat[g]
+        js = jac.scale[g]
+        for j in range(3):
+            g_mean = (
+                v_mean2d[0] * jm[0, j] + v_mean2d[1] * jm[1, j]
+                + v_conic[0] * jm[2, j] + v_conic[1] * jm[3, j] + v_conic[2] * jm[4, j]
+                + w * (jm[5, j] + jm[6, j] + jm[7, j])
+            )
+            g_scale = v_conic[0] * js[0, j] + v_conic[1] * js[1, j] + v_conic[2] * js[2, j]
+            out[j] = g_mean * g_mean
+            out[7 + j] = g_scale * g_scale
+            out[11 + j] = w * w
+        for j in range(4):
+            g_quat = v_conic[0] * jq[0, j] + v_conic[1] * jq[1, j] + v_conic[2] * jq[2, j]
+            out[3 + j] = g_quat * g_quat
+        out[10] = v_o * v_o
+        s_rgb = s_rgb + w * c
+    return out, trans, s_rgb
+
+
 @wp.kernel
 def accumulate_fisher(
     data: RasterData,
-    background: wp.vec3,
     t_final: wp.array2d(dtype=float),
     last: wp.array2d(dtype=wp.int32),
     jac: FisherJacobians,
-    sums: FisherSums,
+    sums: wp.array(dtype=FisherGrad),
 ):
     """Add each pixel's squared parameter gradients of sum_c rgb[p, c].
 
-    Launch dim: tiles * 256. Inputs: data, background, t_final / last [H, W] from
-    rasterize_pixels, jac from compute_fisher_jacobians. Outputs: sums (arrays [N], atomic;
-    sums.colors holds sum_p v_colour^2 per channel, expanded to SH by expand_fisher_sh).
+    Launch dim: tiles * 256 with block_dim = kernels.splat_backward.REDUCE_LANES (any block size
+    that divides 256 is correct: the squares of a block's pixels are summed with wp.tile_sum
+    before one atomic add, as in rasterize_pixels_backward_reduced). Inputs: data, t_final /
+    last [H, W] from rasterize_pixels, jac from compute_fisher_jacobians. Output: sums [N]
+    FisherGrad (accumulated, zero-initialised by the caller).
     """
     tile, row, col = thread_pixel(data, wp.tid())
-    if row >= data.height or col >= data.width:
-        return
+    inside = row < data.height and col < data.width
     px = float(col) + 0.5
     py = float(row) + 0.5
     start = data.ranges[tile, 0]
-    stop = last[row, col]
-    trans = t_final[row, col]
-    s_rgb = trans * background
-    ones = wp.vec3(1.0)
-    for k in range(stop - 1, start - 1, -1):
+    stop = start
+    trans = float(1.0)
+    if inside:
+        stop = last[row, col]
+        trans = t_final[row, col]
+    s_rgb = trans * data.background[0]
+    block_stop = wp.tile_max(wp.tile(stop))[0]
+    for k in range(block_stop - 1, start - 1, -1):
         g = data.gaussian_ids[k]
-        alpha, vis, dx, dy, used = gaussian_alpha(data, g, px, py)
-        if used:
-            ra = 1.0 / (1.0 - alpha)
-            trans = trans * ra
-            w = alpha * trans
-            c = data.colors[g]
-            v_alpha = wp.dot(ones, c * trans - s_rgb * ra)
-            v_mean2d, v_conic, v_o = alpha_vjp(data, g, vis, dx, dy, v_alpha)
-            jm = jac.mean[g]
-            jq = jac.quat[g]
-            js = jac.scale[g]
-            g_mean = wp.vec3(0.0)
-            g_quat = wp.vec4(0.0)
-            g_scale = wp.vec3(0.0)
-            for j in range(3):
-                g_mean[j] = (
-                    v_mean2d[0] * jm[0, j] + v_mean2d[1] * jm[1, j]
-                    + v_conic[0] * jm[2, j] + v_conic[1] * jm[3, j] + v_conic[2] * jm[4, j]
-                    + w * (jm[5, j] + jm[6, j] + jm[7, j])
-                )
-                g_scale[j] = v_conic[0] * js[0, j] + v_conic[1] * js[1, j] + v_conic[2] * js[2, j]
-            for j in range(4):
-                g_quat[j] = v_conic[0] * jq[0, j] + v_conic[1] * jq[1, j] + v_conic[2] * jq[2, j]
-            wp.atomic_add(sums.means, g, wp.cw_mul(g_mean, g_mean))
-            wp.atomic_add(sums.quats, g, wp.cw_mul(g_quat, g_quat))
-            wp.atomic_add(sums.scales, g, wp.cw_mul(g_scale, g_scale))
-            wp.atomic_add(sums.opacities, g, v_o * v_o)
-            wp.atomic_add(sums.colors, g, wp.vec3(w * w))
-            s_rgb += w * c
+        squares = FisherGrad()
+        if k < stop:
+            squares, trans, s_rgb = pixel_fisher(data, jac, g, px, py, trans, s_rgb)
+        total = wp.tile_sum(wp.tile(squares, preserve_type=True))
+        if wp.length_sq(total[0]) > 0.0:
+            wp.tile_atomic_add(sums, total, offset=(g,))
 
 
 @wp.kernel

@@ -130,7 +130,8 @@ def project_gaussians(
     my = cam.fy * (t[1] / t[2]) + cam.cy
     if radius <= 0.0:
         return
-    if mx + radius <= 0.0 or mx - radius >= float(cam.width) or my + radius <= 0.0 or my - radius >= float(cam.height):
+    off_x = mx + radius <= 0.0 or mx - radius >= float(cam.width)
+    if off_x or my + radius <= 0.0 or my - radius >= float(cam.height):
         return
     x0, x1, y0, y1 = tile_rect(cam, mx, my, radius)
     means2d[i] = wp.vec2(mx, my)
@@ -256,7 +257,9 @@ def project_gaussians_backward(
     i = wp.tid()
     if radii[i] <= 0:
         return
-    v_mean, v_quat, v_scale = project_vjp(cam, means[i], quats[i], scales[i], conics[i], v_means2d[i], v_conics[i], v_depths[i])
+    v_mean, v_quat, v_scale = project_vjp(
+        cam, means[i], quats[i], scales[i], conics[i], v_means2d[i], v_conics[i], v_depths[i]
+    )
     v_means[i] = v_means[i] + v_mean
     v_quats[i] = v_quat
     v_scales[i] = v_scale

@@ -36,6 +36,7 @@ class RasterData:
     depths: wp.array(dtype=float)
     gaussian_ids: wp.array(dtype=wp.int32)
     ranges: wp.array2d(dtype=wp.int32)
+    background: wp.array(dtype=wp.vec3)  # [1]: kept on the device, so no host read of it
     width: int
     height: int
     tiles_x: int
@@ -73,7 +74,6 @@ def gaussian_alpha(data: RasterData, g: int, px: float, py: float):
 @wp.kernel
 def rasterize_pixels(
     data: RasterData,
-    background: wp.vec3,
     rgb: wp.array2d(dtype=wp.vec3),
     depth: wp.array2d(dtype=float),
     t_final: wp.array2d(dtype=float),
@@ -81,7 +81,7 @@ def rasterize_pixels(
 ):
     """Composite colour, depth and transmittance of every pixel.
 
-    Launch dim: tiles * 256. Inputs: data, background. Outputs [H, W]: rgb vec3 (with
+    Launch dim: tiles * 256. Inputs: data. Outputs [H, W]: rgb vec3 (with
     background), depth (sum w z), t_final (final transmittance), last int32 (one past the
     sorted index of the last composited Gaussian; the tile start when none).
     """
@@ -108,7 +108,7 @@ def rasterize_pixels(
             d += w * data.depths[g]
             trans = next_t
             stop = k + 1
-    rgb[row, col] = c + trans * background
+    rgb[row, col] = c + trans * data.background[0]
     depth[row, col] = d
     t_final[row, col] = trans
     last[row, col] = stop
@@ -117,14 +117,15 @@ def rasterize_pixels(
 @wp.kernel
 def rasterize_features(
     data: RasterData,
-    features: wp.array2d(dtype=float),
+    features: wp.array2d(dtype=FeatureChunk),
     last: wp.array2d(dtype=wp.int32),
-    out: wp.array3d(dtype=float),
+    out: wp.array3d(dtype=FeatureChunk),
 ):
     """Composite FEATURE_CHUNK feature channels per thread over the pixel's composited list.
 
-    Launch dim: (tiles * 256, F / FEATURE_CHUNK). Inputs: data, features [N, F] (F a multiple
-    of FEATURE_CHUNK), last [H, W] from rasterize_pixels. Output: out [H, W, F].
+    Launch dim: (tiles * 256, C) with C = F / FEATURE_CHUNK. Inputs: data, features [N, C]
+    FeatureChunk (the [N, F] float tensor viewed in chunks), last [H, W] from
+    rasterize_pixels. Output: out [H, W, C] FeatureChunk (the [H, W, F] image).
     """
     tid, chunk = wp.tid()
     tile, row, col = thread_pixel(data, tid)
@@ -132,7 +133,6 @@ def rasterize_features(
         return
     px = float(col) + 0.5
     py = float(row) + 0.5
-    c0 = chunk * FEATURE_CHUNK
     start = data.ranges[tile, 0]
     stop = last[row, col]
     trans = float(1.0)
@@ -141,9 +141,6 @@ def rasterize_features(
         g = data.gaussian_ids[k]
         alpha, vis, dx, dy, used = gaussian_alpha(data, g, px, py)
         if used:
-            w = alpha * trans
-            for c in range(wp.static(FEATURE_CHUNK)):
-                acc[c] = acc[c] + w * features[g, c0 + c]
+            acc += (alpha * trans) * features[g, chunk]
             trans = trans * (1.0 - alpha)
-    for c in range(wp.static(FEATURE_CHUNK)):
-        out[row, col, c0 + c] = acc[c]
+    out[row, col, chunk] = acc

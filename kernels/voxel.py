@@ -18,7 +18,7 @@ when its entry distance is < far; the ray stops when it leaves the index range.
 View directions are quantised onto a cube map: each of the 6 faces of the direction cube is cut
 into n x n cells that are uniform in angle (equi-angular cube map, u -> atan(u) * 4 / pi), giving
 K = 6 n^2 bins. A voxel stores one bit per bin (int32 words, atomic OR: order independent and
-race free); the stored direction of a bin is its centre. See vista/map/voxel_map.py for the error
+race free); the stored direction of a bin is its centre. See vista/map/directions.py for the error
 bound this implies.
 """
 
@@ -76,14 +76,35 @@ class CameraRays:
 
 @wp.struct
 class Traversal:
-    """State of one Amanatides-Woo walk: current voxel, its entry distance, next face crossings."""
+    """State of one Amanatides-Woo walk, kept in scalars so it stays in registers on a GPU.
 
-    ijk: wp.vec3i
-    step: wp.vec3i
+    (i, j, k) / lin: current voxel and its linear index; s*: step per axis (-1, 0, 1);
+    t: entry distance of the current voxel; t*: distance of the next face crossing per axis,
+    recomputed after each step as (b* + (index + o*) * voxel_size) * a* with b* = lower - origin,
+    a* = 1 / direction, o* = 1 for a positive step (no accumulated drift; a ray through a corner
+    gets bit-identical crossing distances on the axes it crosses there).
+    """
+
+    i: int
+    j: int
+    k: int
+    lin: int
+    sx: int
+    sy: int
+    sz: int
     t: float
-    t_next: wp.vec3
-    inv_dir: wp.vec3
-    origin: wp.vec3
+    tx: float
+    ty: float
+    tz: float
+    ax: float
+    ay: float
+    az: float
+    bx: float
+    by: float
+    bz: float
+    ox: int
+    oy: int
+    oz: int
     valid: int
 
 
@@ -93,62 +114,83 @@ class Hit:
 
     kind: int
     slot: int
-    linear: int
     t: float
 
 
 @wp.func
-def linear_index(grid: VoxelGrid, ijk: wp.vec3i) -> int:
-    return (ijk[0] * grid.dims[1] + ijk[1]) * grid.dims[2] + ijk[2]
+def _slab(lo: float, hi: float, o: float, d: float):
+    """Entry and exit distances of the line o + t d with the slab [lo, hi) on one axis."""
+    if d > 0.0:
+        return (lo - o) / d, (hi - o) / d
+    if d < 0.0:
+        return (hi - o) / d, (lo - o) / d
+    if o >= lo and o < hi:
+        return -_BIG, _BIG
+    return _BIG, -_BIG
 
 
 @wp.func
-def _face_crossing(grid: VoxelGrid, tr: Traversal, axis: int) -> float:
-    """Distance along the ray to the face through which it leaves the current voxel on `axis`."""
-    if tr.step[axis] == 0:
-        return _BIG
-    face = tr.ijk[axis]
-    if tr.step[axis] > 0:
-        face = face + 1
-    return (grid.lower[axis] + float(face) * grid.voxel_size - tr.origin[axis]) * tr.inv_dir[axis]
+def _axis_start(lo: float, size: float, n: int, o: float, d: float, t0: float):
+    """Start index, step, 1 / d and the face offset of one axis."""
+    c = wp.clamp(int(wp.floor((o + t0 * d - lo) / size)), 0, n - 1)
+    if d > 0.0:
+        return c, 1, 1.0 / d, 1
+    if d < 0.0:
+        return c, -1, 1.0 / d, 0
+    return c, 0, 0.0, 0
+
+
+@wp.func
+def _crossing(base: float, index: int, offset: int, size: float, inv: float) -> float:
+    return (base + float(index + offset) * size) * inv
 
 
 @wp.func
 def traversal_begin(grid: VoxelGrid, origin: wp.vec3, direction: wp.vec3, far: float) -> Traversal:
     """Clip the ray to the grid box; `valid` is 0 when it misses the box or enters beyond `far`."""
+    size = grid.voxel_size
+    nx = grid.dims[0]
+    ny = grid.dims[1]
+    nz = grid.dims[2]
+    lo = grid.lower
+    x0, x1 = _slab(lo[0], lo[0] + float(nx) * size, origin[0], direction[0])
+    y0, y1 = _slab(lo[1], lo[1] + float(ny) * size, origin[1], direction[1])
+    z0, z1 = _slab(lo[2], lo[2] + float(nz) * size, origin[2], direction[2])
+    t_enter = wp.max(wp.max(x0, y0), wp.max(z0, 0.0))
+    t_exit = wp.min(x1, wp.min(y1, z1))
     tr = Traversal()
-    tr.origin = origin
     tr.valid = 1
-    t_enter = float(0.0)
-    t_exit = float(_BIG)
-    for a in range(3):
-        lo = grid.lower[a]
-        hi = lo + float(grid.dims[a]) * grid.voxel_size
-        d = direction[a]
-        if d > 0.0:
-            tr.step[a] = 1
-            tr.inv_dir[a] = 1.0 / d
-            t_enter = wp.max(t_enter, (lo - origin[a]) / d)
-            t_exit = wp.min(t_exit, (hi - origin[a]) / d)
-        elif d < 0.0:
-            tr.step[a] = -1
-            tr.inv_dir[a] = 1.0 / d
-            t_enter = wp.max(t_enter, (hi - origin[a]) / d)
-            t_exit = wp.min(t_exit, (lo - origin[a]) / d)
-        else:
-            tr.step[a] = 0
-            tr.inv_dir[a] = 0.0
-            if origin[a] < lo or origin[a] >= hi:
-                tr.valid = 0
     if t_enter >= t_exit or t_enter >= far:
         tr.valid = 0
     tr.t = t_enter
-    for a in range(3):
-        p = origin[a] + t_enter * direction[a]
-        i = int(wp.floor((p - grid.lower[a]) / grid.voxel_size))
-        tr.ijk[a] = wp.clamp(i, 0, grid.dims[a] - 1)
-    for a in range(3):
-        tr.t_next[a] = _face_crossing(grid, tr, a)
+    i, sx, ax, ox = _axis_start(lo[0], size, nx, origin[0], direction[0], t_enter)
+    j, sy, ay, oy = _axis_start(lo[1], size, ny, origin[1], direction[1], t_enter)
+    k, sz, az, oz = _axis_start(lo[2], size, nz, origin[2], direction[2], t_enter)
+    tr.i = i
+    tr.j = j
+    tr.k = k
+    tr.sx = sx
+    tr.sy = sy
+    tr.sz = sz
+    tr.ax = ax
+    tr.ay = ay
+    tr.az = az
+    tr.bx = lo[0] - origin[0]
+    tr.by = lo[1] - origin[1]
+    tr.bz = lo[2] - origin[2]
+    tr.ox = ox
+    tr.oy = oy
+    tr.oz = oz
+    tr.tx = _BIG
+    tr.ty = _BIG
+    tr.tz = _BIG
+    if tr.sx != 0:
+        tr.tx = _crossing(tr.bx, i, ox, size, ax)
+    if tr.sy != 0:
+        tr.ty = _crossing(tr.by, j, oy, size, ay)
+    if tr.sz != 0:
+        tr.tz = _crossing(tr.bz, k, oz, size, az)
+    tr.lin = (tr.i * ny + tr.j) * nz + tr.k
     return tr
 
 
@@ -157,16 +199,29 @@ def traversal_advance(grid: VoxelGrid, tr: Traversal, far: float) -> Traversal:
     """Step to the next voxel (lowest axis first on ties); `valid` drops to 0 on leaving the grid
     or when the next voxel's entry distance reaches `far`."""
     out = tr
-    axis = int(2)
-    if tr.t_next[0] <= tr.t_next[1] and tr.t_next[0] <= tr.t_next[2]:
-        axis = 0
-    elif tr.t_next[1] <= tr.t_next[2]:
-        axis = 1
-    out.t = tr.t_next[axis]
-    out.ijk[axis] = tr.ijk[axis] + tr.step[axis]
-    if out.ijk[axis] < 0 or out.ijk[axis] >= grid.dims[axis] or out.t >= far:
+    if tr.tx <= tr.ty and tr.tx <= tr.tz:
+        out.t = tr.tx
+        out.i = tr.i + tr.sx
+        out.lin = tr.lin + tr.sx * grid.dims[1] * grid.dims[2]
+        out.tx = _crossing(tr.bx, out.i, tr.ox, grid.voxel_size, tr.ax)
+        if out.i < 0 or out.i >= grid.dims[0]:
+            out.valid = 0
+    elif tr.ty <= tr.tz:
+        out.t = tr.ty
+        out.j = tr.j + tr.sy
+        out.lin = tr.lin + tr.sy * grid.dims[2]
+        out.ty = _crossing(tr.by, out.j, tr.oy, grid.voxel_size, tr.ay)
+        if out.j < 0 or out.j >= grid.dims[1]:
+            out.valid = 0
+    else:
+        out.t = tr.tz
+        out.k = tr.k + tr.sz
+        out.lin = tr.lin + tr.sz
+        out.tz = _crossing(tr.bz, out.k, tr.oz, grid.voxel_size, tr.az)
+        if out.k < 0 or out.k >= grid.dims[2]:
+            out.valid = 0
+    if out.t >= far:
         out.valid = 0
-    out.t_next[axis] = _face_crossing(grid, out, axis)
     return out
 
 
@@ -207,16 +262,36 @@ def direction_bin(d: wp.vec3, n: int) -> int:
 
 
 @wp.func
+def _lowest_bit(low: wp.uint32) -> int:
+    """Index of the single set bit of `low` (a power of two), by binary search."""
+    index = int(0)
+    if (low & wp.uint32(0xFFFF0000)) != wp.uint32(0):
+        index += 16
+    if (low & wp.uint32(0xFF00FF00)) != wp.uint32(0):
+        index += 8
+    if (low & wp.uint32(0xF0F0F0F0)) != wp.uint32(0):
+        index += 4
+    if (low & wp.uint32(0xCCCCCCCC)) != wp.uint32(0):
+        index += 2
+    if (low & wp.uint32(0xAAAAAAAA)) != wp.uint32(0):
+        index += 1
+    return index
+
+
+@wp.func
 def voxel_gain(grid: VoxelGrid, slot: int, d: wp.vec3) -> float:
-    """g = (min_v(-d_v . d) + 1) / 2 over the voxel's stored bin directions; 1 when none is stored."""
+    """g = (min_v(-d_v . d) + 1) / 2 over the voxel's stored bin directions; 1 when none is stored.
+
+    Visits set bits only (cost proportional to the number of stored directions, not to K).
+    """
     best = float(-2.0)
     words = grid.masks.shape[1]
     for w in range(words):
-        bits = grid.masks[slot, w]
-        if bits != 0:
-            for b in range(32):
-                if ((bits >> b) & 1) != 0:
-                    best = wp.max(best, wp.dot(grid.bin_centers[w * 32 + b], d))
+        bits = wp.uint32(grid.masks[slot, w])
+        while bits != wp.uint32(0):
+            low = bits & (wp.uint32(0) - bits)
+            best = wp.max(best, wp.dot(grid.bin_centers[w * 32 + _lowest_bit(low)], d))
+            bits = bits ^ low
     if best < -1.5:
         return 1.0
     return wp.clamp((1.0 - best) * 0.5, 0.0, 1.0)
@@ -228,18 +303,16 @@ def cast_ray(grid: VoxelGrid, origin: wp.vec3, direction: wp.vec3, far: float) -
     hit = Hit()
     hit.kind = HIT_NONE
     hit.slot = -1
-    hit.linear = -1
     hit.t = 0.0
     tr = traversal_begin(grid, origin, direction, far)
     limit = grid.dims[0] + grid.dims[1] + grid.dims[2]
     for _ in range(limit):
         if tr.valid == 0:
             break
-        lin = linear_index(grid, tr.ijk)
+        lin = tr.lin
         cls = int(grid.classes[lin])
         if cls != CLASS_FREE:
             hit.kind = cls
-            hit.linear = lin
             hit.t = tr.t
             if cls == CLASS_OCCUPIED:
                 hit.slot = grid.slots[lin]
@@ -342,7 +415,7 @@ def integrate_rays(grid: VoxelGrid, rays: CameraRays, steps: wp.array(dtype=wp.i
         if tr.valid == 0:
             break
         visited += 1
-        lin = linear_index(grid, tr.ijk)
+        lin = tr.lin
         cls = int(grid.classes[lin])
         if cls == CLASS_OCCUPIED:
             b = direction_bin(d, grid.bins_per_edge)
@@ -457,7 +530,7 @@ def trace_rays(
     limit = voxels.shape[1]
     count = int(0)
     while tr.valid != 0 and count < limit:
-        voxels[n, count] = linear_index(grid, tr.ijk)
+        voxels[n, count] = tr.lin
         entries[n, count] = tr.t
         count += 1
         tr = traversal_advance(grid, tr, far)

@@ -62,7 +62,6 @@ def test_lego_counts_sizes_background_and_focal():
     # The corner is transparent in NeRF-synthetic: white on the default, black on (0, 0, 0).
     assert torch.all(train[0].rgb[0, 0] == 1.0) and torch.all(test[0].rgb[0, 0] == 0.0)
     assert [f.name for f in train[:3]] == ["r_0", "r_1", "r_2"]
-    assert len(load_dataset(root, split="all", downscale=16)) == 150
 
 
 def _write_blender(root, rgba, angle=0.9, split="train"):
@@ -85,6 +84,14 @@ def test_blender_compositing_is_exact(tmp_path):
     np.testing.assert_allclose(frame.rgb.numpy(), expected, atol=1e-6)
     np.testing.assert_allclose(frame.rgb[0, 0].numpy(), background, atol=1e-7)
     assert float(frame.K[0, 0]) == pytest.approx(3.5 / math.tan(0.45))
+
+
+def test_blender_all_concatenates_splits_in_order(tmp_path):
+    rgba = np.full((4, 4, 4), 255, np.uint8)
+    _write_blender(tmp_path, rgba, split="test")
+    _write_blender(tmp_path, rgba, split="train")
+    frames = load_dataset(tmp_path, split="all")
+    assert [f.name for f in frames] == ["train/r_0", "test/r_0"]
 
 
 # -- bad input ---------------------------------------------------------------------------------
@@ -146,6 +153,9 @@ def test_nan_pose_names_the_frame(tmp_path):
     pose[1, 3] = np.nan
     root = _write_nerfstudio(tmp_path, [((4, 6), np.eye(4).tolist()), ((4, 6), pose.tolist())])
     with pytest.raises(ValueError, match=r"frame '1.png'.*NaN"):
+        load_dataset(root, split="all")
+    root = _write_nerfstudio(tmp_path / "scaled", [((4, 6), (2.0 * np.eye(4)).tolist())])
+    with pytest.raises(ValueError, match=r"frame '0.png'.*not a rigid"):
         load_dataset(root, split="all")
 
 

@@ -29,7 +29,15 @@ def tiny_scene(sh_degree=None, n=20, seed=1, device="cpu"):
 @all_devices
 @pytest.mark.parametrize("sh_degree", [None, 2])
 @pytest.mark.parametrize("wrt", ["inputs", "training"])
-def test_fisher_matches_autograd_over_pixels(device, sh_degree, wrt):
+@pytest.mark.parametrize("cpu_lanes", [1, 32])
+def test_fisher_matches_autograd_over_pixels(device, sh_degree, wrt, cpu_lanes, monkeypatch):
+    """cpu_lanes=32 runs the 32-lane block sums with Warp's cooperative CPU fibers (as on a GPU)."""
+    import warp as wp
+
+    if cpu_lanes > 1:
+        if device != "cpu":
+            pytest.skip("CPU fibers only")
+        monkeypatch.setattr(wp.config, "enable_cpu_blocks", True)
     args = tiny_scene(sh_degree=sh_degree, device=device)
     background = torch.tensor([0.3, 0.6, 0.1], device=device)
     ours = fisher_diagonal(*args, background=background, wrt=wrt)

@@ -24,7 +24,7 @@ def random_scene(n=200, width=64, height=48, sh_degree=None, n_features=5, seed=
         colors = torch.rand(n, 3, generator=gen)
     else:
         colors = torch.randn(n, (sh_degree + 1) ** 2, 3, generator=gen) * 0.3
-    features = torch.randn(n, n_features, generator=gen) if n_features else None
+    features = torch.randn(n, n_features, generator=gen) if n_features is not None else None
     background = torch.rand(3, generator=gen)
     viewmat = torch.eye(4)
     viewmat[:3, 3] = torch.tensor([0.1, -0.2, 0.3])
@@ -122,7 +122,7 @@ def test_culled_gaussians_behind_and_outside(device):
     kept = {k: (v[extra:] if v is not None and v.ndim and v.shape[0] == 60 else v) for k, v in tensors.items()}
     _, without, _ = render_both(kept, viewmat, K, w, h)
     for name in OUTPUTS:
-        assert float((getattr(ours, name) - getattr(without, name)).abs().max()) < 1e-6
+        assert float((getattr(ours, name) - getattr(without, name)).detach().abs().max()) < 1e-6
     grads = torch.autograd.grad(ours.rgb.sum(), [full["means"], full["opacities"]])
     assert float(grads[0][:extra].abs().max()) == 0.0 and float(grads[1][:extra].abs().max()) == 0.0
     assert float(grads[1][extra:].abs().max()) > 0.0
@@ -245,3 +245,29 @@ def test_sh_degree_inconsistent_with_coefficients():
     with pytest.raises(ValueError, match="colors"):
         rasterize(tensors["means"], tensors["quats"], tensors["scales"], tensors["opacities"], tensors["colors"],
                   viewmat, K, w, h, sh_degree=2)
+
+
+@all_devices
+@pytest.mark.parametrize("variant", ["atomic", "reduced-32-lanes"])
+def test_backward_variants_match_reference(device, variant, monkeypatch):
+    """Both backward kernels: one atomic per pixel, and the 32-lane block sum before atomics.
+
+    On CPU, Warp runs tile kernels with one lane per block unless wp.config.enable_cpu_blocks
+    is set; setting it runs the 32-lane reduction with cooperative fibers, as on the GPU.
+    """
+    import warp as wp
+
+    from vista.splat import renderer
+
+    monkeypatch.setattr(renderer, "REDUCED_BACKWARD", variant != "atomic")
+    if variant != "atomic":
+        monkeypatch.setattr(wp.config, "enable_cpu_blocks", True)
+    scene = random_scene(n=120, width=40, height=30, sh_degree=2, n_features=20, seed=9, device=device)
+    tensors, ours, ref = render_both(*scene, grad=True)
+    gen = torch.Generator().manual_seed(3)
+    cots = [torch.randn(getattr(ref, k).shape, generator=gen).to(device) for k in OUTPUTS]
+    params = list(tensors.values())
+    grads_a = torch.autograd.grad(sum((getattr(ours, k) * c).sum() for k, c in zip(OUTPUTS, cots)), params)
+    grads_b = torch.autograd.grad(sum((getattr(ref, k) * c).sum() for k, c in zip(OUTPUTS, cots)), params)
+    for name, a, b in zip(tensors, grads_a, grads_b):
+        assert relative_error(a, b) < 1e-3, f"{name}: relative error {relative_error(a, b)}"

@@ -8,16 +8,19 @@ Format detection, for `path` a folder (or a transforms JSON file inside one):
 
 Decisions:
 - Poses are used as stored (no re-centring, re-orientation or scaling); `transform_matrix` is
-  an OpenGL camera-to-world and becomes OpenCV with `vista.geometry.opengl_to_opencv`.
+  an OpenGL camera-to-world and becomes OpenCV with `vista.geometry.opengl_to_opencv`. A
+  matrix that is not rigid (|R^T R - I| > 1e-3, a reflection, or a last row other than
+  0 0 0 1) is an error naming the frame.
 - Intrinsics: fl_x / fl_y / cx / cy / w / h at the top level, overridden per frame; without
   fl_x the focal length comes from camera_angle_x (fl_x = w / (2 tan(angle_x / 2))), without
   fl_y from camera_angle_y, else fl_y = fl_x; cx / cy default to the image centre. A w / h that
   disagrees with the image file is an error, as are frames of different sizes when no w / h
   says so.
-- Camera models: PINHOLE / SIMPLE_PINHOLE, and OPENCV (also assumed when camera_model is
-  absent, as in instant-ngp files) with k1 k2 k3 k4 p1 p2, undistorted at full resolution by
-  `vista.data.undistort` (K is replaced by the undistorted camera's). Other models (fisheye,
-  equirectangular, ...) raise ValueError: they are not supported yet.
+- Camera models: PINHOLE / SIMPLE_PINHOLE, OPENCV (also assumed when camera_model is absent,
+  as in instant-ngp files) with k1 k2 k3 k4 p1 p2, and OPENCV_FISHEYE with k1..k4; distorted
+  images are undistorted at full resolution by `vista.data.undistort` (K becomes the
+  undistorted camera's, same image size). Other models (EQUIRECTANGULAR, FISHEYE624, ...)
+  raise ValueError: they are not supported.
 - Frames are ordered by file name in natural order (r_2 before r_10).
 - Splits of a nerfstudio folder: its "train_filenames" / "val_filenames" / "test_filenames"
   lists when present; otherwise split="test" is every 8th frame (index % 8 == 0 in file-name
@@ -46,6 +49,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
+from vista import device as vista_device
 from vista.data.frame import PosedFrame
 from vista.data.images import (
     downscale_area,
@@ -61,8 +65,8 @@ from vista.geometry import opengl_to_opencv
 log = logging.getLogger(__name__)
 
 _PINHOLE_MODELS = {"PINHOLE", "SIMPLE_PINHOLE"}
-_DISTORTED_MODELS = {"OPENCV"}
-_SUPPORTED = sorted(_PINHOLE_MODELS | {"OPENCV"})
+_DISTORTED_MODELS = {"OPENCV", "OPENCV_FISHEYE"}
+_SUPPORTED = sorted(_PINHOLE_MODELS | _DISTORTED_MODELS)
 _CAMERA_KEYS = ("fl_x", "fl_y", "cx", "cy", "w", "h", "k1", "k2", "k3", "k4", "p1", "p2",
                 "camera_model", "camera_angle_x", "camera_angle_y")
 _IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".PNG", ".JPG", ".JPEG")
@@ -115,6 +119,14 @@ def _pose(raw, where: str) -> torch.Tensor:
         raise ValueError(f"{where}: transform_matrix: expected shape [4, 4], got {list(matrix.shape)}")
     if not np.all(np.isfinite(matrix)):
         raise ValueError(f"{where}: transform_matrix contains NaN or infinite values")
+    rotation = matrix[:3, :3]
+    error = float(np.abs(rotation.T @ rotation - np.eye(3)).max())
+    if error > 1e-3 or not np.allclose(matrix[3], [0.0, 0.0, 0.0, 1.0]) or np.linalg.det(rotation) < 0:
+        # Scaled or sheared camera frames would silently break every ray and projection downstream.
+        raise ValueError(
+            f"{where}: transform_matrix is not a rigid camera-to-world (rotation off by {error:.2g}, "
+            f"det {np.linalg.det(rotation):.3g}, last row {matrix[3].tolist()})"
+        )
     return opengl_to_opencv(torch.from_numpy(matrix))
 
 
@@ -145,12 +157,18 @@ def _specs(json_path: pathlib.Path, content: dict, frames: list[dict], prefix: s
             camera={**top, **{key: frame[key] for key in _CAMERA_KEYS if key in frame}},
             depth=base / frame["depth_file_path"] if frame.get("depth_file_path") else None,
             labels=base / frame["label_file_path"] if frame.get("label_file_path") else None,
-            timestamp=float(frame.get("timestamp", index)),
+            timestamp=_seconds(frame.get("timestamp", index), f"{str(json_path)!r}: frame {frame['file_path']!r}"),
             name=name,
             extra={"depth_unit": float(frame.get("depth_unit_scale_factor", unit)), "file_path": frame["file_path"]},
         )
         specs.append(spec)
     return specs
+
+
+def _seconds(value, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ValueError(f"{where}: timestamp: expected a finite number of seconds, got {value!r}")
+    return float(value)
 
 
 def _split_nerfstudio(content: dict, specs: list[_FrameSpec], split: str, json_path: pathlib.Path) -> list[_FrameSpec]:
@@ -227,11 +245,14 @@ def _camera(spec: _FrameSpec, width: int, height: int) -> tuple[torch.Tensor, Di
             raise ValueError(f"{spec.label}: {key}: expected a finite number{' > 0' if key.startswith('fl') else ''}, got {value!r}")
     K = torch.tensor([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]], dtype=torch.float64)
     model = str(cam.get("camera_model", "OPENCV")).upper()
-    coefficients = {key: float(cam.get(key, 0.0)) for key in ("k1", "k2", "k3", "k4", "p1", "p2")}
+    coefficients = {key: cam.get(key, 0.0) for key in ("k1", "k2", "k3", "k4", "p1", "p2")}
     for key, value in coefficients.items():
-        if not math.isfinite(value):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
             raise ValueError(f"{spec.label}: {key}: expected a finite distortion coefficient, got {value!r}")
-    distortion = Distortion(**coefficients)
+    coefficients = {key: float(value) for key, value in coefficients.items()}
+    if model == "OPENCV_FISHEYE" and (coefficients["p1"] or coefficients["p2"]):
+        raise ValueError(f"{spec.label}: camera_model OPENCV_FISHEYE has no p1 / p2, but the file gives {coefficients}")
+    distortion = Distortion(**coefficients, fisheye=model == "OPENCV_FISHEYE")
     if model in _PINHOLE_MODELS:
         if not distortion.is_zero:
             raise ValueError(f"{spec.label}: camera_model {model} has no distortion, but the file gives {coefficients}")
@@ -251,9 +272,10 @@ def _number(value) -> bool:
 class _Loader:
     """Decodes, undistorts and downscales frames; caches the undistortion map per camera."""
 
-    def __init__(self, downscale: int, background):
+    def __init__(self, downscale: int, background, device: str):
         self.downscale = downscale
         self.background = background
+        self.device = device
         self._grids: dict = {}
 
     def __call__(self, spec: _FrameSpec) -> PosedFrame:
@@ -280,10 +302,13 @@ class _Loader:
             grid = self._grids.get(key)
             if grid is None:
                 K_new = undistorted_camera(K, width, height, distortion)
-                grid = (K_new, sampling_grid(K, K_new, width, height, distortion))
+                grid = (K_new, sampling_grid(K, K_new, width, height, distortion).to(self.device))
                 self._grids[key] = grid
+            rgb, depth, labels = (None if t is None else t.to(self.device) for t in (rgb, depth, labels))
             rgb, K_new, depth, labels = undistort_image(rgb, K, distortion, depth, labels, grid=grid, channels_first=True)
             K = K_new.double()
+        elif self.downscale > 1:
+            rgb = rgb.to(self.device)
         k = self.downscale
         rgb = downscale_area(rgb, k, channels_first=True)
         if k > 1:
@@ -291,6 +316,7 @@ class _Loader:
             labels = None if labels is None else downscale_nearest(labels, k)
             K = K.clone()
             K[:2, :] /= k
+        rgb, depth, labels = (None if t is None else t.cpu() for t in (rgb, depth, labels))
         return PosedFrame(
             rgb=rgb, K=K.float(), c2w=spec.c2w.float(), depth=depth, timestamp=spec.timestamp,
             labels=labels, name=spec.name,
@@ -305,6 +331,7 @@ def load_dataset(
     background=(1.0, 1.0, 1.0),
     missing_images: str = "warn",
     workers: int | None = None,
+    device: str | None = None,
 ) -> list[PosedFrame]:
     """Load posed frames from a nerfstudio / instant-ngp, Blender or simulator-capture folder.
 
@@ -316,6 +343,8 @@ def load_dataset(
         background: (r, g, b) in [0, 1] behind transparent pixels of RGBA images.
         missing_images: "warn" (skip frames whose image file is missing, with a warning) or "error".
         workers: threads decoding images (default min(8, CPU count)).
+        device: where undistortion and downscaling run (default vista.device.default()); the
+            frames are returned on the CPU either way (PosedFrame's convention).
 
     Returns:
         PosedFrames in file-name order: rgb [H/k, W/k, 3] float32, K [3, 3], c2w [4, 4] OpenCV,
@@ -358,7 +387,7 @@ def load_dataset(
     if not specs:
         raise ValueError(f"split={split!r}: {str(root)!r} has no frames in this split")
     names = [spec.name for spec in specs]
-    loader = _Loader(downscale, tuple(float(v) for v in bg))
+    loader = _Loader(downscale, tuple(float(v) for v in bg), vista_device.resolve(device))
     workers = workers or min(8, os.cpu_count() or 1)
     if workers > 1 and len(specs) > 1:
         # The first frame alone fills the undistortion-map cache before the pool starts.

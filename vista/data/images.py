@@ -21,6 +21,7 @@ Decisions:
 from __future__ import annotations
 
 import json
+import logging
 import os
 import pathlib
 import tempfile
@@ -30,15 +31,17 @@ import torch
 import torch.nn.functional as F
 from PIL import Image
 
+log = logging.getLogger(__name__)
 
-def _open(path: pathlib.Path) -> Image.Image:
+
+def _open(path: pathlib.Path, what: str = "image") -> Image.Image:
     if not path.is_file():
-        raise FileNotFoundError(f"image file {str(path)!r} does not exist")
+        raise FileNotFoundError(f"{what} file {str(path)!r} does not exist")
     try:
         image = Image.open(path)
         image.load()
     except OSError as error:
-        raise ValueError(f"image file {str(path)!r}: cannot be decoded ({error})") from error
+        raise ValueError(f"{what} file {str(path)!r}: cannot be decoded ({error})") from error
     return image
 
 
@@ -54,7 +57,7 @@ def read_rgb_chw(path: str | os.PathLike, background=(1.0, 1.0, 1.0)) -> torch.T
     has_alpha = image.mode in ("RGBA", "LA", "PA", "RGBa", "La") or (
         image.mode == "P" and "transparency" in image.info
     )
-    array = torch.from_numpy(np.asarray(image.convert("RGBA" if has_alpha else "RGB")))
+    array = torch.from_numpy(np.array(image.convert("RGBA" if has_alpha else "RGB")))
     chw = torch.empty(array.shape[2], array.shape[0], array.shape[1], dtype=torch.float32)
     chw.copy_(array.permute(2, 0, 1))
     chw.mul_(1.0 / 255.0)
@@ -73,7 +76,7 @@ def read_rgb(path: str | os.PathLike, background=(1.0, 1.0, 1.0)) -> torch.Tenso
 
 
 def _read_integer_png(path: pathlib.Path, what: str) -> np.ndarray:
-    image = _open(path)
+    image = _open(path, what)
     if image.mode not in ("I;16", "I;16B", "I;16L", "I", "L", "P"):
         raise ValueError(f"{what} file {str(path)!r}: expected a single-channel integer PNG, got mode {image.mode}")
     return np.asarray(image).astype(np.int64)
@@ -90,7 +93,11 @@ def read_depth(path: str | os.PathLike, unit_scale: float = 1e-3) -> torch.Tenso
             depth = depth[..., 0]
         if depth.ndim != 2:
             raise ValueError(f"depth file {str(path)!r}: expected a [H, W] array, got shape {list(depth.shape)}")
-        return torch.from_numpy(np.nan_to_num(depth, nan=0.0, posinf=0.0, neginf=0.0))
+        invalid = ~np.isfinite(depth)
+        if invalid.any():
+            log.warning("%s: %d non-finite depth values read as 0 (no depth)", path, int(invalid.sum()))
+            depth[invalid] = 0.0
+        return torch.from_numpy(depth)
     raw = _read_integer_png(path, "depth")
     return torch.from_numpy((raw * float(unit_scale)).astype(np.float32))
 

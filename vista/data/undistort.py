@@ -8,6 +8,13 @@ Model, on normalised camera coordinates (x, y) = ((u - cx) / fx, (v - cy) / fy),
 
 (OpenCV's k1, k2, p1, p2, k3; k4 is nerfstudio's fourth radial term, multiplying r^8.)
 
+OPENCV_FISHEYE (equidistant, OpenCV's cv::fisheye), r = sqrt(x^2 + y^2), theta = atan(r):
+
+    theta_d = theta (1 + k1 theta^2 + k2 theta^4 + k3 theta^6 + k4 theta^8)
+    (x_d, y_d) = (x, y) theta_d / r
+
+(only rays less than 90 degrees off the axis can be undistorted to a pinhole image).
+
 `undistort_image` resamples by inverse mapping: every output pixel centre is a ray of the new
 pinhole camera, the forward model says where that ray landed in the distorted image, and the
 image is sampled there (bilinear for colour, nearest for depth and labels). No iteration is
@@ -31,7 +38,10 @@ import torch.nn.functional as F
 
 @dataclass(frozen=True)
 class Distortion:
-    """OPENCV-model coefficients (see module docstring). All zero means a pinhole camera."""
+    """Lens coefficients (see module docstring). All zero with fisheye=False is a pinhole camera.
+
+    fisheye=True selects the OPENCV_FISHEYE model (k1..k4; p1 = p2 = 0).
+    """
 
     k1: float = 0.0
     k2: float = 0.0
@@ -39,14 +49,32 @@ class Distortion:
     k4: float = 0.0
     p1: float = 0.0
     p2: float = 0.0
+    fisheye: bool = False
+
+    def __post_init__(self) -> None:
+        if self.fisheye and (self.p1 or self.p2):
+            raise ValueError(f"distortion: the fisheye model has no tangential terms, got p1={self.p1}, p2={self.p2}")
 
     @property
     def is_zero(self) -> bool:
-        return not any((self.k1, self.k2, self.k3, self.k4, self.p1, self.p2))
+        return not self.fisheye and not any((self.k1, self.k2, self.k3, self.k4, self.p1, self.p2))
+
+
+def _theta_poly(theta: torch.Tensor, d: Distortion) -> tuple[torch.Tensor, torch.Tensor]:
+    """theta_d and d theta_d / d theta of the fisheye model."""
+    t2 = theta * theta
+    poly = 1.0 + t2 * (d.k1 + t2 * (d.k2 + t2 * (d.k3 + t2 * d.k4)))
+    slope = 1.0 + t2 * (3.0 * d.k1 + t2 * (5.0 * d.k2 + t2 * (7.0 * d.k3 + t2 * 9.0 * d.k4)))
+    return theta * poly, slope
 
 
 def distort_points(xy: torch.Tensor, d: Distortion) -> torch.Tensor:
     """Apply the forward model to normalised coordinates [..., 2] -> distorted [..., 2]."""
+    if d.fisheye:
+        r = xy.norm(dim=-1, keepdim=True)
+        theta_d, _ = _theta_poly(torch.atan(r), d)
+        # theta_d / r -> 1 on the axis.
+        return xy * torch.where(r > 1e-12, theta_d / r.clamp_min(1e-12), torch.ones_like(r))
     x, y = xy[..., 0], xy[..., 1]
     r2 = x * x + y * y
     radial = 1.0 + r2 * (d.k1 + r2 * (d.k2 + r2 * (d.k3 + r2 * d.k4)))
@@ -62,6 +90,19 @@ def undistort_points(xy_d: torch.Tensor, d: Distortion, iterations: int = 20, to
     of real lenses. float64 inside.
     """
     target = xy_d.double()
+    if d.fisheye:
+        # Radial only: solve theta_d(theta) = |xy_d| in one dimension, then r = tan(theta).
+        r_d = target.norm(dim=-1, keepdim=True)
+        theta = r_d.clone()
+        for _ in range(iterations):
+            value, slope = _theta_poly(theta, d)
+            step = (value - r_d) / slope
+            theta = theta - step
+            if float(step.abs().max()) < tol:
+                break
+        theta = torch.where(theta < torch.pi / 2, theta, torch.full_like(theta, torch.nan))
+        scale = torch.where(r_d > 1e-12, torch.tan(theta) / r_d.clamp_min(1e-12), torch.ones_like(r_d))
+        return (target * scale).to(xy_d.dtype)
     xy = target.clone()
     for _ in range(iterations):
         x, y = xy[..., 0], xy[..., 1]

@@ -12,9 +12,11 @@ stored set by at most r (triangle inequality on the sphere). With g = (1 - cos t
 |g_binned - g_exact| <= max_{|e| <= r} |cos theta - cos(theta + e)| / 2 <= sin(r / 2).
 For the default n = 9 (K = 486 bins, 16 int32 words = 64 bytes per occupied voxel) r = 0.1349
 rad (7.7 deg) and the bound is 0.0674; n = 7 (K = 294): r = 0.1710, bound 0.0854; n = 5
-(K = 150): r = 0.2336, bound 0.1165. The measured error on a test scene is far smaller (mean 0.007 for n = 9,
-see tests/test_map_directions.py): candidate rays rarely sit at a cell corner, and many stored
-directions per voxel make the min over bins track the exact min.
+(K = 150): r = 0.2336, bound 0.1165. The measured error on a test scene is smaller (n = 9: mean
+0.013, max 0.050; n = 5: mean 0.023, max 0.098; tests/test_map_directions.py): candidate rays
+rarely sit at a cell corner, and several stored directions per voxel make the min over bins
+track the exact min. The binned gain can err either way (a bin centre may be nearer to or
+farther from the candidate ray than the direction it stands for).
 
 An axis direction is a bin centre when n is odd, so the closed-form gains (0, 0.5, 1 for views
 along, across and against an axis) are exact on the default grid.

@@ -16,7 +16,8 @@ Decisions where the spec is silent:
   (capacity doubles when needed). Features are float32 [occupied, l].
 - Direction storage: a cube-map bin bit mask per occupied voxel (vista/map/directions.py): bound
   K = max_directions distinct directions, order-independent atomic update, worst-case gain error
-  sin(r / 2) (0.067 for the default K = 486), measured mean error 0.01 on a test scene.
+  sin(r / 2) (0.067 for the default K = 486); measured against keeping every direction on a test
+  scene: mean error 0.013, max 0.050.
 - A ray that starts inside an occupied or unobserved voxel stops there (depth 0, class reported).
   Depth is the ray distance (not z) from the camera centre to where the ray enters the voxel it
   stopped in; "stopped nowhere" (left the grid, passed far) gives depth 0 and class -1.
@@ -100,13 +101,15 @@ class VoxelMap:
         capacity: initial number of occupied-voxel slots (grows by doubling).
     """
 
-    def __init__(self, lower, upper, voxel_size: float, *, device=None, max_directions: int = 486, capacity: int = 4096):
+    def __init__(self, lower, upper, voxel_size: float, *, device=None, max_directions: int = 486,
+                 capacity: int = 4096):
         self.device = vista_device.resolve(device)
         check_positive(voxel_size, "voxel_size")
         lower = as_tensor(lower, "lower", (3,), dtype=torch.float64).numpy()
         upper = as_tensor(upper, "upper", (3,), dtype=torch.float64).numpy()
         if not (upper > lower).all():
-            raise ValueError(f"upper: expected upper > lower on every axis (a non-empty grid), got lower={lower.tolist()} upper={upper.tolist()}")
+            raise ValueError(f"upper: expected upper > lower on every axis (a non-empty grid), "
+                             f"got lower={lower.tolist()} upper={upper.tolist()}")
         dims = np.ceil((upper - lower) / voxel_size - 1e-9).astype(np.int64)
         dims = np.maximum(dims, 1)
         if int(np.prod(dims)) > _MAX_VOXELS:
@@ -284,7 +287,8 @@ class VoxelMap:
                 self._feature_dim = int(features.shape[1])
                 self._feature_sums = torch.zeros(self._capacity, self._feature_dim, device=self.device)
             elif features.shape[1] != self._feature_dim:
-                raise ValueError(f"features: expected [M, {self._feature_dim}] (the map's feature size), got {list(features.shape)}")
+                raise ValueError(f"features: expected [M, {self._feature_dim}] (the map's feature size), "
+                                 f"got {list(features.shape)}")
         voxels = torch.empty(m, dtype=torch.int32, device=self.device)
         with _stream(self.device):
             wp.launch(kv.locate_points, dim=m, inputs=[self._grid(), wp.from_torch(xyz, dtype=wp.vec3)],
@@ -305,7 +309,8 @@ class VoxelMap:
             self._slot_voxel[self._num : needed] = new
             self._classes[new] = OCCUPIED
             self._num = needed
-        empty3 = wp.zeros(0, dtype=wp.vec3, device=self.device)
+        no_colors = wp.zeros(0, dtype=wp.vec3, device=self.device)
+        no_features = wp.zeros((0, 1), dtype=wp.float32, device=self.device)
         with _stream(self.device):
             wp.launch(
                 kv.accumulate_points,
@@ -313,8 +318,8 @@ class VoxelMap:
                 inputs=[
                     wp.from_torch(self._slots),
                     wp.from_torch(voxels),
-                    empty3 if rgb is None else wp.from_torch(rgb, dtype=wp.vec3),
-                    wp.zeros((0, 1), dtype=wp.float32, device=self.device) if features is None else wp.from_torch(features),
+                    no_colors if rgb is None else wp.from_torch(rgb, dtype=wp.vec3),
+                    no_features if features is None else wp.from_torch(features),
                 ],
                 outputs=[
                     wp.from_torch(self._point_counts),
@@ -425,7 +430,8 @@ class VoxelMap:
 
     def image_gains(self, K, c2w, width: int, height: int, *, far=None, pixel_stride: int = 1):
         """Mean pixel gain G_I [B] and mean relevance G_S [B] of B cameras, without images."""
-        partial, lanes, per_camera = self.camera_gain_partials(K, c2w, width, height, far=far, pixel_stride=pixel_stride)
+        partial, lanes, per_camera = self.camera_gain_partials(K, c2w, width, height, far=far,
+                                                               pixel_stride=pixel_stride)
         b = partial.shape[0] // lanes
         gains = torch.empty(b, device=self.device)
         semantics = torch.empty(b, device=self.device)
@@ -495,7 +501,9 @@ class VoxelMap:
         query = as_tensor(embedding, "embedding", (self._feature_dim,), device=self.device)
         if float(query.norm()) == 0.0:
             raise ValueError("embedding: expected a non-zero query embedding")
-        neg = None if negatives is None else as_tensor(negatives, "negatives", (None, self._feature_dim), device=self.device)
+        neg = None
+        if negatives is not None:
+            neg = as_tensor(negatives, "negatives", (None, self._feature_dim), device=self.device)
         self._query = (query, neg)
         self._update_query_relevance()
 
@@ -569,7 +577,8 @@ class VoxelMap:
         colors = as_tensor(snapshot.colors, "snapshot.colors", (None, 3), device=self.device)[keep]
         features = None
         if snapshot.features is not None:
-            features = as_tensor(snapshot.features, "snapshot.features", (keep.shape[0], None), device=self.device)[keep]
+            features = as_tensor(snapshot.features, "snapshot.features", (keep.shape[0], None),
+                                 device=self.device)[keep]
         if means.shape[0] == 0:
             raise ValueError(f"snapshot.means: no point with opacity >= {min_opacity} (empty point cloud)")
         self.clear()
@@ -604,3 +613,11 @@ class VoxelMap:
     def __repr__(self) -> str:
         return (f"VoxelMap(dims={self.dims}, voxel_size={self.voxel_size}, lower={self.lower.tolist()}, "
                 f"occupied={self._num}, device={self.device!r})")
+
+
+def voxel_map_from_config(cfg, center, *, device=None) -> VoxelMap:
+    """A rolling VoxelMap of `cfg.extent` metres (configs/map/default.yaml) centred on `center` [3]."""
+    center = as_tensor(center, "center", (3,), dtype=torch.float64).numpy()
+    extent = as_tensor(list(cfg["extent"]), "cfg.extent", (3,), dtype=torch.float64).numpy()
+    return VoxelMap(center - extent / 2, center + extent / 2, float(cfg["voxel_size"]), device=device,
+                    max_directions=int(cfg["max_directions"]))

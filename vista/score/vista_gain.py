@@ -7,8 +7,9 @@ the next-best-view study: it keeps a VoxelMap of the current splat and its train
 `state.extras` and scores candidates by G_I (plus c-weighted semantics when asked).
 
 Decisions where the spec is silent:
-- The scorer's grid covers the points' bounding box grown by `padding` (the authors use the
-  object's bounding box); without a voxel size, the longest side gets `resolution` voxels.
+- The scorer's grid covers the points' bounding box grown on every side by `padding` times its
+  longest side (the authors use the object's bounding box); without a voxel size, the longest
+  side of that box gets `resolution` voxels (default 100, the authors' 100^3).
 - The cached map is updated recursively when only new training cameras arrive (the carving and
   the direction bit masks do not depend on camera order, so this equals a rebuild exactly) and
   rebuilt when the points change (fingerprint: count, sum and sum of squares of the means).
@@ -145,7 +146,8 @@ class VistaScorer(Scorer):
         """The VoxelMap of `state` (built, updated with new training cameras, or rebuilt; cached)."""
         means, colors, features, K, c2w, size = self._sources(state)
         device = self.device
-        means = as_tensor(means, "means", (None, 3), device=str(means.device) if isinstance(means, torch.Tensor) else "cpu")
+        source_device = str(means.device) if isinstance(means, torch.Tensor) else "cpu"
+        means = as_tensor(means, "means", (None, 3), device=source_device)
         if means.shape[0] == 0:
             raise ValueError("state: the model has no points (empty point cloud)")
         m64 = means.double()
@@ -162,13 +164,12 @@ class VistaScorer(Scorer):
                 cached.cameras = c2w.clone()
             return cached.vmap
         if self.bounds is not None:
-            lower, upper = self.bounds
+            lower, upper = (np.asarray(b, dtype=np.float64) for b in self.bounds)
         else:
             lo, hi = m64.min(0).values.cpu().numpy(), m64.max(0).values.cpu().numpy()
-            extent = np.maximum(hi - lo, 1e-6)
-            step = self.voxel_size or float(extent.max()) / self.resolution
-            lower, upper = lo - self.padding * extent - step, hi + self.padding * extent + step
-        step = self.voxel_size or float(np.max(np.asarray(upper) - np.asarray(lower))) / self.resolution
+            margin = self.padding * np.maximum(hi - lo, 1e-3).max()
+            lower, upper = lo - margin, hi + margin
+        step = self.voxel_size or float(np.max(upper - lower)) / self.resolution
         vmap = VoxelMap(lower, upper, step, device=device, max_directions=self.max_directions)
         vmap.integrate_points(means, colors, features)
         if self.query is not None:

@@ -127,3 +127,38 @@ def encode_query(text_encoder, text: str, negatives: Sequence[str] = CANONICAL_N
         raise ValueError(f"query: {text!r} is one of the canonical negatives {list(negatives)}")
     embeddings = text_encoder.encode([text, *negatives])
     return Query(text=text, positive=embeddings[0], negatives=embeddings[1:], negative_texts=negatives)
+
+
+def voxel_relevance(
+    voxel_map,
+    query,
+    negatives=None,
+    *,
+    mode: str = "lerf",
+    temperature: float = LERF_TEMPERATURE,
+) -> torch.Tensor:
+    """Per-voxel relevance from the map's stored mean features, handed to `voxel_map.set_relevance`.
+
+    Args:
+        voxel_map: a vista.map VoxelMap (anything with `features` [N, l] of its occupied voxels,
+            or None, and `set_relevance(values [N])`).
+        query: a `Query` (its negatives are used) or a query embedding [l].
+        negatives: [k, l] negatives when `query` is an embedding (mode="lerf").
+        mode, temperature: as `relevance`.
+
+    Returns:
+        [N] the values set: LERF relevance in (0, 1), or cosine clamped at 0 (so irrelevant
+        voxels never subtract from the semantic gain). Occupied voxels that received no feature
+        (an all-zero mean) get 0.
+    """
+    features = voxel_map.features
+    if features is None:
+        raise ValueError("voxel_map: the map has no features; integrate_points(..., features=...) first")
+    if isinstance(query, Query):
+        query, negatives = query.positive, query.negatives
+    values = relevance(features, query, negatives, mode=mode, temperature=temperature)
+    if mode == "cosine":
+        values = values.clamp(min=0.0)
+    values = torch.where(features.abs().sum(dim=1) > 0, values, torch.zeros_like(values))
+    voxel_map.set_relevance(values)
+    return values

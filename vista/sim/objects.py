@@ -8,6 +8,7 @@ the scene put it. Sizes are those of real furniture, in metres.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -193,16 +194,29 @@ def cardboard_box(rng: np.random.Generator) -> list[Part]:
     return [(*_place(box(size), None, (0.0, 0.0, 0.5 * size[2])), card)]
 
 
+def _standing(builder: Callable[[np.random.Generator], list[Part]]) -> Callable[[np.random.Generator], list[Part]]:
+    """Shift the builder's parts so the lowest vertex is on z = 0 (tilted ladder rails dip below
+    the floor, polygonal wheels float above it)."""
+
+    @functools.wraps(builder)
+    def build(rng: np.random.Generator) -> list[Part]:
+        parts = builder(rng)
+        lift = -min(float(v[:, 2].min()) for v, _, _ in parts)
+        return [(v + np.array([0.0, 0.0, lift]), f, m) for v, f, m in parts]
+
+    return build
+
+
 OBJECTS: dict[str, Callable[[np.random.Generator], list[Part]]] = {
-    "ladder": ladder,
-    "sofa": sofa,
-    "wagon": wagon,
-    "person": person,
-    "chair": chair,
-    "table": table,
-    "plant": plant,
-    "traffic cone": traffic_cone,
-    "shelf": shelf,
-    "box": cardboard_box,
+    "ladder": _standing(ladder),
+    "sofa": _standing(sofa),
+    "wagon": _standing(wagon),
+    "person": _standing(person),
+    "chair": _standing(chair),
+    "table": _standing(table),
+    "plant": _standing(plant),
+    "traffic cone": _standing(traffic_cone),
+    "shelf": _standing(shelf),
+    "box": _standing(cardboard_box),
 }
 """Object class name -> builder; the names match the label table."""

@@ -240,8 +240,14 @@ class Scene:
         return digest.hexdigest()
 
     def clearance(self, xy) -> np.ndarray:
-        """[N] distance from points xy [N, 2] to the nearest obstacle in the robot's height band."""
-        return self.footprints.clearance(np.asarray(xy, dtype=np.float64), (0.05, self.layout.robot_height))
+        """[N] distance from points xy [N, 2] to the nearest obstacle in the robot's height band.
+
+        Negative inside obstacles and outside the floor plan (beyond the outer walls' inner faces).
+        """
+        xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        extent = np.array(self.layout.rooms, dtype=np.float64) * np.array(self.layout.room_size)
+        inside = np.minimum(xy, extent - xy).min(1)
+        return np.minimum(self.footprints.clearance(xy, (0.05, self.layout.robot_height)), inside)
 
     def occupancy(self, resolution: float | None = None, radius: float | None = None) -> OccupancyGrid:
         """OccupancyGrid of the floor plan (defaults: layout.grid_resolution, layout.robot_radius); cached."""
@@ -411,7 +417,7 @@ def _structure(rng, layout: SceneLayout, builder: MeshBuilder):
     def wall_material(axis: str) -> Material:
         kind = "stripes" if rng.random() < 0.5 else "noise"
         a = _pastel(rng)
-        b = tuple(0.82 * c for c in a)
+        b = tuple(0.62 * c for c in a)
         stripe_axis = (1.0, 0.0, 0.0) if axis == "x" else (0.0, 1.0, 0.0)
         return Material(kind, a, b, scale=0.3 if kind == "stripes" else 0.25, axis=stripe_axis)
 

@@ -13,8 +13,8 @@ Projection (per Gaussian)
 - Camera point t = viewmat[:3, :3] @ mean + viewmat[:3, 3] (OpenCV: x right, y down, z forward).
   Culled when t.z < near or t.z > far.
 - mean2d = (fx t.x / t.z + cx, fy t.y / t.z + cy).
-- EWA: cov2d = J W Sigma W^T J^T + 0.3 I with J = [[fx/z, 0, -fx u], [0, fy/z, -fy v]] / ...,
-  where u = clamp(t.x / t.z, -1.3 tan_x, 1.3 tan_x) / z, tan_x = 0.5 width / fx (same for y):
+- EWA: cov2d = J W Sigma W^T J^T + 0.3 I with J = [[fx/z, 0, -fx u/z], [0, fy/z, -fy v/z]],
+  z = t.z, u = clamp(t.x / z, -1.3 tan_x, 1.3 tan_x), tan_x = 0.5 width / fx (v likewise):
   the Jacobian is evaluated at the view-frustum margin for Gaussians far outside the image
   (Inria's 1.3 x tan(fov / 2) limit), which keeps huge off-screen splats bounded. The clamp
   passes no gradient where active. mean2d itself is not clamped.
@@ -47,6 +47,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 
 from vista import checks
@@ -108,6 +109,8 @@ class SplatInputs:
     near: float
     far: float
     device: str
+    viewmat_host: np.ndarray  # [4, 4] float64 copy on the host (builds the kernels' camera struct)
+    K_host: np.ndarray  # [3, 3] float64
 
 
 def _positive_int(value, name: str) -> int:
@@ -142,7 +145,9 @@ def prepare_inputs(
     """Validate and convert the arguments of rasterize / fisher_diagonal.
 
     The device is `device` when given, else the device of `means` when it is a tensor, else
-    vista.device.default(). Tensors that require grad keep their autograd graph.
+    vista.device.default(). Tensors that require grad keep their autograd graph. All value
+    checks (NaN / inf, ranges) and the host copy of viewmat and K share one device-to-host
+    transfer, so validation costs one sync on a GPU.
 
     Raises:
         ValueError naming the argument: wrong shape, NaN / inf, non-positive scales, opacities
@@ -154,36 +159,29 @@ def prepare_inputs(
         device = vista_device.resolve(device)
     if device == "cuda":
         device = "cuda:0"
-    means = checks.as_tensor(means, "means", (None, 3), device=device)
+    # Conversion and shape checks only; the value checks below share one device-to-host copy.
+    means = checks.as_tensor(means, "means", (None, 3), device=device, finite=False)
     n = means.shape[0]
-    quats = checks.as_tensor(quats, "quats", (n, 4), device=device)
-    scales = checks.as_tensor(scales, "scales", (n, 3), device=device)
-    opacities = checks.as_tensor(opacities, "opacities", (n,), device=device)
-    viewmat = checks.as_tensor(viewmat, "viewmat", (4, 4), device=device)
-    K = checks.as_tensor(K, "K", (3, 3), device=device)
+    quats = checks.as_tensor(quats, "quats", (n, 4), device=device, finite=False)
+    scales = checks.as_tensor(scales, "scales", (n, 3), device=device, finite=False)
+    opacities = checks.as_tensor(opacities, "opacities", (n,), device=device, finite=False)
+    viewmat = checks.as_tensor(viewmat, "viewmat", (4, 4), device=device, finite=False)
+    K = checks.as_tensor(K, "K", (3, 3), device=device, finite=False)
     width = _positive_int(width, "width")
     height = _positive_int(height, "height")
     if not (math.isfinite(near) and near > 0):
         raise ValueError(f"near: expected a positive finite number, got {near!r}")
     if not (far > near):
         raise ValueError(f"far: expected a number greater than near={near}, got {far!r}")
-    if n and bool((scales <= 0).any()):
-        raise ValueError("scales: expected positive values (scales, not log-scales)")
-    if n and bool(((opacities < 0) | (opacities > 1)).any()):
-        raise ValueError("opacities: expected values in [0, 1] (opacities, not logits)")
-    if n and bool((quats.detach().norm(dim=-1) == 0).any()):
-        raise ValueError("quats: expected non-zero quaternions (w, x, y, z)")
-    if float(K[0, 0]) <= 0 or float(K[1, 1]) <= 0:
-        raise ValueError("K: expected positive focal lengths K[0, 0] and K[1, 1]")
 
     if not isinstance(colors, torch.Tensor):
-        colors = torch.as_tensor(colors)
+        colors = torch.as_tensor(np.asarray(colors))
     if colors.ndim == 2:
-        colors = checks.as_tensor(colors, "colors", (n, 3), device=device)
+        colors = checks.as_tensor(colors, "colors", (n, 3), device=device, finite=False)
         if sh_degree is not None:
             raise ValueError(f"sh_degree: given ({sh_degree}) but colors is [N, 3] RGB; pass SH [N, K, 3]")
     elif colors.ndim == 3:
-        colors = checks.as_tensor(colors, "colors", (n, None, 3), device=device)
+        colors = checks.as_tensor(colors, "colors", (n, None, 3), device=device, finite=False)
         k = colors.shape[1]
         if sh_degree is None:
             degree = math.isqrt(k) - 1
@@ -194,16 +192,36 @@ def prepare_inputs(
             raise ValueError(f"colors: sh_degree={sh_degree} needs K >= {num_sh_bases(sh_degree)}, got K={k}")
     else:
         raise ValueError(f"colors: expected shape [N, 3] or [N, K, 3], got {list(colors.shape)}")
-
     if features is not None:
-        features = checks.as_tensor(features, "features", (n, None), device=device)
+        features = checks.as_tensor(features, "features", (n, None), device=device, finite=False)
     if background is None:
         background = torch.zeros(3, device=device)
     else:
-        background = checks.as_tensor(background, "background", (3,), device=device)
+        background = checks.as_tensor(background, "background", (3,), device=device, finite=False)
+
+    named = [("means", means), ("quats", quats), ("scales", scales), ("opacities", opacities), ("colors", colors),
+             ("features", features), ("background", background), ("viewmat", viewmat), ("K", K)]
+    named = [(name, t) for name, t in named if t is not None]
+    with torch.no_grad():
+        flags = [~torch.isfinite(t).all() for _, t in named]
+        flags += [(scales <= 0).any(), ((opacities < 0) | (opacities > 1)).any(), (quats.norm(dim=-1) == 0).any()]
+        host = torch.cat([torch.stack(flags).float(), viewmat.flatten(), K.flatten()]).cpu().double().numpy()
+    problems = [f"{name}: contains NaN or infinite values" for (name, _), bad in zip(named, host) if bad]
+    problems += [
+        message for message, bad in zip(
+            ["scales: expected positive values (scales, not log-scales)",
+             "opacities: expected values in [0, 1] (opacities, not logits)",
+             "quats: expected non-zero quaternions (w, x, y, z)"], host[len(named):len(named) + 3]) if bad
+    ]
+    if problems:
+        raise ValueError(problems[0])
+    viewmat_host = host[len(named) + 3:len(named) + 19].reshape(4, 4)
+    K_host = host[len(named) + 19:].reshape(3, 3)
+    if K_host[0, 0] <= 0 or K_host[1, 1] <= 0:
+        raise ValueError("K: expected positive focal lengths K[0, 0] and K[1, 1]")
     return SplatInputs(
         means, quats, scales, opacities, colors, viewmat, K, width, height, sh_degree, features,
-        background, float(near), float(far), device,
+        background, float(near), float(far), device, viewmat_host, K_host,
     )
 
 

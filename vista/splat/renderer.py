@@ -19,7 +19,9 @@ one camera, in one pass (kernels/splat_fisher.py).
 Decisions:
 - The device is that of `means` (or `device=`); every tensor input is moved there as
   contiguous float32. On CUDA the kernels run on torch's current stream, so no extra syncs.
-- One host sync per call: the number of tile intersections, which sizes the sort buffers.
+- Two host syncs per call on a GPU: input validation (NaN / range flags and the viewmat / K
+  values for the camera struct, one transfer) and the number of tile intersections, which
+  sizes the sort buffers.
 - Feature channels are padded with zeros to a multiple of 16 (the per-thread register chunk)
   when F is not one already; F = 16, 64, 384, 512 need no copy.
 - The background gradient sum_p T_final(p) v_rgb(p) is a torch reduction (one atomic target
@@ -44,6 +46,10 @@ __all__ = ["RenderOutput", "fisher_diagonal", "rasterize"]
 
 _CHUNK = splat_raster.FEATURE_CHUNK
 
+# Backward kernels with a 32-lane block sum before each atomic (kernels/splat_backward.py);
+# False selects the plain one-atomic-per-pixel kernels (same results up to float rounding).
+REDUCED_BACKWARD = True
+
 
 def _stream(device: str):
     """Run Warp launches on torch's current CUDA stream (no-op on CPU)."""
@@ -59,8 +65,7 @@ def _arr(tensor: torch.Tensor, dtype=None):
 
 def _camera(inp: SplatInputs) -> splat_project.SplatCamera:
     cam = splat_project.SplatCamera()
-    view = inp.viewmat.detach().cpu().double().numpy()
-    k = inp.K.detach().cpu().double().numpy()
+    view, k = inp.viewmat_host, inp.K_host
     cam.viewmat = wp.mat44(*view.reshape(-1).tolist())
     cam.fx, cam.fy, cam.cx, cam.cy = float(k[0, 0]), float(k[1, 1]), float(k[0, 2]), float(k[1, 2])
     cam.width, cam.height = inp.width, inp.height
@@ -71,7 +76,7 @@ def _camera(inp: SplatInputs) -> splat_project.SplatCamera:
 
 
 def _camera_position(inp: SplatInputs) -> wp.vec3:
-    view = inp.viewmat.detach().cpu().double()
+    view = inp.viewmat_host
     centre = -(view[:3, :3].T @ view[:3, 3])
     return wp.vec3(*centre.tolist())
 
@@ -194,7 +199,7 @@ def _bin_tiles(means2d, radii, depths, counts, cam, device) -> _Bins:
     return _Bins(ids[:count], ranges, n_tiles, count)
 
 
-def _raster_data(means2d, conics, colors, opacities, depths, bins: _Bins, width, height, tiles_x):
+def _raster_data(means2d, conics, colors, opacities, depths, background, bins: _Bins, width, height, tiles_x):
     data = splat_raster.RasterData()
     data.means2d = _arr(means2d, wp.vec2)
     data.conics = _arr(conics, wp.vec3)
@@ -203,37 +208,42 @@ def _raster_data(means2d, conics, colors, opacities, depths, bins: _Bins, width,
     data.depths = _arr(depths)
     data.gaussian_ids = _arr(bins.gaussian_ids)
     data.ranges = _arr(bins.ranges)
+    data.background = _arr(background.reshape(1, 3), wp.vec3)
     data.width, data.height, data.tiles_x = width, height, tiles_x
     return data
+
+
+def _chunks(tensor: torch.Tensor):
+    """Warp view of a [..., F] tensor (F a multiple of 16) as [..., F / 16] FeatureChunk."""
+    return _arr(tensor.view(*tensor.shape[:-1], tensor.shape[-1] // _CHUNK, _CHUNK), splat_raster.FeatureChunk)
 
 
 class _RasterizeTiles(torch.autograd.Function):
     @staticmethod
     def forward(ctx, means2d, conics, colors, opacities, depths, features, background, bins, cam, device):
         h, w = cam.height, cam.width
-        data = _raster_data(means2d, conics, colors, opacities, depths, bins, w, h, cam.tiles_x)
+        data = _raster_data(means2d, conics, colors, opacities, depths, background, bins, w, h, cam.tiles_x)
         rgb = torch.empty(h, w, 3, device=device)
         depth = torch.empty(h, w, device=device)
         t_final = torch.empty(h, w, device=device)
         last = torch.empty(h, w, dtype=torch.int32, device=device)
         threads = bins.n_tiles * splat_raster.TILE_PIXELS
-        bg = wp.vec3(*background.detach().cpu().tolist())
+        feats = None
         with _stream(device):
             wp.launch(
                 splat_raster.rasterize_pixels,
                 dim=threads,
-                inputs=[data, bg],
+                inputs=[data],
                 outputs=[_arr(rgb, wp.vec3), _arr(depth), _arr(t_final), _arr(last)],
                 device=device,
             )
-            feats = None
             if features is not None:
                 feats = torch.empty(h, w, features.shape[1], device=device)
                 wp.launch(
                     splat_raster.rasterize_features,
                     dim=(threads, features.shape[1] // _CHUNK),
-                    inputs=[data, _arr(features), _arr(last)],
-                    outputs=[_arr(feats)],
+                    inputs=[data, _chunks(features), _arr(last)],
+                    outputs=[_chunks(feats)],
                     device=device,
                 )
         ctx.save_for_backward(means2d, conics, colors, opacities, depths, features, background, t_final, last)
@@ -245,45 +255,51 @@ class _RasterizeTiles(torch.autograd.Function):
         means2d, conics, colors, opacities, depths, features, background, t_final, last = ctx.saved_tensors
         bins, cam, device = ctx.bins, ctx.cam, ctx.device
         h, w = cam.height, cam.width
-        v_rgb = torch.zeros(h, w, 3, device=device) if v_rgb is None else v_rgb.contiguous()
-        v_depth = torch.zeros(h, w, device=device) if v_depth is None else v_depth.contiguous()
-        v_alpha = torch.zeros(h, w, device=device) if v_alpha is None else v_alpha.contiguous()
         n = means2d.shape[0]
-        g_means2d = torch.zeros(n, 2, device=device)
-        g_conics = torch.zeros(n, 3, device=device)
-        g_opacities = torch.zeros(n, device=device)
-        g_colors = torch.zeros(n, 3, device=device)
-        g_depths = torch.zeros(n, device=device)
-        grads = splat_backward.RasterGrads()
-        grads.v_means2d = _arr(g_means2d, wp.vec2)
-        grads.v_conics = _arr(g_conics, wp.vec3)
-        grads.v_opacities = _arr(g_opacities)
-        grads.v_colors = _arr(g_colors, wp.vec3)
-        grads.v_depths = _arr(g_depths)
-        data = _raster_data(means2d, conics, colors, opacities, depths, bins, w, h, cam.tiles_x)
+        cot = splat_backward.PixelCotangents()
+        cot.t_final, cot.last = _arr(t_final), _arr(last)
+        cot.v_rgb = _arr(torch.zeros(h, w, 3, device=device) if v_rgb is None else v_rgb.contiguous(), wp.vec3)
+        cot.v_depth = _arr(torch.zeros(h, w, device=device) if v_depth is None else v_depth.contiguous())
+        cot.v_alpha = _arr(torch.zeros(h, w, device=device) if v_alpha is None else v_alpha.contiguous())
+        v_gauss = torch.zeros(n, 10, device=device)
+        data = _raster_data(means2d, conics, colors, opacities, depths, background, bins, w, h, cam.tiles_x)
         threads = bins.n_tiles * splat_raster.TILE_PIXELS
-        bg = wp.vec3(*background.detach().cpu().tolist())
         g_features = None
+        reduced = REDUCED_BACKWARD
+        block = {"block_dim": splat_backward.REDUCE_LANES} if reduced else {}
         with _stream(device):
             wp.launch(
-                splat_backward.rasterize_pixels_backward,
+                splat_backward.rasterize_pixels_backward_reduced if reduced
+                else splat_backward.rasterize_pixels_backward_atomic,
                 dim=threads,
-                inputs=[data, bg, _arr(t_final), _arr(last), _arr(v_rgb, wp.vec3), _arr(v_depth), _arr(v_alpha)],
-                outputs=[grads],
+                inputs=[data, cot],
+                outputs=[_arr(v_gauss, splat_backward.GaussianGrad)],
                 device=device,
+                **block,
             )
             if features is not None:
                 g_features = torch.zeros_like(features)
                 if v_feats is not None:
+                    fc = splat_backward.FeatureCotangents()
+                    fc.features, fc.v_out = _chunks(features), _chunks(v_feats.contiguous())
+                    fc.t_final, fc.last = cot.t_final, cot.last
+                    chunks = features.shape[1] // _CHUNK
                     wp.launch(
-                        splat_backward.rasterize_features_backward,
-                        dim=(threads, features.shape[1] // _CHUNK),
-                        inputs=[data, _arr(features), _arr(t_final), _arr(last), _arr(v_feats.contiguous())],
-                        outputs=[_arr(g_features), grads],
+                        splat_backward.rasterize_features_backward_reduced if reduced
+                        else splat_backward.rasterize_features_backward_atomic,
+                        dim=(chunks, threads) if reduced else (threads, chunks),
+                        inputs=[data, fc],
+                        outputs=[_chunks(g_features.view(-1)), _arr(v_gauss, splat_backward.GaussianGrad)],
                         device=device,
+                        **block,
                     )
-        g_background = (t_final[..., None] * v_rgb).sum(dim=(0, 1))
-        return g_means2d, g_conics, g_colors, g_opacities, g_depths, g_features, g_background, None, None, None
+        g_background = None
+        if v_rgb is not None:
+            g_background = (t_final[..., None] * v_rgb).sum(dim=(0, 1))
+        return (
+            v_gauss[:, 0:2], v_gauss[:, 2:5], v_gauss[:, 6:9], v_gauss[:, 5], v_gauss[:, 9], g_features,
+            g_background, None, None, None,
+        )
 
 
 def rasterize(
@@ -433,29 +449,25 @@ def _fisher(inp: SplatInputs, device: str, wrt: str) -> dict[str, torch.Tensor]:
         view_colors = _ShadeGaussians.apply(means, sh, campos, degree, device)
     bins = _bin_tiles(means2d, radii, depths, counts, cam, device)
     h, w = inp.height, inp.width
-    data = _raster_data(means2d, conics, view_colors, opacities, depths, bins, w, h, cam.tiles_x)
+    data = _raster_data(
+        means2d, conics, view_colors, opacities, depths, inp.background.detach(), bins, w, h, cam.tiles_x
+    )
     threads = bins.n_tiles * splat_raster.TILE_PIXELS
-    bg = wp.vec3(*inp.background.detach().cpu().tolist())
     rgb = torch.empty(h, w, 3, device=device)
     depth = torch.empty(h, w, device=device)
     t_final = torch.empty(h, w, device=device)
     last = torch.empty(h, w, dtype=torch.int32, device=device)
+    # torch owns the scratch (its allocator, its stream): Warp views it zero-copy.
     jac = splat_fisher.FisherJacobians()
-    jac.mean = wp.zeros(n, dtype=splat_fisher.Mat83, device=device)
-    jac.quat = wp.zeros(n, dtype=splat_fisher.Mat34, device=device)
-    jac.scale = wp.zeros(n, dtype=wp.mat33, device=device)
-    sums = splat_fisher.FisherSums()
-    sums.means = _arr(out["means"], wp.vec3)
-    sums.quats = _arr(out["quats"], wp.vec4)
-    sums.scales = _arr(out["scales"], wp.vec3)
-    sums.opacities = _arr(out["opacities"])
-    color_sums = out["colors"] if color_key == "colors" else torch.zeros(n, 3, device=device)
-    sums.colors = _arr(color_sums, wp.vec3)
+    jac.mean = _arr(torch.zeros(n, 8, 3, device=device), splat_fisher.Mat83)
+    jac.quat = _arr(torch.zeros(n, 3, 4, device=device), splat_fisher.Mat34)
+    jac.scale = _arr(torch.zeros(n, 3, 3, device=device), wp.mat33)
+    sums = torch.zeros(n, 14, device=device)
     with _stream(device):
         wp.launch(
             splat_raster.rasterize_pixels,
             dim=threads,
-            inputs=[data, bg],
+            inputs=[data],
             outputs=[_arr(rgb, wp.vec3), _arr(depth), _arr(t_final), _arr(last)],
             device=device,
         )
@@ -472,10 +484,15 @@ def _fisher(inp: SplatInputs, device: str, wrt: str) -> dict[str, torch.Tensor]:
         wp.launch(
             splat_fisher.accumulate_fisher,
             dim=threads,
-            inputs=[data, bg, _arr(t_final), _arr(last), jac],
-            outputs=[sums],
+            inputs=[data, _arr(t_final), _arr(last), jac],
+            outputs=[_arr(sums, splat_fisher.FisherGrad)],
             device=device,
+            block_dim=splat_backward.REDUCE_LANES,
         )
+        out["means"], out["quats"], out["scales"] = (sums[:, a:b].contiguous() for a, b in ((0, 3), (3, 7), (7, 10)))
+        out["opacities"], color_sums = sums[:, 10].contiguous(), sums[:, 11:14].contiguous()
+        if color_key == "colors":
+            out["colors"] = color_sums
         if color_key == "sh":
             wp.launch(
                 splat_fisher.expand_fisher_sh,

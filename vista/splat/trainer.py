@@ -18,7 +18,8 @@ Decisions where the spec is silent:
   coverage, as SplaTAM's depth loss does.
 - Random background (optional, `random_background`): one uniform RGB colour per step, drawn from
   the trainer's generator; evaluation uses `background`.
-- SH degree grows by one every `sh_degree_interval` steps up to the model's degree (Inria).
+- SH degree grows by one every `sh_degree_interval` steps up to the model's degree (Inria);
+  0 renders the full degree from the first step (fine-tuning a loaded model).
 - Initialisation (`init`): "depth" back-projects every `init_stride`-th pixel of the RGB-D
   frames (at most `init_max_points`); "random" draws `init_random_count` points in `scene_box`
   (default: the cube of half-size extent around the camera centroid); "auto" picks "depth" when
@@ -61,7 +62,7 @@ class TrainConfig:
     random_background: bool = False
     background: tuple[float, float, float] = (0.0, 0.0, 0.0)
     sh_degree: int = 3
-    sh_degree_interval: int = 1000
+    sh_degree_interval: int = 1000  # 0: full degree from the first step
     scene_extent: float | None = None  # None: from the cameras (see scene_extent_of)
     init: str = "auto"  # "auto" | "depth" | "random"
     init_stride: int = 4
@@ -98,8 +99,8 @@ class TrainConfig:
             raise ValueError(f"depth_weight: expected >= 0, got {self.depth_weight}")
         if len(self.background) != 3:
             raise ValueError(f"background: expected 3 values (RGB), got {self.background!r}")
-        if self.sh_degree_interval < 1:
-            raise ValueError(f"sh_degree_interval: expected a positive number of steps, got {self.sh_degree_interval}")
+        if self.sh_degree_interval < 0:
+            raise ValueError(f"sh_degree_interval: expected >= 0 steps (0: full degree from the start), got {self.sh_degree_interval}")
 
     def learning_rates(self, extent: float) -> dict[str, float]:
         """Initial learning rate per parameter name."""
@@ -263,7 +264,11 @@ class Trainer:
     # ----------------------------------------------------------------------------- training
 
     def active_sh_degree(self) -> int:
-        return min(self.model.sh_degree, self.step_count // self.config.sh_degree_interval)
+        """SH degree rendered at the current step (0 = full degree at once)."""
+        interval = self.config.sh_degree_interval
+        if interval == 0:
+            return self.model.sh_degree
+        return min(self.model.sh_degree, self.step_count // interval)
 
     def next_view_index(self) -> int:
         """Inria's order: a random permutation of all frames per epoch."""

@@ -36,3 +36,38 @@ def read_recording(path: str | os.PathLike) -> dict[str, dict[str, list]]:
                 values = column.to_pylist()
             columns.setdefault(name, []).extend(values)
     return entities
+
+
+def read_blueprint_views(path: str | os.PathLike) -> list[list[dict]]:
+    """The views of every blueprint stored in an .rrd file: one list per blueprint (in the
+    order Rerun's reader lists them) of {"kind": "3D" | "2D" | "TimeSeries" | ..., "name",
+    "origin", "contents": [entity queries]}."""
+    from rerun.chunk import RrdReader
+
+    path = pathlib.Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"recording {str(path)!r} does not exist")
+    reader = RrdReader(path)
+    result = []
+    for store in reader.blueprints():
+        views: dict[str, dict] = {}
+        for chunk in reader.stream(store=store).to_chunks():
+            entity = chunk.entity_path.lstrip("/")
+            if not entity.startswith("view/"):
+                continue
+            view = views.setdefault(entity.split("/")[1], {"contents": []})
+            batch = chunk.to_record_batch()
+            for name, column in zip(batch.schema.names, batch.columns):
+                if not (name.startswith("ViewBlueprint:") or name.startswith("ViewContents:")):
+                    continue
+                values = [v for row in column.to_pylist() if row for v in row]
+                if name == "ViewBlueprint:class_identifier" and values:
+                    view["kind"] = values[-1]
+                elif name == "ViewBlueprint:display_name" and values:
+                    view["name"] = values[-1]
+                elif name == "ViewBlueprint:space_origin" and values:
+                    view["origin"] = values[-1]
+                elif name == "ViewContents:query":
+                    view["contents"].extend(values)
+        result.append(list(views.values()))
+    return result

@@ -23,6 +23,7 @@ from __future__ import annotations
 import colorsys
 import os
 import pathlib
+import uuid
 
 import numpy as np
 
@@ -74,15 +75,29 @@ class Recorder:
         path: the .rrd file to write (parent folders are created).
         application_id: Rerun application id (blueprints are stored per application).
         spawn: also start a Rerun viewer and stream to it.
+        jpeg_quality: store colour images as JPEG of this quality (1-100) instead of raw 8-bit
+            pixels: long captures shrink about tenfold. None (default) keeps them lossless.
     """
 
-    def __init__(self, path: str | os.PathLike, application_id: str = "vista", *, spawn: bool = False):
+    def __init__(
+        self,
+        path: str | os.PathLike,
+        application_id: str = "vista",
+        *,
+        spawn: bool = False,
+        jpeg_quality: int | None = None,
+    ):
         import rerun as rr
 
+        if jpeg_quality is not None and not (isinstance(jpeg_quality, int) and 1 <= jpeg_quality <= 100):
+            raise ValueError(f"jpeg_quality: expected an integer in [1, 100] or None, got {jpeg_quality!r}")
+        self.jpeg_quality = jpeg_quality
         self._rr = rr
         self.path = pathlib.Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._stream = rr.RecordingStream(application_id)
+        # A fresh recording id per Recorder: Rerun's default is one id per process, which would
+        # merge the separate runs of one process into a single recording in the viewer.
+        self._stream = rr.RecordingStream(application_id, recording_id=uuid.uuid4())
         if spawn:
             self._stream.spawn(connect=False)
             self._stream.set_sinks(rr.FileSink(str(self.path)), rr.GrpcSink())
@@ -162,7 +177,10 @@ class Recorder:
                 raise ValueError(f"rgb: expected shape [{shape[0]}, {shape[1]}, 3], got {list(image.shape)}")
             if np.issubdtype(image.dtype, np.floating):
                 image = (np.clip(image, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
-            self._stream.log(entities.camera_image(entity, entities.RGB), rr.Image(np.ascontiguousarray(image)))
+            archetype = rr.Image(np.ascontiguousarray(image.astype(np.uint8, copy=False)))
+            if self.jpeg_quality is not None:
+                archetype = archetype.compress(jpeg_quality=self.jpeg_quality)
+            self._stream.log(entities.camera_image(entity, entities.RGB), archetype)
             kinds.add(entities.RGB)
         if depth is not None:
             depth = _numpy(depth, "depth", np.float32, shape)
@@ -185,6 +203,13 @@ class Recorder:
             )
             kinds.add(entities.LABELS)
         self._update_blueprint()
+
+    def log_frame(self, entity: str, frame, label_table=None) -> None:
+        """A `vista.data.PosedFrame` as a camera (pose, pinhole, rgb, depth, labels) at its timestamp."""
+        self.log_camera(
+            entity, frame.K, frame.c2w, frame.width, frame.height, rgb=frame.rgb, depth=frame.depth,
+            labels=frame.labels, label_table=label_table, time=frame.timestamp,
+        )
 
     def log_points(self, entity: str, xyz, colors=None, radii=None, *, static: bool = False) -> None:
         """A point cloud: xyz [N, 3] metres, colours [N, 3] or [3], radii [N] or a scalar (metres)."""

@@ -1,0 +1,149 @@
+"""Benchmark of the Warp Gaussian splatting rasterizer: forward, forward+backward, Fisher diagonal.
+
+Scenes follow the gsplat benchmark quoted in ../shared/reference/ANCHORS.md: random small
+Gaussians in view at 640x480 (means uniform in the view frustum between 2 and 8 m, scales
+log-uniform in [3, 15] mm, i.e. a few pixels on screen, random rotations, opacities in
+[0.05, 1)), RGB colours, or F-channel features composited with them.
+
+    python -m benchmarks.bench_splat --device cuda:0 --record          # GPU sizes (100k, 500k, 1M)
+    python -m benchmarks.bench_splat --small --record                  # CPU sizes
+    python -m benchmarks.bench_splat --compare                         # cpu vs cuda:0, same inputs
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+from benchmarks.common import parser, report, table, time_median
+from vista import device as vista_device
+from vista.splat import renderer
+from vista.splat.renderer import fisher_diagonal, rasterize
+
+
+def random_scene(n: int, width: int, height: int, n_features: int | None, seed: int, device: str):
+    """Random small Gaussians inside the view frustum of an identity camera (OpenCV)."""
+    gen = torch.Generator().manual_seed(seed)
+    focal = 0.8 * width
+    z = 2.0 + 6.0 * torch.rand(n, generator=gen)
+    u = (torch.rand(n, generator=gen) - 0.5) * width / focal
+    v = (torch.rand(n, generator=gen) - 0.5) * height / focal
+    means = torch.stack([u * z, v * z, z], dim=-1)
+    quats = torch.randn(n, 4, generator=gen)
+    scales = torch.exp(torch.empty(n, 3).uniform_(math.log(0.003), math.log(0.015), generator=gen))
+    opacities = 0.05 + 0.95 * torch.rand(n, generator=gen)
+    colors = torch.rand(n, 3, generator=gen)
+    features = None if not n_features else torch.randn(n, n_features, generator=gen)
+    K = torch.tensor([[focal, 0.0, width / 2], [0.0, focal, height / 2], [0.0, 0.0, 1.0]])
+    tensors = [means, quats, scales, opacities, colors]
+    return [t.to(device) for t in tensors], torch.eye(4).to(device), K.to(device), features
+
+
+def make_calls(n, width, height, n_features, device, seed=0):
+    (means, quats, scales, opacities, colors), viewmat, K, features = random_scene(
+        n, width, height, n_features, seed, device
+    )
+    if features is not None:
+        features = features.to(device)
+    params = [means, quats, scales, opacities, colors] + ([features] if features is not None else [])
+    leaves = [p.clone().requires_grad_(True) for p in params]
+
+    def forward():
+        with torch.no_grad():
+            return rasterize(means, quats, scales, opacities, colors, viewmat, K, width, height, features=features)
+
+    gen = torch.Generator().manual_seed(seed + 1)
+    cot_rgb = torch.randn(height, width, 3, generator=gen).to(device)
+    cot_feat = None if features is None else torch.randn(height, width, n_features, generator=gen).to(device)
+
+    def forward_backward():
+        feats = leaves[5] if features is not None else None
+        out = rasterize(*leaves[:5], viewmat, K, width, height, features=feats)
+        loss = (out.rgb * cot_rgb).sum() + out.depth.sum()
+        if feats is not None:
+            loss = loss + (out.features * cot_feat).sum()
+        return torch.autograd.grad(loss, leaves)
+
+    def fisher():
+        return fisher_diagonal(means, quats, scales, opacities, colors, viewmat, K, width, height)
+
+    return forward, forward_backward, fisher
+
+
+def run_timings(args) -> None:
+    device = vista_device.resolve(args.device)
+    if args.small:
+        width, height, sizes, feature_sizes = 160, 120, [2_000, 10_000], [None, 16, 64]
+    else:
+        width, height, sizes, feature_sizes = 640, 480, [100_000, 500_000, 1_000_000], [None, 16, 64, 512]
+    rows = []
+    for n in sizes:
+        for n_features in feature_sizes:
+            forward, forward_backward, fisher = make_calls(n, width, height, n_features, device)
+            t_fwd = time_median(forward, device, args.repeats, args.warmup)
+            t_fb = time_median(forward_backward, device, args.repeats, args.warmup)
+            renderer.REDUCED_BACKWARD = False  # the plain one-atomic-per-pixel kernels, for comparison
+            t_fb_atomic = time_median(forward_backward, device, args.repeats, args.warmup)
+            renderer.REDUCED_BACKWARD = True
+            t_fisher = f"{1e3 * time_median(fisher, device, args.repeats, args.warmup):.4g}" if n_features is None else "-"
+            hits = int((forward().radii > 0).sum())
+            rows.append([
+                n, f"{width}x{height}", "rgb" if n_features is None else f"rgb+{n_features}", hits,
+                1e3 * t_fwd, 1e3 * t_fb, 1e3 * t_fb_atomic, t_fisher,
+            ])
+    text = table([
+        "gaussians", "image", "channels", "visible", "forward ms", "fwd+bwd ms", "fwd+bwd (atomic bwd) ms", "fisher ms"
+    ], rows)
+    report("bench_splat: Warp rasterizer", device, text, args.record,
+           notes="Random small Gaussians in view (see module docstring); median of "
+                 f"{args.repeats} after {args.warmup} warm-up; fwd+bwd includes the loss and autograd; "atomic bwd" uses the one-atomic-per-pixel backward kernels instead of the 32-lane block sums.")
+
+
+def run_compare(args) -> None:
+    """Same random inputs on cpu and cuda:0: max abs difference of outputs and gradients."""
+    if "cuda:0" not in vista_device.available():
+        raise SystemExit("--compare needs a CUDA device")
+    width, height, n, n_features = 160, 120, 5_000, 32
+    results = {}
+    for device in ("cpu", "cuda:0"):
+        (means, quats, scales, opacities, colors), viewmat, K, features = random_scene(
+            n, width, height, n_features, 3, device
+        )
+        sh = torch.randn(n, 16, 3, generator=torch.Generator().manual_seed(4)).to(device) * 0.3
+        leaves = [t.clone().requires_grad_(True) for t in (means, quats, scales, opacities, sh, features.to(device))]
+        out = rasterize(*leaves[:5], viewmat, K, width, height, features=leaves[5])
+        gen = torch.Generator().manual_seed(5)
+        loss = sum(
+            (o * torch.randn(o.shape, generator=gen).to(device)).sum()
+            for o in (out.rgb, out.depth, out.alpha, out.features)
+        )
+        grads = torch.autograd.grad(loss, leaves)
+        fisher = fisher_diagonal(means, quats, scales, opacities, sh, viewmat, K, width, height)
+        results[device] = {
+            "rgb": out.rgb, "depth": out.depth, "alpha": out.alpha, "features": out.features,
+            **{f"grad {k}": g for k, g in zip(["means", "quats", "scales", "opacities", "sh", "features"], grads)},
+            **{f"fisher {k}": v for k, v in fisher.items()},
+        }
+    rows = []
+    for key, value in results["cpu"].items():
+        other = results["cuda:0"][key].cpu()
+        diff = float((value.detach() - other.detach()).abs().max())
+        scale = float(value.detach().abs().max())
+        rows.append([key, list(value.shape), diff, diff / max(scale, 1e-30)])
+    report("bench_splat --compare: cpu vs cuda:0", "cuda:0", table(["tensor", "shape", "max abs diff", "relative"],
+           rows), args.record, notes=f"{n} Gaussians, SH degree 3, {n_features} features, {width}x{height}.")
+
+
+def main() -> None:
+    options = parser("Warp Gaussian splatting rasterizer: forward, backward, Fisher")
+    options.add_argument("--compare", action="store_true", help="cpu vs cuda:0 differences on the same inputs")
+    args = options.parse_args()
+    if args.compare:
+        run_compare(args)
+    else:
+        run_timings(args)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,143 @@
+"""The next-best-view experiment end to end on a tiny configuration (Hydra compose)."""
+
+from __future__ import annotations
+
+import copy
+import json
+import pathlib
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+
+from experiments import nbv
+from tests.helpers import shared_data
+from vista.metrics.lpips import LPIPSWeights
+
+TINY = ["+preset=tiny", "device=cpu"]
+
+
+def _compose(overrides: list[str]):
+    with initialize_config_dir(config_dir=str(nbv.config_dir()), version_base=None):
+        return compose("nbv", overrides=TINY + overrides, return_hydra_config=True)
+
+
+def _numbers(trial: dict) -> dict:
+    """A trial without its wall-clock times."""
+    out = copy.deepcopy(trial)
+    for ev in out["evaluations"]:
+        ev.pop("selection_seconds")
+    for rnd in out["rounds"]:
+        rnd.pop("selection_seconds")
+    return out
+
+
+@pytest.fixture(scope="module")
+def all_run(tmp_path_factory):
+    root = tmp_path_factory.mktemp("nbv")
+    weights = root / "lpips.pth"
+    torch.save(LPIPSWeights.random(seed=3).state_dict(), weights)
+    out = root / "all"
+    cfg = _compose(["method=all", f"lpips.backbone={weights}"])
+    data = nbv.run(cfg, out)
+    return cfg, out, data
+
+
+def test_every_method_runs_and_results_pass_the_schema(all_run):
+    cfg, out, data = all_run
+    for name in ("config.yaml", "results.json", "results.md", "psnr.png", "run.rrd"):
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+    on_disk = json.loads((out / "results.json").read_text())
+    nbv.validate_results(on_disk)
+    assert on_disk == json.loads(json.dumps(data))
+    assert data["complete"] and [t["method"] for t in data["trials"]] == list(nbv.METHODS)
+    k, rounds = cfg.protocol.views_per_round, cfg.protocol.rounds
+    first = data["trials"][0]
+    for trial in data["trials"]:
+        assert trial["complete"] and trial["scene"] == "sim_default_0" and trial["seed"] == 0
+        # Same seed: same initial views and identical evaluations before the first selection.
+        assert trial["initial_views"] == first["initial_views"]
+        assert [e for e in trial["evaluations"] if e["round"] == 0] == [e for e in first["evaluations"] if e["round"] == 0]
+        chosen = [i for r in trial["rounds"] for i in r["selected"]]
+        assert len(chosen) == k * rounds and len(set(chosen) | set(trial["initial_views"])) == cfg.protocol.initial_views + k * rounds
+        last = trial["evaluations"][-1]
+        assert last["num_views"] == cfg.protocol.initial_views + k * rounds
+        assert last["iteration"] == (rounds + 1) * cfg.protocol.iterations
+        assert isinstance(last["lpips"], float) and last["lpips"] >= 0  # LPIPS from the weight file
+    table = (out / "results.md").read_text()
+    assert all(f"| {m} |" in table for m in nbv.METHODS)
+
+
+def test_same_seed_gives_identical_selections_and_metrics(all_run, tmp_path):
+    cfg, _, data = all_run
+    # A separate one-method run (as one job of a sweep) reproduces the shared-run trial exactly.
+    for method in ("fisherrf", "uniform"):
+        single = nbv.run(_compose([f"method={method}", f"lpips.backbone={cfg.lpips.backbone}"]), tmp_path / method)
+        expected = next(t for t in data["trials"] if t["method"] == method)
+        assert _numbers(single["trials"][0]) == _numbers(expected)
+
+
+def test_complete_results_are_skipped_and_incomplete_trials_rerun(all_run, tmp_path):
+    cfg, out, data = all_run
+    stamp = (out / "results.json").stat().st_mtime_ns
+    again = nbv.run(cfg, out)
+    assert (out / "results.json").stat().st_mtime_ns == stamp and again == json.loads((out / "results.json").read_text())
+    # An interrupted run: the bayesrays trial is incomplete and the file as a whole too.
+    partial = copy.deepcopy(json.loads((out / "results.json").read_text()))
+    partial["complete"] = False
+    broken = next(t for t in partial["trials"] if t["method"] == "bayesrays")
+    broken["complete"] = False
+    broken["evaluations"] = broken["evaluations"][:1]
+    resumed_dir = tmp_path / "resume"
+    resumed_dir.mkdir()
+    (resumed_dir / "results.json").write_text(json.dumps(partial))
+    resumed = nbv.run(cfg, resumed_dir)
+    assert resumed["complete"]
+    for old, new in zip(data["trials"], resumed["trials"]):
+        assert old["method"] == new["method"]
+        assert _numbers(old) == _numbers(new)
+        if old["method"] != "bayesrays":
+            assert old["rounds"] == new["rounds"]  # kept as they were, timings included
+
+
+def test_bad_inputs_raise_clear_errors(tmp_path):
+    with pytest.raises(ValueError, match="unknown method"):
+        nbv.run(_compose(["method.names=[vista,foo]"]), tmp_path / "a")
+    with pytest.raises(ValueError, match="unknown dataset 'foo'"):
+        nbv.run(_compose(["dataset_kind=foo"]), tmp_path / "b")
+    with pytest.raises(ValueError, match="the pool has 3 views but the protocol needs 4"):
+        nbv.run(_compose(["method=random", "data.pool_size=3"]), tmp_path / "c")
+    with pytest.raises(FileNotFoundError, match="does-not-exist"):
+        nbv.run(_compose(["dataset=blender", f"path={tmp_path / 'does-not-exist'}"]), tmp_path / "d")
+    with pytest.raises(ValueError, match="protocol.iterations"):
+        nbv.run(_compose(["protocol.iterations=0"]), tmp_path / "e")
+    with pytest.raises(ValueError, match="protocol.initial"):
+        nbv.run(_compose(["protocol.initial=middle"]), tmp_path / "f")
+
+
+def test_blender_dataset_runs_rgb_only(tmp_path):
+    lego = shared_data("lego")
+    data = nbv.run(_compose(["method=uniform", "dataset=blender", f"path={lego}", "protocol.initial=spread"]), tmp_path)
+    nbv.validate_results(data)
+    assert data["scene"] == "blender_lego"
+    trial = data["trials"][0]
+    assert trial["initial_names"][0].startswith("r_") and len(trial["rounds"][0]["selected"]) == 2
+    assert trial["evaluations"][-1]["lpips"] is None and "not configured" in trial["evaluations"][-1]["lpips_reason"]
+
+
+def test_schema_check_rejects_broken_documents(all_run):
+    _, out, _ = all_run
+    good = json.loads((out / "results.json").read_text())
+    bad = copy.deepcopy(good)
+    bad["trials"][0]["evaluations"][0]["lpips"] = None
+    bad["trials"][0]["evaluations"][0]["lpips_reason"] = None
+    with pytest.raises(ValueError, match="lpips is null without lpips_reason"):
+        nbv.validate_results(bad)
+    bad = copy.deepcopy(good)
+    del bad["trials"][1]["evaluations"][0]["psnr"]
+    with pytest.raises(ValueError, match=r"trials\[1\].evaluations\[0\]: missing 'psnr'"):
+        nbv.validate_results(bad)
+    bad = copy.deepcopy(good)
+    bad["trials"][0]["method"] = "oracle"
+    with pytest.raises(ValueError, match="unknown method 'oracle'"):
+        nbv.validate_results(bad)

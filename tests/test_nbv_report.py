@@ -1,0 +1,59 @@
+"""experiments.report: mean +- std over seeds against numpy, files, errors."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from experiments import nbv, report
+
+
+def _doc(seed: int, scene: str, finals: dict[str, tuple[float, float, float | None, float]]) -> dict:
+    trials = []
+    for method, (psnr, ssim, lpips, seconds) in finals.items():
+        evs = [
+            {"round": 0, "num_views": 2, "iteration": 10, "psnr": psnr - 1.0, "ssim": ssim / 2, "lpips": lpips, "lpips_reason": None if lpips is not None else "no weights", "selection_seconds": 0.0, "selected": []},
+            {"round": 1, "num_views": 4, "iteration": 20, "psnr": psnr, "ssim": ssim, "lpips": lpips, "lpips_reason": None if lpips is not None else "no weights", "selection_seconds": seconds, "selected": [5, 6]},
+        ]
+        trials.append({"scene": scene, "method": method, "seed": seed, "initial_views": [0, 1], "initial_names": ["a", "b"],
+                       "rounds": [{"round": 1, "selected": [5, 6], "selected_names": ["f", "g"], "selection_seconds": seconds}],
+                       "evaluations": evs, "complete": True})
+    return {"schema": nbv.SCHEMA, "scene": scene, "seed": seed, "device": "cpu", "protocol": {}, "methods": list(finals), "complete": True, "trials": trials}
+
+
+def test_report_aggregates_seeds(tmp_path):
+    values = {
+        0: {"vista": (20.0, 0.7, 0.3, 0.1), "fisherrf": (19.0, 0.6, None, 0.5)},
+        1: {"vista": (22.0, 0.8, 0.2, 0.3), "fisherrf": (18.0, 0.5, None, 0.7)},
+        2: {"vista": (21.0, 0.9, 0.1, 0.2)},
+    }
+    for seed, finals in values.items():
+        folder = tmp_path / f"s{seed}"
+        folder.mkdir()
+        (folder / "results.json").write_text(json.dumps(_doc(seed, "sim_x", finals)))
+    rows = report.summarize(report.collect(tmp_path))
+    by_method = {r["method"]: r for r in rows}
+    assert [r["method"] for r in rows] == ["vista", "fisherrf"]  # the project's method order
+    vista = by_method["vista"]
+    assert vista["seeds"] == [0, 1, 2]
+    np.testing.assert_allclose(vista["psnr"], (np.mean([20, 22, 21]), np.std([20, 22, 21])))
+    np.testing.assert_allclose(vista["lpips"], (np.mean([0.3, 0.2, 0.1]), np.std([0.3, 0.2, 0.1])))
+    np.testing.assert_allclose(vista["selection_seconds"], (0.2, np.std([0.1, 0.3, 0.2])))
+    assert by_method["fisherrf"]["lpips"] is None and by_method["fisherrf"]["seeds"] == [0, 1]
+    text = report.report(tmp_path)
+    assert "| sim_x | vista | 3 | 4 | 20 | 21.00 ± 0.82 |" in text
+    assert (tmp_path / "report.md").is_file() and (tmp_path / "report_psnr.png").stat().st_size > 0
+
+
+def test_report_errors(tmp_path):
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        report.collect(tmp_path / "missing")
+    with pytest.raises(FileNotFoundError, match="no results.json"):
+        report.collect(tmp_path)
+    doc = _doc(0, "sim_x", {"vista": (20.0, 0.7, 0.3, 0.1)})
+    doc["trials"][0]["evaluations"][0].pop("iteration")
+    (tmp_path / "results.json").write_text(json.dumps(doc))
+    with pytest.raises(ValueError, match="missing 'iteration'"):
+        report.collect(tmp_path)

@@ -1,0 +1,33 @@
+"""notebooks/nbv_walkthrough.ipynb runs top to bottom (tiny settings), so it cannot rot."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import pytest
+
+from tests.helpers import REPO
+
+nbformat = pytest.importorskip("nbformat")
+nbclient = pytest.importorskip("nbclient")
+
+TINY = {
+    "width": 32, "height": 32, "pool": 8, "initial_views": 2, "iterations": 5, "shown": 2,
+    "compare": ["vista", "random"], "compare_overrides": ["+preset=tiny"], "device": "cpu",
+}
+
+
+def test_nbv_walkthrough_runs(monkeypatch):
+    monkeypatch.setenv("VISTA_NOTEBOOK_PARAMS", json.dumps(TINY))
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    path = REPO / "notebooks" / "nbv_walkthrough.ipynb"
+    nb = nbformat.read(path, as_version=4)
+    client = nbclient.NotebookClient(nb, timeout=300, kernel_name="python3", resources={"metadata": {"path": str(REPO)}})
+    client.execute()
+    outputs = [o for cell in nb.cells if cell.cell_type == "code" for o in cell.get("outputs", [])]
+    assert not [o for o in outputs if o.get("output_type") == "error"]
+    images = [o for o in outputs if "image/png" in o.get("data", {})]
+    assert len(images) >= 3  # pool views, gain images, the PSNR comparison
+    text = "".join(o.get("text", "") for o in outputs if o.get("output_type") == "stream")
+    assert "FisherRF ranking" in text and "round 1: picked" in text

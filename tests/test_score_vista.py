@@ -1,0 +1,123 @@
+"""VISTA-Score: trajectory scores against the formula, and the VistaScorer."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import torch
+
+from tests.helpers import all_devices
+from vista.geometry import c2w_to_pose6, look_at
+from vista.map.voxel_map import VoxelMap
+from vista.score.base import CameraBatch, ScoringState
+from vista.score.vista_gain import VistaScorer, trajectory_scores
+from vista.splat.snapshot import MapSnapshot
+
+K = np.array([[8.0, 0.0, 8.0], [0.0, 8.0, 6.0], [0.0, 0.0, 1.0]])  # 16 x 12
+
+
+def _points(seed=0, n=3000):
+    rng = np.random.default_rng(seed)
+    p = rng.normal(size=(n, 3))
+    return (p / np.linalg.norm(p, axis=1, keepdims=True)).astype(np.float32)
+
+
+def _ring(n, seed, radius=3.0, z=0.4):
+    rng = np.random.default_rng(seed)
+    az = rng.uniform(0, 2 * np.pi, n)
+    eyes = np.stack([radius * np.cos(az), radius * np.sin(az), np.full(n, z)], 1)
+    return look_at(eyes, rng.normal(scale=0.2, size=(n, 3)))
+
+
+def _map(device):
+    vmap = VoxelMap([-1.6] * 3, [1.6] * 3, 0.1, device=device)
+    vmap.integrate_points(_points(), features=np.random.default_rng(1).normal(size=(3000, 4)))
+    vmap.integrate_cameras(K, _ring(6, 1), 16, 12)
+    vmap.set_query([1.0, 0.0, 0.5, 0.0])
+    return vmap
+
+
+@all_devices
+def test_trajectory_scores_equal_formula_from_camera_gains(device):
+    vmap = _map(device)
+    t, p, c, gamma = 5, 4, 2.5, 0.8
+    poses = _ring(t * p, 2).view(t, p, 4, 4)
+    scores, g_i, g_s = trajectory_scores(vmap, K, poses, 16, 12, c=c, gamma=gamma, return_gains=True)
+    single_i, single_s = vmap.image_gains(K, poses.reshape(-1, 4, 4), 16, 12)
+    assert torch.equal(g_i.reshape(-1), single_i) and torch.equal(g_s.reshape(-1), single_s)
+    gi, gs = single_i.double().cpu().numpy().reshape(t, p), single_s.double().cpu().numpy().reshape(t, p)
+    weights = gamma ** (p - np.arange(1, p + 1))
+    expected = (weights * (c * gi + gs)).sum(1)
+    np.testing.assert_allclose(scores.cpu().numpy(), expected, rtol=1e-6, atol=1e-7)
+    assert gi.std() > 0.01 and gs.max() > 0.0  # the scene gives non-trivial gains
+    # The planner's 6-vector poses give the same scores.
+    six = c2w_to_pose6(poses)
+    torch.testing.assert_close(trajectory_scores(vmap, K, six, 16, 12, c=c, gamma=gamma), scores, atol=1e-5, rtol=0)
+
+
+def test_trajectory_scores_bad_input():
+    vmap = _map("cpu")
+    with pytest.raises(ValueError, match="poses"):
+        trajectory_scores(vmap, K, np.zeros((3, 6)), 16, 12)
+    with pytest.raises(ValueError, match="poses"):
+        trajectory_scores(vmap, K, np.zeros((0, 2, 6)), 16, 12)
+    bad = _ring(2, 0).view(1, 2, 4, 4).clone()
+    bad[0, 1, 2, 3] = float("nan")
+    with pytest.raises(ValueError, match="NaN"):
+        trajectory_scores(vmap, K, bad, 16, 12)
+    with pytest.raises(ValueError, match="gamma"):
+        trajectory_scores(vmap, K, _ring(2, 0).view(1, 2, 4, 4), 16, 12, gamma=float("nan"))
+
+
+def _state(cameras):
+    model = SimpleNamespace(means=torch.as_tensor(_points()))
+    return ScoringState(model=model, train=CameraBatch(cameras, torch.as_tensor(K, dtype=torch.float32), 16, 12))
+
+
+@all_devices
+def test_vista_scorer_matches_manual_map_and_updates_recursively(device):
+    train = _ring(8, 3)
+    cands = CameraBatch(_ring(10, 4, radius=2.5), torch.as_tensor(K, dtype=torch.float32), 16, 12)
+    scorer = VistaScorer(0.1, None, 1, bounds=([-1.6] * 3, [1.6] * 3), device=device)
+    state = _state(train[:4])
+    first = scorer.score(state, cands)
+    manual = VoxelMap([-1.6] * 3, [1.6] * 3, 0.1, device=device)
+    manual.integrate_points(_points())
+    manual.integrate_cameras(K, train[:4], 16, 12)
+    assert torch.equal(first, manual.image_gains(K, cands.c2w, 16, 12)[0])
+    cached = state.extras["vista_map"].vmap
+    # More training cameras: the cached map is updated, not rebuilt, and equals a fresh build.
+    state.train = CameraBatch(train, state.train.K, 16, 12)
+    second = scorer.score(state, cands)
+    assert state.extras["vista_map"].vmap is cached
+    fresh = VistaScorer(0.1, None, 1, bounds=([-1.6] * 3, [1.6] * 3), device=device).score(_state(train), cands)
+    assert torch.equal(second, fresh)
+    assert float(second.sum()) < float(first.sum())  # more views seen, less to gain
+    picked = scorer.select(state, cands, 3)
+    assert picked == torch.argsort(-second, stable=True)[:3].tolist()
+    # New points: rebuilt.
+    state.model.means = state.model.means * 1.05
+    scorer.score(state, cands)
+    assert state.extras["vista_map"].vmap is not cached
+
+
+@all_devices
+def test_vista_scorer_from_snapshot_with_semantics(device):
+    rng = np.random.default_rng(5)
+    points = torch.as_tensor(_points())
+    features = torch.as_tensor(rng.normal(size=(len(points), 4)), dtype=torch.float32)
+    train = _ring(6, 6)
+    snap = MapSnapshot(points, torch.rand(len(points), 3), torch.ones(len(points)), features,
+                       torch.as_tensor(K, dtype=torch.float32), train, 16, 12)
+    state = ScoringState(model=None, train=CameraBatch(train, snap.K, 16, 12), extras={"snapshot": snap})
+    cands = CameraBatch(torch.cat([train[:3], _ring(2, 7)]), snap.K, 16, 12)
+    query = [0.0, 1.0, 0.0, 0.0]
+    scorer = VistaScorer(None, 4.0, 2, resolution=32, semantic=True, c=3.0, query=query, device=device)
+    score = scorer.score(state, cands)
+    vmap = state.extras["vista_map"].vmap
+    assert max(vmap.dims) == 32  # `resolution` voxels along the longest side of the box
+    g_i, g_s = vmap.image_gains(K, cands.c2w, 16, 12, far=4.0, pixel_stride=2)
+    torch.testing.assert_close(score, 3.0 * g_i + g_s)
+    assert float(g_s.max()) > 0.0

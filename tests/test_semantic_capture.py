@@ -1,0 +1,78 @@
+"""End to end on a simulated capture: label-text features distilled into the field, then queried.
+
+Points: the capture's depth back-projected at a regular subset of pixels, with their ground-truth
+labels (not the splat's means: this test isolates the semantic stage). The field is trained with
+the sensor depth standing in for the splat's rendered depth.
+"""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from sklearn.metrics import roc_auc_score
+
+from vista.semantic.encoders import image_encoder, text_encoder
+from vista.semantic.field import FieldConfig, TrainerConfig, backproject, make_field_trainer
+from vista.semantic.relevance import encode_query
+
+sim_scene = pytest.importorskip("vista.sim.scene")
+sim_capture = pytest.importorskip("vista.sim.capture")
+
+STRUCTURAL = {"nothing", "wall", "floor", "ceiling", "door frame"}
+SYNONYMS = {"sofa": "couch"}  # the scene's target, queried by a word not in its label
+
+
+@pytest.fixture
+def one_thread():
+    # Two cores shared by many processes: torch's thread pool spins; one thread is much faster.
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(previous)
+
+
+def _eval_points(frames, stride: int = 2):
+    points, labels = [], []
+    for frame in frames:
+        rows, cols = torch.meshgrid(torch.arange(0, frame.height, stride), torch.arange(0, frame.width, stride), indexing="ij")
+        rows, cols = rows.reshape(-1), cols.reshape(-1)
+        depth = frame.depth[rows, cols]
+        hit = depth > 0
+        points.append(backproject(depth[hit], rows[hit], cols[hit], frame.K, frame.c2w))
+        labels.append(frame.labels[rows, cols][hit])
+    return torch.cat(points), torch.cat(labels)
+
+
+def test_relevance_separates_queried_objects_after_training(one_thread):
+    scene = sim_scene.make_scene("default", seed=0, target="sofa")
+    frames = sim_capture.capture_frames(scene, num_frames=24, width=80, height=60, seed=0, device="cpu")
+    text = text_encoder("minilm", device="cpu")
+    encoder = image_encoder("label-text", labels=scene.labels, text_encoder=text, patch_size=2, noise=0.02, seed=0, device="cpu")
+    lower, upper = scene.bounds
+    trainer = make_field_trainer(
+        lower - 0.1, upper + 0.1, encoder,
+        FieldConfig(levels=8, features_per_level=2, log2_table_size=14, base_resolution=8, max_resolution=256, hidden_dim=64),
+        TrainerConfig(rays_per_frame=256, grid_lr=3e-2, mlp_lr=1e-2),
+        device="cpu", seed=0,
+    )
+    for step in range(150):
+        start = (step * 6) % len(frames)
+        stats = trainer.step(frames[start : start + 6], None)
+    assert stats["semantic_cosine"] > 0.85
+
+    points, labels = _eval_points(frames[1::3])
+    features = trainer.embed(points)
+    present = {scene.labels[int(i)].name: int(n) for i, n in zip(*torch.unique(labels, return_counts=True))}
+    objects = sorted((name for name in present if name not in STRUCTURAL), key=lambda name: -present[name])
+    assert "sofa" in objects, present
+    targets = ["sofa"] + [name for name in objects if name != "sofa"][:3]
+    assert len(targets) >= 3, present
+    scores = {}
+    for name in targets:
+        query = encode_query(text, SYNONYMS.get(name, name))
+        is_target = (labels == scene.labels.by_name(name).id).numpy()
+        scores[name] = roc_auc_score(is_target, query.relevance(features).numpy())
+    assert all(score >= 0.9 for score in scores.values()), scores
+    # Changing the query needs no retraining, and an unrelated query does not single the sofa out.
+    unrelated = encode_query(text, "a bicycle tyre").relevance(features).numpy()
+    assert roc_auc_score((labels == scene.labels.by_name("sofa").id).numpy(), unrelated) < 0.9
