@@ -92,12 +92,14 @@ def run_timings(args) -> None:
                 n, f"{width}x{height}", "rgb" if n_features is None else f"rgb+{n_features}", hits,
                 1e3 * t_fwd, 1e3 * t_fb, 1e3 * t_fb_atomic, t_fisher,
             ])
-    text = table([
-        "gaussians", "image", "channels", "visible", "forward ms", "fwd+bwd ms", "fwd+bwd (atomic bwd) ms", "fisher ms"
-    ], rows)
-    report("bench_splat: Warp rasterizer", device, text, args.record,
-           notes="Random small Gaussians in view (see module docstring); median of "
-                 f"{args.repeats} after {args.warmup} warm-up; fwd+bwd includes the loss and autograd; "atomic bwd" uses the one-atomic-per-pixel backward kernels instead of the 32-lane block sums.")
+    headers = ["gaussians", "image", "channels", "visible", "forward ms", "fwd+bwd ms", "fwd+bwd (atomic bwd) ms",
+               "fisher ms"]
+    notes = (
+        f"Random small Gaussians in view (see bench_splat.py); median of {args.repeats} after {args.warmup} warm-up; "
+        "fwd+bwd includes the loss and autograd; 'atomic bwd' uses the one-atomic-per-pixel backward kernels "
+        "instead of the 32-lane block sums."
+    )
+    report("bench_splat: Warp rasterizer", device, table(headers, rows), args.record, notes=notes)
 
 
 def run_compare(args) -> None:

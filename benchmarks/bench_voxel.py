@@ -105,14 +105,14 @@ def main() -> None:
         if n == grids[0]:
             seconds = time_median(lambda: vmap.image_gains(Kc, cands, cw, ch), device, args.repeats, args.warmup)
             rows.append([f"image_gains {n_cand} x {cw}x{ch}", f"{n}^3", seconds * 1e3, n_cand * cw * ch / seconds,
-                         float("nan"), f"{n_cand / seconds:.4g} candidates/s"])
+                         "-", f"{n_cand / seconds:.4g} candidates/s"])
             seconds = time_median(lambda: vmap.render(Kc, cands, cw, ch), device, args.repeats, args.warmup)
             rows.append([f"render {n_cand} x {cw}x{ch}", f"{n}^3", seconds * 1e3, n_cand * cw * ch / seconds,
-                         float("nan"), f"{n_cand / seconds:.4g} candidates/s"])
+                         "-", f"{n_cand / seconds:.4g} candidates/s"])
             seconds = time_median(lambda: trajectory_scores(vmap, Kc, traj, cw, ch, c=1.0, gamma=0.9), device,
                                   args.repeats, args.warmup)
             rows.append([f"trajectory_scores {n_traj} x {n_way} x {cw}x{ch}", f"{n}^3", seconds * 1e3,
-                         n_traj * n_way * cw * ch / seconds, float("nan"),
+                         n_traj * n_way * cw * ch / seconds, "-",
                          f"{n_traj * n_way / seconds:.4g} cameras/s"])
     text = table(["operation", "grid", "ms", "rays/s", "voxel steps/s", "note"], rows)
     report("bench_voxel: VISTA-Map integration and VISTA-Score", device, text, args.record,

@@ -402,12 +402,12 @@ def results_table(data: dict) -> str:
 
 
 def plot_psnr(data: dict, path: pathlib.Path) -> None:
-    import matplotlib
+    # The object-oriented API renders without pyplot, so the caller's backend (a notebook's
+    # inline backend, say) is left alone.
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig = Figure(figsize=(6, 4))
+    ax = fig.subplots()
     for trial in data["trials"]:
         its = [ev["iteration"] for ev in trial["evaluations"]]
         ax.plot(its, [ev["psnr"] for ev in trial["evaluations"]], marker="o", label=trial["method"])
@@ -418,7 +418,6 @@ def plot_psnr(data: dict, path: pathlib.Path) -> None:
     ax.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=120)
-    plt.close(fig)
 
 
 # ------------------------------------------------------------------------------------ trial
@@ -463,7 +462,7 @@ class Logger:
             self.recorder.close()
 
 
-def _scoring_state(trainer, frames: list, pool_batch):
+def _scoring_state(trainer, frames: list):
     from vista.score.base import CameraBatch, ScoringState
 
     train = CameraBatch(torch.stack([f.c2w for f in frames]), frames[0].K, frames[0].width, frames[0].height)
@@ -532,7 +531,7 @@ class Trial:
         total = int(self.cfg.protocol.iterations)
         done, out = 0, []
         while done < total:
-            chunk = min(every - (self.trainer.step_count % every) if every else total, total - done)
+            chunk = min(every - self.trainer.step_count % every, total - done)
             self.trainer.train(chunk)
             done += chunk
             if self.trainer.step_count % every == 0 or done == total:
@@ -546,7 +545,7 @@ class Trial:
             raise ValueError(f"protocol.views_per_round: {k} views asked from a pool of {len(remaining)} remaining")
         frames = [self.views.pool[i] for i in self.train_ids]
         candidates = _batch([self.views.pool[i] for i in remaining])
-        state = _scoring_state(self.trainer, frames, candidates)
+        state = _scoring_state(self.trainer, frames)
         _sync(self.device)
         start = time.perf_counter()
         local = scorer.select(state, candidates, k)

@@ -102,15 +102,15 @@ def table(rows: list[dict]) -> str:
 
 
 def plot(trials: dict[tuple[str, str], dict[int, dict]], path: pathlib.Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    # The object-oriented API renders without pyplot, so the caller's backend (a notebook's
+    # inline backend, say) is left alone.
+    from matplotlib.figure import Figure
 
     scenes = sorted({scene for scene, _ in trials})
     cols = min(3, len(scenes))
     rows = math.ceil(len(scenes) / cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(5 * cols, 3.6 * rows), squeeze=False)
+    fig = Figure(figsize=(5 * cols, 3.6 * rows))
+    axes = fig.subplots(rows, cols, squeeze=False)
     order = {m: i for i, m in enumerate(METHODS)}
     for ax, scene in zip(axes.flat, scenes):
         for method in sorted({m for s, m in trials if s == scene}, key=lambda m: order.get(m, 99)):
@@ -129,7 +129,6 @@ def plot(trials: dict[tuple[str, str], dict[int, dict]], path: pathlib.Path) -> 
         ax.axis("off")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
-    plt.close(fig)
 
 
 def report(root: str | pathlib.Path, out: str | pathlib.Path | None = None) -> str:

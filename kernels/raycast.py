@@ -178,3 +178,43 @@ def cast_rays(
     else:
         t[tid] = -1.0
         face[tid] = -1
+
+
+@wp.kernel
+def compute_clearance(
+    points: wp.array(dtype=wp.vec2),
+    rects: wp.array2d(dtype=wp.float32),
+    discs: wp.array2d(dtype=wp.float32),
+    z_min: float,
+    z_max: float,
+    clearance: wp.array(dtype=wp.float32),
+):
+    """Signed distance from ground-plane points to the nearest obstacle footprint in a height band.
+
+    Launch: dim = N.
+    Inputs: points [N] (x, y); rects [P, 7] oriented rectangles (cx, cy, half_x, half_y, yaw,
+    z_lo, z_hi); discs [Q, 5] (cx, cy, radius, z_lo, z_hi); the band (z_min, z_max): shapes
+    with z_hi <= z_min or z_lo >= z_max are ignored.
+    Outputs: clearance [N] metres, negative inside a shape, 1e30 when no shape is in the band.
+    """
+    tid = wp.tid()
+    p = points[tid]
+    best = float(1.0e30)
+    for k in range(rects.shape[0]):
+        if rects[k, 5] < z_max and rects[k, 6] > z_min:
+            dx = p[0] - rects[k, 0]
+            dy = p[1] - rects[k, 1]
+            c = wp.cos(rects[k, 4])
+            s = wp.sin(rects[k, 4])
+            qx = wp.abs(c * dx + s * dy) - rects[k, 2]
+            qy = wp.abs(-s * dx + c * dy) - rects[k, 3]
+            ox = wp.max(qx, 0.0)
+            oy = wp.max(qy, 0.0)
+            d = wp.sqrt(ox * ox + oy * oy) + wp.min(wp.max(qx, qy), 0.0)
+            best = wp.min(best, d)
+    for k in range(discs.shape[0]):
+        if discs[k, 3] < z_max and discs[k, 4] > z_min:
+            dx = p[0] - discs[k, 0]
+            dy = p[1] - discs[k, 1]
+            best = wp.min(best, wp.sqrt(dx * dx + dy * dy) - discs[k, 2])
+    clearance[tid] = best

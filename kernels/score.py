@@ -9,6 +9,9 @@ discounted sum G = sum_k gamma^(P-k) (c G_I(x_k) + G_S(x_k)), k = 1..P, in a fix
 
 import warp as wp
 
+# Nothing here is differentiated: skip generating adjoints.
+wp.set_module_options({"enable_backward": False})
+
 
 @wp.kernel
 def score_trajectories(

@@ -159,13 +159,16 @@ def rasterize_pixels_backward_reduced(
     for k in range(block_stop - 1, start - 1, -1):
         g = data.gaussian_ids[k]
         grad = GaussianGrad()
+        hit = int(0)
         if k < stop:
             used, grad, trans, s_rgb, s_depth = pixel_contribution(
                 data, g, px, py, trans, t_end, vc, vd, va, s_rgb, s_depth
             )
-        total = wp.tile_sum(wp.tile(grad, preserve_type=True))
-        if wp.length_sq(total[0]) > 0.0:  # uniform over the block: every lane sees the sum
-            wp.tile_atomic_add(v_gauss, total, offset=(g,))
+            if used:
+                hit = 1
+        # A cheap integer vote first: most list entries touch none of a block's 32 pixels.
+        if wp.tile_max(wp.tile(hit))[0] > 0:  # uniform over the block
+            wp.tile_atomic_add(v_gauss, wp.tile_sum(wp.tile(grad, preserve_type=True)), offset=(g,))
 
 
 @wp.struct
@@ -266,13 +269,14 @@ def rasterize_features_backward_reduced(
         g = data.gaussian_ids[k]
         grad = GaussianGrad()
         v_feat = FeatureChunk()
+        hit = int(0)
         if k < stop:
             used, grad, v_feat, trans, s_feat = feature_contribution(
                 data, fc, g, chunk, px, py, trans, vf, s_feat
             )
-        total = wp.tile_sum(wp.tile(grad, preserve_type=True))
-        if wp.length_sq(total[0]) > 0.0:
-            wp.tile_atomic_add(v_gauss, total, offset=(g,))
-        total_f = wp.tile_sum(wp.tile(v_feat, preserve_type=True))
-        if wp.length_sq(total_f[0]) > 0.0:
-            wp.tile_atomic_add(v_features, total_f, offset=(g * fc.features.shape[1] + chunk,))
+            if used:
+                hit = 1
+        if wp.tile_max(wp.tile(hit))[0] > 0:  # uniform over the block
+            wp.tile_atomic_add(v_gauss, wp.tile_sum(wp.tile(grad, preserve_type=True)), offset=(g,))
+            offset = g * fc.features.shape[1] + chunk
+            wp.tile_atomic_add(v_features, wp.tile_sum(wp.tile(v_feat, preserve_type=True)), offset=(offset,))

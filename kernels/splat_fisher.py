@@ -104,7 +104,7 @@ def pixel_fisher(
 ):
     """Squared parameter gradients of sum_c rgb at one pixel for Gaussian g, back to front.
 
-    Returns (packed squares, transmittance before g, updated S_rgb).
+    Returns (used, packed squares, transmittance before g, updated S_rgb).
     """
     alpha, vis, dx, dy, used = gaussian_alpha(data, g, px, py)
     out = FisherGrad()
@@ -133,7 +133,7 @@ def pixel_fisher(
             out[3 + j] = g_quat * g_quat
         out[10] = v_o * v_o
         s_rgb = s_rgb + w * c
-    return out, trans, s_rgb
+    return used, out, trans, s_rgb
 
 
 @wp.kernel
@@ -167,11 +167,13 @@ def accumulate_fisher(
     for k in range(block_stop - 1, start - 1, -1):
         g = data.gaussian_ids[k]
         squares = FisherGrad()
+        hit = int(0)
         if k < stop:
-            squares, trans, s_rgb = pixel_fisher(data, jac, g, px, py, trans, s_rgb)
-        total = wp.tile_sum(wp.tile(squares, preserve_type=True))
-        if wp.length_sq(total[0]) > 0.0:
-            wp.tile_atomic_add(sums, total, offset=(g,))
+            used, squares, trans, s_rgb = pixel_fisher(data, jac, g, px, py, trans, s_rgb)
+            if used:
+                hit = 1
+        if wp.tile_max(wp.tile(hit))[0] > 0:  # uniform over the block
+            wp.tile_atomic_add(sums, wp.tile_sum(wp.tile(squares, preserve_type=True)), offset=(g,))
 
 
 @wp.kernel

@@ -26,6 +26,9 @@ import warp as wp
 
 from kernels.camera import Pinhole, camera_position, pixel_ray_world
 
+# Nothing here is differentiated: skip generating adjoints (halves compile time).
+wp.set_module_options({"enable_backward": False})
+
 CLASS_UNOBSERVED = wp.constant(0)
 CLASS_FREE = wp.constant(1)
 CLASS_OCCUPIED = wp.constant(2)

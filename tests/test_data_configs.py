@@ -36,7 +36,7 @@ def test_sim_config_instantiates_a_capture(tmp_path):
     assert len(frames) == 1 and torch.equal(frames[0].labels, frame.labels)
 
 
-def test_blender_config_loads_lego():
-    root = shared_data("lego")
-    frames = instantiate(_dataset("blender", f"dataset.path={root}", "dataset.split=test", "dataset.downscale=16"))
-    assert len(frames) == 50 and (frames[0].height, frames[0].width) == (50, 50)
+def test_nerfstudio_config_loads_fox():
+    root = shared_data("fox")
+    frames = instantiate(_dataset("nerfstudio", f"dataset.path={root}", "dataset.split=test", "dataset.downscale=8"))
+    assert len(frames) == 7 and (frames[0].height, frames[0].width) == (240, 135)

@@ -99,6 +99,18 @@ def test_label_table_objects_with_to_json(tmp_path):
     assert load_label_table(tmp_path / "labels.json") == {7: {"name": "ladder", "description": "a wooden step ladder"}}
     with pytest.raises(ValueError, match="label_table"):
         save_nerfstudio(_frames(1), tmp_path / "bad", label_table={"x": {"name": "a"}})
+    with pytest.raises(ValueError, match="appears twice"):
+        save_nerfstudio(_frames(1), tmp_path / "bad", label_table=[{"id": 1, "name": "a"}, {"id": 1, "name": "b"}])
+
+
+def test_simulator_label_table_round_trips(tmp_path):
+    labels = pytest.importorskip("vista.sim.labels")
+    table = getattr(labels, "LABELS", None) or getattr(labels, "DEFAULT_LABELS", None)
+    if not isinstance(table, labels.LabelTable):
+        pytest.skip("vista.sim.labels has no module-level LabelTable")
+    save_nerfstudio(_frames(1), tmp_path, label_table=table)
+    assert labels.LabelTable.from_json((tmp_path / "labels.json").read_text()) == table
+    assert load_label_table(tmp_path) == {k: {"name": v.name, "description": v.description} for k, v in table.items()}
 
 
 def test_far_depth_becomes_no_depth_and_bad_labels_raise(tmp_path):
@@ -150,3 +162,26 @@ def test_nerfstudio_split_lists(tmp_path):
     assert [f.name for f in load_dataset(tmp_path, split="test")] == ["view0"]
     with pytest.raises(ValueError, match="split='val'"):
         load_dataset(tmp_path, split="val")
+
+
+def test_depth_unit_scale_factor_and_npy_depth(tmp_path):
+    raw = np.arange(24, dtype=np.uint16).reshape(4, 6) * 250
+    Image.fromarray(np.zeros((4, 6, 3), np.uint8)).save(tmp_path / "a.png")
+    Image.fromarray(raw).save(tmp_path / "a_depth.png")
+    metres = np.linspace(0.5, 3.0, 24, dtype=np.float32).reshape(4, 6)
+    np.save(tmp_path / "b_depth.npy", metres)
+    frames = [
+        {"file_path": "a.png", "depth_file_path": "a_depth.png", "transform_matrix": np.eye(4).tolist()},
+        {"file_path": "b.png", "depth_file_path": "b_depth.npy", "transform_matrix": np.eye(4).tolist()},
+    ]
+    Image.fromarray(np.zeros((4, 6, 3), np.uint8)).save(tmp_path / "b.png")
+    content = {"fl_x": 5.0, "depth_unit_scale_factor": 1e-4, "frames": frames}
+    (tmp_path / "transforms.json").write_text(json.dumps(content))
+    a, b = load_dataset(tmp_path, split="all")
+    np.testing.assert_allclose(a.depth.numpy(), raw * 1e-4, rtol=1e-6)
+    np.testing.assert_array_equal(b.depth.numpy(), metres)
+    # Missing depth file: named in the error.
+    frames[1]["depth_file_path"] = "nowhere.png"
+    (tmp_path / "transforms.json").write_text(json.dumps(content))
+    with pytest.raises(FileNotFoundError, match="depth file .*nowhere.png"):
+        load_dataset(tmp_path, split="all")

@@ -206,15 +206,18 @@ def test_query_relevance(device):
     cos = unit @ (query / np.linalg.norm(query))
     vmap.set_query(query)
     np.testing.assert_allclose(vmap.relevance.cpu().numpy(), np.maximum(cos, 0), atol=1e-5)
-    vmap.set_query(query, negatives)
     cos_neg = unit @ (negatives / np.linalg.norm(negatives, axis=1, keepdims=True)).T
-    lerf = (np.exp(cos)[:, None] / (np.exp(cos)[:, None] + np.exp(cos_neg))).min(1)
-    np.testing.assert_allclose(vmap.relevance.cpu().numpy(), lerf, atol=1e-5)
+    for temperature in (10.0, 1.0):
+        vmap.set_query(query, negatives, temperature=temperature)
+        pos, neg = np.exp(temperature * cos)[:, None], np.exp(temperature * cos_neg)
+        np.testing.assert_allclose(vmap.relevance.cpu().numpy(), (pos / (pos + neg)).min(1), atol=1e-5)
     # A dense grid of values is read at the occupied voxels.
     grid = np.random.default_rng(0).random(vmap.dims)
     vmap.set_relevance(grid)
     ijk = vmap.occupied_indices().cpu().numpy()
     np.testing.assert_allclose(vmap.relevance.cpu().numpy(), grid[tuple(ijk.T)], atol=1e-6)
+    occupied = vmap.classes.cpu().numpy() == 2
+    np.testing.assert_allclose(vmap.relevance_grid().cpu().numpy(), np.where(occupied, grid, 0.0), atol=1e-6)
 
 
 @all_devices

@@ -10,7 +10,7 @@ from tests.helpers import all_devices
 from vista.geometry import invert_rigid, look_at
 from vista.score.base import CameraBatch, ScoringState
 from vista.score.bayesrays import BayesRaysScorer, DeformationGrid
-from vista.score.fisherrf import FisherRFScorer
+from vista.score.fisherrf import FisherRFScorer, model_inputs
 from vista.splat.model import GaussianModel
 from vista.splat.reference import rasterize_reference
 
@@ -92,6 +92,12 @@ def test_fisherrf_parameter_groups_and_errors():
     inputs_size = 3 * (3 + 3 + 3 * 3 + 3 + 1 + 4)
     assert full.train_fisher(state).numel() == inputs_size
     assert FisherRFScorer(params=("means",)).train_fisher(state).numel() == 9
+    # No training view: H_train = 0 and the score is the view's information over the damping.
+    empty = ScoringState(model, CameraBatch(torch.zeros(0, 4, 4), K, W, H))
+    h_train = full.train_fisher(empty)
+    assert h_train.numel() == inputs_size and not bool(h_train.any())
+    h_view = full.view_fisher(model_inputs(model), cams.c2w[0], K, W, H)
+    torch.testing.assert_close(full.score(empty, cams), (h_view / 1e-6).sum()[None], rtol=1e-5, atol=0)
     with pytest.raises(ValueError, match="params"):
         FisherRFScorer(params=("rotations",))
     with pytest.raises(ValueError, match="damping"):

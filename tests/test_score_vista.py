@@ -101,6 +101,10 @@ def test_vista_scorer_matches_manual_map_and_updates_recursively(device):
     state.model.means = state.model.means * 1.05
     scorer.score(state, cands)
     assert state.extras["vista_map"].vmap is not cached
+    # Low-opacity Gaussians are left out when asked.
+    state.model.opacities = torch.linspace(0, 1, len(state.model.means))
+    thin = VistaScorer(0.1, None, 1, bounds=([-1.6] * 3, [1.6] * 3), min_opacity=0.5, device=device)
+    assert thin.voxel_map(state).point_counts.sum() == int((state.model.opacities >= 0.5).sum())
 
 
 @all_devices

@@ -73,6 +73,14 @@ def test_relevance_separates_queried_objects_after_training(one_thread):
         is_target = (labels == scene.labels.by_name(name).id).numpy()
         scores[name] = roc_auc_score(is_target, query.relevance(features).numpy())
     assert all(score >= 0.9 for score in scores.values()), scores
-    # Changing the query needs no retraining, and an unrelated query does not single the sofa out.
-    unrelated = encode_query(text, "a bicycle tyre").relevance(features).numpy()
-    assert roc_auc_score((labels == scene.labels.by_name("sofa").id).numpy(), unrelated) < 0.9
+    # Changing the query needs no retraining, and each query tells its object from the others'
+    # (pairwise AUROC over the points of two target classes only).
+    relevances = {name: encode_query(text, SYNONYMS.get(name, name)).relevance(features).numpy() for name in targets}
+    for name in targets:
+        for other in targets:
+            if other == name:
+                continue
+            ids = (scene.labels.by_name(name).id, scene.labels.by_name(other).id)
+            pair = ((labels == ids[0]) | (labels == ids[1])).numpy()
+            pairwise = roc_auc_score((labels == ids[0]).numpy()[pair], relevances[name][pair])
+            assert pairwise >= 0.9, (name, other, pairwise)

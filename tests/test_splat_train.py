@@ -136,8 +136,8 @@ def test_loss_terms_match_their_definitions():
     l1 = (out.rgb - view.rgb).abs().mean()
     d_ssim = 1 - ssim(out.rgb, view.rgb)
     depth_l1 = (out.depth[valid] - view.depth[valid]).abs().mean()
-    assert float(loss) == pytest.approx(float(0.8 * l1 + 0.2 * d_ssim + 0.5 * depth_l1), rel=1e-5)
-    assert float(terms["depth_l1"]) == pytest.approx(float(depth_l1), rel=1e-6)
+    assert float(loss.detach()) == pytest.approx(float((0.8 * l1 + 0.2 * d_ssim + 0.5 * depth_l1).detach()), rel=1e-5)
+    assert float(terms["depth_l1"].detach()) == pytest.approx(float(depth_l1.detach()), rel=1e-6)
 
 
 def test_learning_rates_follow_inria():

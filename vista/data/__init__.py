@@ -1,4 +1,11 @@
-"""Posed-frame datasets: nerfstudio / instant-ngp, Blender NeRF, the simulator's captures."""
+"""Posed-frame datasets: nerfstudio / instant-ngp, Blender NeRF, the simulator's captures.
+
+- `load_dataset(path, split, downscale, *, background)` -> list[PosedFrame] (format detected;
+  lens distortion undistorted; see vista.data.datasets for every decision).
+- `save_nerfstudio(frames, out_dir, *, label_table)` writes a folder nerfstudio and
+  `load_dataset` read back; `load_label_table(folder)` reads its labels.json.
+- `StreamingDataset`: the growing frame list the online mapper trains from.
+"""
 
 from vista.data.datasets import load_dataset
 from vista.data.frame import PosedFrame, check_same_size, stack_poses

@@ -49,7 +49,8 @@ def normalize_label_table(table, name: str = "label_table") -> dict[int, dict[st
     """Turn a label table into {id: {"name": str, "description": str}}.
 
     Accepts an object with `to_json()` (returning a JSON string or a plain structure), a
-    mapping id -> {name, description} (ids may be strings), a mapping id -> name, a list of
+    mapping id -> {name, description} (ids may be strings), a mapping id -> name or -> an
+    object with .name / .description attributes, a list of
     {"id", "name", "description"} entries, or any of these under a top-level "labels" key.
     """
     if hasattr(table, "to_json") and callable(table.to_json):
@@ -79,8 +80,12 @@ def normalize_label_table(table, name: str = "label_table") -> dict[int, dict[st
         if not _is_id(key):
             raise ValueError(f"{name}: label id {key!r} is not an integer")
         label_id = int(key)
+        if label_id in entries:
+            raise ValueError(f"{name}: label id {label_id} appears twice")
         if isinstance(value, str):
             value = {"name": value}
+        elif not isinstance(value, Mapping) and hasattr(value, "name"):  # e.g. a Label dataclass
+            value = {"name": value.name, "description": getattr(value, "description", value.name)}
         if not isinstance(value, Mapping) or "name" not in value:
             raise ValueError(f"{name}: entry for id {label_id} needs a 'name', got {value!r}")
         entries[label_id] = {

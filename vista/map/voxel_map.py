@@ -99,6 +99,14 @@ class VoxelMap:
         device: "cpu" / "cuda:0"; default vista.device.default().
         max_directions: direction bins per voxel, 6 n^2 (default 486, n = 9).
         capacity: initial number of occupied-voxel slots (grows by doubling).
+
+    Attributes:
+        dims: (nx, ny, nz) voxels; voxel_size: metres; lower / upper / center: [3] float64 box.
+        direction_radius: covering radius (rad) of the direction bins.
+        gain_error_bound: worst-case pixel-gain error of the bounded storage, sin(radius / 2).
+        points_outside: points skipped by `integrate_points` because they fell outside the grid.
+    Per-occupied-voxel values (`colors`, `features`, `relevance`, `point_counts`,
+    `direction_masks()`) are in the order of `occupied_indices()`.
     """
 
     def __init__(self, lower, upper, voxel_size: float, *, device=None, max_directions: int = 486,
@@ -131,7 +139,7 @@ class VoxelMap:
         self._capacity = 0
         self._num = 0
         self._feature_dim: int | None = None
-        self._query: tuple[torch.Tensor, torch.Tensor | None] | None = None
+        self._query: tuple[torch.Tensor, torch.Tensor | None, float] | None = None
         self.points_outside = 0
         self._allocate(max(1, int(capacity)))
 
@@ -234,6 +242,12 @@ class VoxelMap:
         """[N] semantic relevance of the occupied voxels."""
         return self._relevance[: self._num].clone()
 
+    def relevance_grid(self) -> torch.Tensor:
+        """[nx, ny, nz] float32 relevance per voxel (0 where not occupied), e.g. for flattening."""
+        out = torch.zeros(int(np.prod(self.dims)), device=self.device)
+        out[self._slot_voxel[: self._num]] = self._relevance[: self._num]
+        return out.view(self.dims)
+
     def direction_masks(self) -> torch.Tensor:
         """[N, max_directions] bool: which direction bins each occupied voxel has stored."""
         bits = torch.arange(32, device=self.device, dtype=torch.int32)
@@ -309,8 +323,9 @@ class VoxelMap:
             self._slot_voxel[self._num : needed] = new
             self._classes[new] = OCCUPIED
             self._num = needed
-        no_colors = wp.zeros(0, dtype=wp.vec3, device=self.device)
-        no_features = wp.zeros((0, 1), dtype=wp.float32, device=self.device)
+        # Every buffer is a torch tensor, so torch's stream-ordered allocator owns all memory.
+        no_colors = wp.from_torch(torch.zeros(0, 3, device=self.device), dtype=wp.vec3)
+        no_features = wp.from_torch(torch.zeros(0, 1, device=self.device))
         with _stream(self.device):
             wp.launch(
                 kv.accumulate_points,
@@ -422,7 +437,8 @@ class VoxelMap:
         rays, keep = self._camera_rays(K, c2w, width, height, pixel_stride, far)
         per_camera = rays.rows * rays.cols
         lanes = -(-per_camera // _RAYS_PER_LANE)
-        partial = wp.empty(keep.shape[0] * lanes, dtype=wp.vec2, device=self.device)
+        sums = torch.empty(keep.shape[0] * lanes, 2, device=self.device)
+        partial = wp.from_torch(sums, dtype=wp.vec2)
         with _stream(self.device):
             wp.launch(kv.accumulate_camera_gains, dim=keep.shape[0] * lanes, inputs=[self._grid(), rays, lanes],
                       outputs=[partial], device=self.device)
@@ -488,13 +504,15 @@ class VoxelMap:
             self._relevance[: self._num] = per_voxel
         self._query = None
 
-    def set_query(self, embedding, negatives=None) -> None:
+    def set_query(self, embedding, negatives=None, *, temperature: float = 10.0) -> None:
         """Relevance from the stored mean features and a query embedding [l].
 
         Without negatives: max(cos(feature, query), 0). With negatives [q, l] (e.g. embeddings of
         "object", "things", "stuff", "texture"): the LERF relevance
-        min_j exp(s) / (exp(s) + exp(s_j)), s = cos(feature, query), s_j = cos(feature, negative_j).
-        Voxels without features get 0. Recomputed whenever points are integrated.
+        min_j sigmoid(temperature (s - s_j)), s = cos(feature, query), s_j = cos(feature, negative_j)
+        (LERF's temperature 10, as vista.semantic.relevance). Voxels without features get 0.
+        Recomputed whenever points are integrated. For other relevance models compute the values
+        (e.g. vista.semantic.relevance.voxel_relevance) and call `set_relevance`.
         """
         if self._feature_dim is None:
             raise ValueError("embedding: the map has no features; integrate_points(..., features=...) first")
@@ -504,13 +522,14 @@ class VoxelMap:
         neg = None
         if negatives is not None:
             neg = as_tensor(negatives, "negatives", (None, self._feature_dim), device=self.device)
-        self._query = (query, neg)
+        check_positive(temperature, "temperature")
+        self._query = (query, neg, float(temperature))
         self._update_query_relevance()
 
     def _update_query_relevance(self) -> None:
         if self._query is None or self._num == 0:
             return
-        query, neg = self._query
+        query, neg, temperature = self._query
         n = self._num
         feats = torch.nn.functional.normalize(self._feature_sums[:n], dim=1)
         sim = feats @ torch.nn.functional.normalize(query, dim=0)
@@ -518,7 +537,7 @@ class VoxelMap:
             rel = sim.clamp(min=0.0)
         else:
             sim_neg = feats @ torch.nn.functional.normalize(neg, dim=1).T
-            rel = torch.sigmoid(sim.unsqueeze(1) - sim_neg).min(dim=1).values
+            rel = torch.sigmoid(temperature * (sim.unsqueeze(1) - sim_neg)).min(dim=1).values
         self._relevance[:n] = torch.where(self._feature_counts[:n] > 0, rel, torch.zeros_like(rel))
 
     # ------------------------------------------------------------------ rolling grid

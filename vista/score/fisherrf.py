@@ -113,9 +113,15 @@ class FisherRFScorer(Scorer):
         for index in range(len(train)):  # one render per training view: views, not pixels
             h = self.view_fisher(inputs, train.c2w[index], train.K, train.width, train.height)
             total = h if total is None else total + h
-        if total is None:
-            total = torch.zeros_like(self.view_fisher(inputs, torch.eye(4), train.K, train.width, train.height))
+        if total is None:  # no training view yet: no information anywhere
+            total = torch.zeros(self.parameter_count(inputs), device=inputs["means"].device)
         return total
+
+    def parameter_count(self, inputs: dict) -> int:
+        """P, the length of the flattened diagonal for these inputs and `self.params`."""
+        n, k = inputs["means"].shape[0], inputs["colors"].shape[1]
+        sizes = {"means": 3, "sh_dc": 3, "sh_rest": 3 * (k - 1), "log_scales": 3, "opacity_logits": 1, "quats": 4}
+        return n * sum(sizes[name] for name in self.params)
 
     def _candidate_fishers(self, inputs: dict, candidates: CameraBatch) -> torch.Tensor:
         # The rasterizer renders one camera per call, so candidates are a loop over views; each

@@ -99,6 +99,8 @@ class VistaScorer(Scorer):
         semantic: add G_S to c * G_I (needs a relevance in the map, e.g. a MapSnapshot with features
             and `query`); default False scores G_I alone, as in the paper's NBV study.
         query: optional [l] query embedding for the built-in cosine relevance.
+        min_opacity: drop splat points below this opacity (MapSnapshot.opacities or the model's
+            `opacities`); 0 keeps every point.
         bounds: optional ([3], [3]) grid box instead of the points' bounding box.
     """
 
@@ -139,8 +141,12 @@ class VistaScorer(Scorer):
         means = getattr(state.model, "means", None)
         if means is None:
             raise ValueError("state: expected state.model.means or a MapSnapshot in state.extras['snapshot']")
+        means = means.detach()
+        opacities = getattr(state.model, "opacities", None)  # GaussianModel: [N] in (0, 1)
+        if self.min_opacity > 0 and opacities is not None:
+            means = means[opacities.detach().to(means.device) >= self.min_opacity]
         train = state.train
-        return means.detach(), None, None, train.K, train.c2w, (int(train.width), int(train.height))
+        return means, None, None, train.K, train.c2w, (int(train.width), int(train.height))
 
     def voxel_map(self, state: ScoringState) -> VoxelMap:
         """The VoxelMap of `state` (built, updated with new training cameras, or rebuilt; cached)."""

@@ -12,8 +12,8 @@ Decisions:
   Gaussian noise with standard deviation `noise_std_per_m * z` (grows linearly with range),
   then max range (z > max_range -> 0), then dropout (each pixel zeroed with probability
   `dropout`). It is off by default (the renderer returns exact depth). Its randomness comes from
-  a torch.Generator on the CPU seeded from (seed, call index), so a given model gives the same
-  numbers on every device.
+  a torch.Generator on the depth image's device seeded from (seed, call index): the same numbers
+  for the same seed on the same device (CPU and CUDA generators differ), drawn where the image is.
 """
 
 from __future__ import annotations
@@ -98,17 +98,17 @@ class DepthSensorModel:
 
     def apply(self, depth: torch.Tensor) -> torch.Tensor:
         """Noisy copy of depth [...] (0 stays 0); deterministic per (seed, call index)."""
-        generator = torch.Generator(device="cpu").manual_seed(int(self.seed) * 1_000_003 + self._calls)
+        generator = torch.Generator(device=depth.device).manual_seed(int(self.seed) * 1_000_003 + self._calls)
         self._calls += 1
         out = depth.clone()
         valid = out > 0
         if self.noise_std_per_m > 0:
-            noise = torch.randn(out.shape, generator=generator).to(out.device)
+            noise = torch.randn(out.shape, generator=generator, device=out.device, dtype=out.dtype)
             out = torch.where(valid, out + noise * self.noise_std_per_m * out, out)
             out = torch.clamp(out, min=0.0)
         out = torch.where(out > self.max_range, torch.zeros_like(out), out)
         if self.dropout > 0:
-            drop = (torch.rand(out.shape, generator=generator) < self.dropout).to(out.device)
+            drop = torch.rand(out.shape, generator=generator, device=out.device) < self.dropout
             out = torch.where(drop, torch.zeros_like(out), out)
         return out
 

@@ -15,7 +15,8 @@ Difficulty and distance (the paper's easy / hard maps and close / medium / far t
   towards every target vertex pulled 10 % towards the target's box centre; a ray sees the
   target when the first triangle it hits belongs to the target. `easy` needs at least
   `easy_visible_fraction` of those rays to see it, and the start heading faces the target;
-  `hard` needs none. The generator verifies this on the final mesh.
+  `hard` needs none of them, and no pixel of a 36-view panorama (12 headings x 3 pitches)
+  rendered from the start camera may show the target. Verified on the final mesh.
 - Generation retries deterministically: attempt k draws everything from
   numpy.random.default_rng([seed, k]); the first attempt whose target satisfies the requested
   difficulty and distance class is kept; RuntimeError after `max_attempts`.
@@ -537,12 +538,13 @@ def _make_caster():
     class _Mesh:
         pass
 
-    def build(builder: MeshBuilder):
+    def build(builder: MeshBuilder, renderer: bool = False):
         vertices, faces, face_labels, face_materials, materials, _ = builder.build()
         mesh = _Mesh()
         mesh.vertices, mesh.faces, mesh.face_labels = vertices, faces, face_labels
         mesh.face_materials, mesh.materials = face_materials, materials
-        return Renderer(mesh, device="cpu").cast
+        result = Renderer(mesh, device="cpu")
+        return result if renderer else result.cast
 
     return build
 
@@ -666,11 +668,11 @@ def _attempt(rng: np.random.Generator, layout: SceneLayout, name: str):
         if path < layout.min_target_distance:
             continue
         points = _target_points(trial, target_obj)
-        cast = build_caster(trial)
-        visible = float(_visible_fraction(cast, eye, points, target_obj.faces)[0])
+        renderer = build_caster(trial, renderer=True)
+        visible = float(_visible_fraction(renderer.cast, eye, points, target_obj.faces)[0])
         if layout.difficulty == "easy" and visible < layout.easy_visible_fraction:
             continue
-        if layout.difficulty == "hard" and visible > 0.0:
+        if layout.difficulty == "hard" and (visible > 0.0 or _seen_in_panorama(renderer, eye, target_obj.label_id)):
             continue
         yaw0 = start_yaw
         if layout.difficulty == "easy":
@@ -678,6 +680,18 @@ def _attempt(rng: np.random.Generator, layout: SceneLayout, name: str):
         target = Target(target_obj.label_id, layout.target, target_obj.position, klass, path, approach, visible)
         return trial, objects + [target_obj], target, np.array([start_xy[0], start_xy[1], yaw0]), rooms, doors
     return None
+
+
+def _seen_in_panorama(renderer, eye: np.ndarray, label_id: int) -> bool:
+    """Whether any pixel of 36 views around `eye` (12 headings x pitch -30, 0, +30 degrees,
+    60 degree field of view, 64 x 48) shows `label_id`: catches slivers between sample points."""
+    from vista.geometry import pose6_to_c2w
+    from vista.sim.render import intrinsics_from_fov
+
+    yaws = np.linspace(-np.pi, np.pi, 12, endpoint=False)
+    poses = np.array([[eye[0], eye[1], eye[2], 0.0, pitch, yaw] for yaw in yaws for pitch in (-0.52, 0.0, 0.52)])
+    views = renderer.render(intrinsics_from_fov(60.0, 64, 48), pose6_to_c2w(torch.from_numpy(poses)), 64, 48)
+    return bool((views.labels == label_id).any())
 
 
 def target_points(vertices: np.ndarray, faces: np.ndarray, face_range: tuple[int, int]) -> np.ndarray:

@@ -195,30 +195,37 @@ class Footprints:
     rects: np.ndarray = field(default_factory=lambda: np.zeros((0, 7)))
     discs: np.ndarray = field(default_factory=lambda: np.zeros((0, 5)))
 
-    def clearance(self, xy: np.ndarray, z_range: tuple[float, float] = (-np.inf, np.inf), chunk: int = 8192) -> np.ndarray:
+    def clearance(self, xy: np.ndarray, z_range: tuple[float, float] = (-np.inf, np.inf)) -> np.ndarray:
         """Distance [N] from points xy [N, 2] to the nearest shape overlapping `z_range` (negative inside).
 
-        +inf where no shape overlaps the height band.
+        +inf where no shape overlaps the height band. One Warp launch over the points on the CPU
+        (kernels/raycast.py: compute_clearance), float32 arithmetic.
         """
-        xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
-        rects = self.rects[(self.rects[:, 5] < z_range[1]) & (self.rects[:, 6] > z_range[0])]
-        discs = self.discs[(self.discs[:, 3] < z_range[1]) & (self.discs[:, 4] > z_range[0])]
-        out = np.full(len(xy), np.inf)
-        for start in range(0, len(xy), chunk):
-            p = xy[start:start + chunk]
-            best = np.full(len(p), np.inf)
-            if len(rects):
-                d = p[:, None, :] - rects[None, :, :2]
-                c, s = np.cos(rects[:, 4]), np.sin(rects[:, 4])
-                local = np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], -1)
-                q = np.abs(local) - rects[None, :, 2:4]
-                outside = np.linalg.norm(np.maximum(q, 0.0), axis=-1)
-                inside = np.minimum(q.max(-1), 0.0)
-                best = np.minimum(best, (outside + inside).min(1))
-            if len(discs):
-                d = np.linalg.norm(p[:, None, :] - discs[None, :, :2], axis=-1) - discs[None, :, 2]
-                best = np.minimum(best, d.min(1))
-            out[start:start + chunk] = best
+        import warp as wp
+
+        from kernels.raycast import compute_clearance
+        from vista import device as vista_device
+
+        vista_device.default()  # initialises Warp quietly
+        xy = np.ascontiguousarray(np.asarray(xy, dtype=np.float32).reshape(-1, 2))
+        out = np.empty(len(xy), dtype=np.float32)
+        if len(xy) == 0:
+            return out.astype(np.float64)
+        lo = float(max(z_range[0], -1e30))
+        hi = float(min(z_range[1], 1e30))
+        rects = np.ascontiguousarray(self.rects, dtype=np.float32).reshape(-1, 7)
+        discs = np.ascontiguousarray(self.discs, dtype=np.float32).reshape(-1, 5)
+        result = wp.empty(len(xy), dtype=wp.float32, device="cpu")
+        wp.launch(
+            compute_clearance,
+            dim=len(xy),
+            inputs=[wp.array(xy, dtype=wp.vec2, device="cpu"), wp.array(rects, dtype=wp.float32, device="cpu"),
+                    wp.array(discs, dtype=wp.float32, device="cpu"), lo, hi],
+            outputs=[result],
+            device="cpu",
+        )
+        out = result.numpy().astype(np.float64)
+        out[out >= 1e29] = np.inf
         return out
 
 

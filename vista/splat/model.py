@@ -138,7 +138,9 @@ def make_optimizer(model: "GaussianModel", lrs: dict[str, float], eps: float = 1
     unknown = set(lrs) - set(model.params())
     if unknown:
         raise ValueError(f"lrs: unknown parameter names {sorted(unknown)}; expected a subset of {list(model.params())}")
-    return torch.optim.Adam(groups, lr=0.0, eps=eps)
+    # The fused CUDA kernel updates all groups in a few launches; CPU uses the default loop.
+    fused = str(model.device).startswith("cuda")
+    return torch.optim.Adam(groups, lr=0.0, eps=eps, fused=fused)
 
 
 class GaussianModel:
@@ -425,19 +427,23 @@ class GaussianModel:
         K = as_tensor(K, "K", (3, 3), device=self.device)
         if background is not None:
             background = as_tensor(background, "background", (3,), device=self.device)
-        bands = (degree + 1) ** 2
-        colors = self.sh[:, :bands, :]
+        return self.render_checked(viewmat, K, int(width), int(height), background, degree, with_features)
+
+    def render_checked(self, viewmat: torch.Tensor, K: torch.Tensor, width: int, height: int, background: torch.Tensor | None, sh_degree: int, with_features: bool = False):
+        """`render` for inputs already validated (float32 tensors on the model's device, finite,
+        sh_degree in range): no host synchronisation of its own, for training loops."""
+        bands = (sh_degree + 1) ** 2
         return self.rasterizer(
             self.means,
             self.normalized_quats(),
             self.scales(),
             self.opacities(),
-            colors,
+            self.sh[:, :bands, :],
             viewmat,
             K,
-            int(width),
-            int(height),
-            sh_degree=degree,
+            width,
+            height,
+            sh_degree=sh_degree,
             features=self.features if with_features else None,
             background=background,
         )

@@ -109,8 +109,16 @@ class SplatInputs:
     near: float
     far: float
     device: str
-    viewmat_host: np.ndarray  # [4, 4] float64 copy on the host (builds the kernels' camera struct)
-    K_host: np.ndarray  # [3, 3] float64
+    # [4, 4] / [3, 3] float64 host copies for the kernels' camera struct (None: read from the tensors)
+    viewmat_host: np.ndarray | None = None
+    K_host: np.ndarray | None = None
+
+    def host_camera(self) -> tuple[np.ndarray, np.ndarray]:
+        """(viewmat, K) as float64 numpy arrays on the host."""
+        if self.viewmat_host is None or self.K_host is None:
+            self.viewmat_host = self.viewmat.detach().cpu().double().numpy()
+            self.K_host = self.K.detach().cpu().double().numpy()
+        return self.viewmat_host, self.K_host
 
 
 def _positive_int(value, name: str) -> int:

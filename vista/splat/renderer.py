@@ -33,6 +33,7 @@ Decisions:
 from __future__ import annotations
 
 import contextlib
+import functools
 from dataclasses import dataclass
 
 import torch
@@ -58,14 +59,39 @@ def _stream(device: str):
     return contextlib.nullcontext()
 
 
+_SCALARS = {torch.float32: wp.float32, torch.int32: wp.int32, torch.int64: wp.int64}
+
+
 def _arr(tensor: torch.Tensor, dtype=None):
-    """Zero-copy Warp view of a contiguous tensor (no Warp-side gradient buffer)."""
-    return wp.from_torch(tensor.detach(), dtype=dtype, requires_grad=False)
+    """Zero-copy Warp view of a contiguous tensor (no Warp-side gradient buffer).
+
+    Built from the data pointer (about 2x cheaper than wp.from_torch, which matters at ~50
+    views per training step). The view does not own the memory: callers keep the tensor
+    referenced until the launch is enqueued, and since the kernels run on torch's current
+    stream, memory that torch frees afterwards is reused only by work ordered after them.
+    """
+    if not tensor.is_contiguous():
+        raise ValueError("internal: Warp views need contiguous tensors")
+    if dtype is None:
+        dtype = _SCALARS[tensor.dtype]
+    inner = getattr(dtype, "_shape_", ())
+    shape = tuple(tensor.shape[: tensor.ndim - len(inner)])
+    return wp.array(ptr=tensor.data_ptr(), dtype=dtype, shape=shape, device=_wp_device(tensor.device))
+
+
+@functools.cache
+def _wp_device_cached(name: str):
+    return wp.get_device(name)
+
+
+def _wp_device(device: torch.device):
+    name = "cpu" if device.type == "cpu" else f"cuda:{device.index or 0}"
+    return _wp_device_cached(name)
 
 
 def _camera(inp: SplatInputs) -> splat_project.SplatCamera:
     cam = splat_project.SplatCamera()
-    view, k = inp.viewmat_host, inp.K_host
+    view, k = inp.host_camera()
     cam.viewmat = wp.mat44(*view.reshape(-1).tolist())
     cam.fx, cam.fy, cam.cx, cam.cy = float(k[0, 0]), float(k[1, 1]), float(k[0, 2]), float(k[1, 2])
     cam.width, cam.height = inp.width, inp.height
@@ -76,7 +102,7 @@ def _camera(inp: SplatInputs) -> splat_project.SplatCamera:
 
 
 def _camera_position(inp: SplatInputs) -> wp.vec3:
-    view = inp.viewmat_host
+    view, _ = inp.host_camera()
     centre = -(view[:3, :3].T @ view[:3, 3])
     return wp.vec3(*centre.tolist())
 
@@ -147,6 +173,7 @@ class _ShadeGaussians(torch.autograd.Function):
     @staticmethod
     def backward(ctx, v_colors):
         means, sh = ctx.saved_tensors
+        v_colors = v_colors.contiguous()
         v_sh = torch.zeros_like(sh)
         v_means = torch.zeros_like(means)
         with _stream(ctx.device):
@@ -258,9 +285,11 @@ class _RasterizeTiles(torch.autograd.Function):
         n = means2d.shape[0]
         cot = splat_backward.PixelCotangents()
         cot.t_final, cot.last = _arr(t_final), _arr(last)
-        cot.v_rgb = _arr(torch.zeros(h, w, 3, device=device) if v_rgb is None else v_rgb.contiguous(), wp.vec3)
-        cot.v_depth = _arr(torch.zeros(h, w, device=device) if v_depth is None else v_depth.contiguous())
-        cot.v_alpha = _arr(torch.zeros(h, w, device=device) if v_alpha is None else v_alpha.contiguous())
+        # Locals keep the (possibly new) contiguous tensors alive while Warp views them.
+        v_rgb_c = torch.zeros(h, w, 3, device=device) if v_rgb is None else v_rgb.contiguous()
+        v_depth_c = torch.zeros(h, w, device=device) if v_depth is None else v_depth.contiguous()
+        v_alpha_c = torch.zeros(h, w, device=device) if v_alpha is None else v_alpha.contiguous()
+        cot.v_rgb, cot.v_depth, cot.v_alpha = _arr(v_rgb_c, wp.vec3), _arr(v_depth_c), _arr(v_alpha_c)
         v_gauss = torch.zeros(n, 10, device=device)
         data = _raster_data(means2d, conics, colors, opacities, depths, background, bins, w, h, cam.tiles_x)
         threads = bins.n_tiles * splat_raster.TILE_PIXELS
@@ -281,7 +310,8 @@ class _RasterizeTiles(torch.autograd.Function):
                 g_features = torch.zeros_like(features)
                 if v_feats is not None:
                     fc = splat_backward.FeatureCotangents()
-                    fc.features, fc.v_out = _chunks(features), _chunks(v_feats.contiguous())
+                    v_feats_c = v_feats.contiguous()
+                    fc.features, fc.v_out = _chunks(features), _chunks(v_feats_c)
                     fc.t_final, fc.last = cot.t_final, cot.last
                     chunks = features.shape[1] // _CHUNK
                     wp.launch(
@@ -458,10 +488,12 @@ def _fisher(inp: SplatInputs, device: str, wrt: str) -> dict[str, torch.Tensor]:
     t_final = torch.empty(h, w, device=device)
     last = torch.empty(h, w, dtype=torch.int32, device=device)
     # torch owns the scratch (its allocator, its stream): Warp views it zero-copy.
+    jac_tensors = [torch.zeros(n, 8, 3, device=device), torch.zeros(n, 3, 4, device=device),
+                   torch.zeros(n, 3, 3, device=device)]  # kept referenced while Warp views them
     jac = splat_fisher.FisherJacobians()
-    jac.mean = _arr(torch.zeros(n, 8, 3, device=device), splat_fisher.Mat83)
-    jac.quat = _arr(torch.zeros(n, 3, 4, device=device), splat_fisher.Mat34)
-    jac.scale = _arr(torch.zeros(n, 3, 3, device=device), wp.mat33)
+    jac.mean = _arr(jac_tensors[0], splat_fisher.Mat83)
+    jac.quat = _arr(jac_tensors[1], splat_fisher.Mat34)
+    jac.scale = _arr(jac_tensors[2], wp.mat33)
     sums = torch.zeros(n, 14, device=device)
     with _stream(device):
         wp.launch(

@@ -150,6 +150,14 @@ class RefineStats:
     extra: dict = field(default_factory=dict)
 
 
+def _as_matrix(value, name: str, size: int, device: str) -> torch.Tensor:
+    """A [size, size] float32 tensor on `device`; tensors already in that form pass unchecked
+    (no host sync in the training loop), anything else goes through as_tensor's checks."""
+    if isinstance(value, torch.Tensor) and value.shape == (size, size) and value.dtype == torch.float32 and str(value.device) == str(torch.device(device)):
+        return value
+    return as_tensor(value, name, (size, size), device=device)
+
+
 def _camera_points(means: torch.Tensor, viewmat: torch.Tensor) -> torch.Tensor:
     return means @ viewmat[:3, :3].T + viewmat[:3, 3]
 
@@ -273,8 +281,8 @@ class Strategy:
         if not self._collecting(step):
             return
         with torch.no_grad():
-            viewmat = as_tensor(viewmat, "viewmat", (4, 4), device=model.device)
-            K = as_tensor(K, "K", (3, 3), device=model.device)
+            viewmat = _as_matrix(viewmat, "viewmat", 4, model.device)
+            K = _as_matrix(K, "K", 3, model.device)
         state.view = (viewmat, K, int(width), int(height))
         means2d = getattr(output, "means2d", None)
         radii = getattr(output, "radii", None)
@@ -293,25 +301,30 @@ class Strategy:
 
     @torch.no_grad()
     def view_space_gradients(self, model: GaussianModel, state: StrategyState) -> torch.Tensor | None:
-        """[V, 2] pixel-space mean gradients of the V Gaussians visible in the recorded view:
-        `means2d.grad` when the rasterizer provided it, else the least-squares recovery from
-        `means.grad`; None when there is no gradient."""
+        """[N, 2] pixel-space mean gradients in the recorded view (zero rows for invisible
+        Gaussians): `means2d.grad` when the rasterizer provided it, else the least-squares
+        recovery from `means.grad`; None when there is no gradient."""
         visible = state.visible
         if visible is None or state.view is None:
             return None
         if state.means2d is not None and state.means2d.grad is not None:
-            return state.means2d.grad[visible]
-        if model.means.grad is None:
+            grad = state.means2d.grad
+        elif model.means.grad is not None:
+            viewmat, K, _, _ = state.view
+            means = model.means.detach()
+            # Invisible rows may sit behind the camera: give them a harmless depth, mask after.
+            safe = torch.where(visible[:, None], means, means.new_tensor([0.0, 0.0, 1.0]) @ viewmat[:3, :3] - viewmat[:3, 3] @ viewmat[:3, :3])
+            grad = pixel_gradients(model.means.grad, projection_jacobian(safe, viewmat, K))
+        else:
             return None
-        viewmat, K, _, _ = state.view
-        jacobian = projection_jacobian(model.means.detach()[visible], viewmat, K)
-        return pixel_gradients(model.means.grad[visible], jacobian)
+        return torch.where(visible[:, None], grad, torch.zeros_like(grad))
 
     @torch.no_grad()
     def step_post_backward(self, model: GaussianModel, optimizer: torch.optim.Optimizer | None, state: StrategyState, step: int) -> RefineStats:
         """Accumulate this step's gradient statistics, then refine / reset when scheduled.
 
         Call after backward and before the optimizer step (the means must be those rendered).
+        Outside refinement steps this runs without a host synchronisation.
         """
         stats = RefineStats()
         if not self._collecting(step):
@@ -320,8 +333,8 @@ class Strategy:
         if g_px is not None:
             _, _, width, height = state.view
             norms = torch.sqrt((g_px[:, 0] * 0.5 * width) ** 2 + (g_px[:, 1] * 0.5 * height) ** 2)
-            state.grad_sum[state.visible] += norms
-            state.count[state.visible] += 1.0
+            state.grad_sum += norms
+            state.count += state.visible.to(state.count.dtype)
         state.means2d = None
         cfg = self.config
         if step >= cfg.refine_start and step > 0 and step % cfg.refine_every == 0:

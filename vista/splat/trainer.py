@@ -202,6 +202,8 @@ class Trainer:
         self._setup_optimizer()
         self.step_count = 0
         self._order: list[int] = []
+        self._fixed_background: torch.Tensor | None = None
+        self.last_output = None
 
     # ----------------------------------------------------------------------------- set-up
 
@@ -279,7 +281,7 @@ class Trainer:
     def loss(self, view: TrainView, background: torch.Tensor | None = None) -> tuple[torch.Tensor, dict[str, float], object]:
         """Render `view` and return (loss, its terms as floats, the RenderOutput)."""
         cfg = self.config
-        output = self.model.render(view.viewmat, view.K, view.width, view.height, background=background, sh_degree=self.active_sh_degree())
+        output = self.model.render_checked(view.viewmat, view.K, view.width, view.height, background, self.active_sh_degree())
         l1 = (output.rgb - view.rgb).abs().mean()
         loss = (1.0 - cfg.ssim_weight) * l1
         terms = {"l1": l1}
@@ -288,18 +290,20 @@ class Trainer:
             loss = loss + cfg.ssim_weight * d_ssim
             terms["dssim"] = d_ssim
         if cfg.depth_weight > 0 and view.depth is not None:
-            valid = view.depth > 0
-            if bool(valid.any()):
-                depth_l1 = (output.depth[valid] - view.depth[valid]).abs().mean()
-                loss = loss + cfg.depth_weight * depth_l1
-                terms["depth_l1"] = depth_l1
+            # Masked mean without a host sync; a frame without valid depth contributes 0.
+            valid = (view.depth > 0).to(output.depth.dtype)
+            depth_l1 = ((output.depth - view.depth).abs() * valid).sum() / valid.sum().clamp(min=1.0)
+            loss = loss + cfg.depth_weight * depth_l1
+            terms["depth_l1"] = depth_l1
         terms["loss"] = loss
         return loss, terms, output
 
     def _background(self) -> torch.Tensor:
         if self.config.random_background:
             return torch.as_tensor(self.rng.uniform(0.0, 1.0, size=3), dtype=torch.float32, device=self.device)
-        return torch.tensor(self.config.background, dtype=torch.float32, device=self.device)
+        if self._fixed_background is None:
+            self._fixed_background = torch.tensor(self.config.background, dtype=torch.float32, device=self.device)
+        return self._fixed_background
 
     def step(self, view_index: int | None = None) -> dict[str, float]:
         """One optimisation step on one frame (default: the next in the epoch's permutation).
@@ -314,7 +318,9 @@ class Trainer:
         self._update_learning_rate()
         stats, terms, output = self._optimise(view)
         self.step_count += 1
-        result = {name: float(value) for name, value in terms.items()}
+        # One host sync for all loss terms.
+        values = torch.stack([value.float() for value in terms.values()]).tolist()
+        result = dict(zip(terms, values))
         result.update(view=index, num_gaussians=len(self.model), cloned=stats.cloned, split=stats.split, pruned=stats.pruned)
         self.last_output = output
         return result

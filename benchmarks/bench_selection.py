@@ -1,0 +1,84 @@
+"""Selection time of every next-best-view method on one pool of candidates (issue 6, Sec. 5).
+
+A simulated scene ("default" preset), a splat initialised from the depth of the training views
+(the timing depends on the splat's size and the images, not on how well it is trained), and a
+pool of candidate cameras. Each method's full `select(state, candidates, k)` is timed: VISTA
+builds its VoxelMap from the splat's means and training cameras and renders gain for every
+candidate; FisherRF accumulates the Fisher diagonal over the training views and every candidate
+and selects greedily; Bayes' Rays accumulates its Hessian over the training views and renders
+the uncertainty of every candidate. The paper claims VISTA costs "about the same or lower" than
+the best competitor; the table reports each method and the ratio to VISTA.
+
+    python -m benchmarks.bench_selection --device cuda:0 --record     # GPU: 100 candidates, 320x240
+    python -m benchmarks.bench_selection --small --record             # CPU sizes
+"""
+
+from __future__ import annotations
+
+import torch
+
+from benchmarks.common import parser, report, table, time_median
+from vista import device as vista_device
+from vista.score.base import CameraBatch, ScoringState
+from vista.score.bayesrays import BayesRaysScorer
+from vista.score.fisherrf import FisherRFScorer
+from vista.score.simple import RandomScorer, UniformScorer
+from vista.score.vista_gain import VistaScorer
+from vista.sim.capture import candidate_poses, render_frames
+from vista.sim.render import intrinsics_from_fov
+from vista.sim.scene import make_scene
+from vista.splat.model import GaussianModel
+
+GPU = dict(width=320, height=240, train=20, candidates=100, k=4, points=100_000, stride=2, resolution=128, lod=7)
+CPU = dict(width=48, height=36, train=3, candidates=8, k=2, points=1500, stride=2, resolution=32, lod=4)
+
+
+def setup(size: dict, device: str, seed: int = 0):
+    scene = make_scene("default", seed=seed)
+    K = intrinsics_from_fov(70.0, size["width"], size["height"])
+    c2w = candidate_poses(scene, size["train"] + size["candidates"], seed=seed)
+    frames = render_frames(scene, K, c2w[: size["train"]], size["width"], size["height"], device=device)
+    model = GaussianModel.from_depth(frames, stride=size["stride"], max_points=size["points"], seed=seed, sh_degree=3, device=device)
+    train = CameraBatch(c2w[: size["train"]].to(device), K.to(device), size["width"], size["height"])
+    candidates = CameraBatch(c2w[size["train"]:].to(device), K.to(device), size["width"], size["height"])
+    return model, frames, train, candidates
+
+
+def main() -> None:
+    args = parser(__doc__.splitlines()[0]).parse_args()
+    device = vista_device.resolve(args.device)
+    size = CPU if args.small else GPU
+    model, frames, train, candidates = setup(size, device)
+    scorers = {
+        "vista": lambda: VistaScorer(resolution=size["resolution"], device=device),
+        "fisherrf": FisherRFScorer,
+        "bayesrays": lambda: BayesRaysScorer(lod=size["lod"]),
+        "random": lambda: RandomScorer(0),
+        "uniform": UniformScorer,
+    }
+    repeats = max(1, args.repeats if not args.small else min(args.repeats, 3))
+    seconds = {}
+    for name, make in scorers.items():
+        scorer = make()
+
+        def select(scorer=scorer):
+            # A fresh state per call: VISTA's cached map would otherwise make repeats free.
+            state = ScoringState(model, train, frames)
+            return scorer.select(state, candidates, size["k"])
+
+        seconds[name] = time_median(select, device, repeats=repeats, warmup=1 if args.small else args.warmup)
+    rows = [
+        [name, len(model), size["train"], len(candidates), f"{size['width']}x{size['height']}", size["k"], t, 1e3 * t / len(candidates), t / seconds["vista"]]
+        for name, t in seconds.items()
+    ]
+    headers = ["method", "Gaussians", "train views", "candidates", "image", "k", "select s", "ms / candidate", "x VISTA"]
+    verdict = "VISTA is cheaper than FisherRF" if seconds["vista"] < seconds["fisherrf"] else "VISTA is NOT cheaper than FisherRF"
+    notes = (
+        f"Full select() per method on one pool (VoxelMap resolution {size['resolution']}, Bayes' Rays lod {size['lod']}); "
+        f"{verdict} on this device ({seconds['vista']:.4g} s vs {seconds['fisherrf']:.4g} s)."
+    )
+    report("bench_selection: next-best-view selection time", device, table(headers, rows), args.record, notes)
+
+
+if __name__ == "__main__":
+    main()
