@@ -6,8 +6,12 @@ room at 1 to 2 m height looking at random points. Sizes (GPU defaults):
 - integrate_cameras of 30 frames at 640x480 (9.2 M rays) on 128^3 and 256^3 grids (0.05 m and
   0.025 m voxels over the same 6.4 m room): rays/s and voxel steps/s;
 - image_gains of 20,000 candidate cameras at 64x48 on the 128^3 grid: candidates/s;
-- trajectory_scores of 2,000 trajectories x 10 waypoints at 64x48 on the 128^3 grid.
---small: 64^3 grid, 4 frames at 160x120, 64 candidates, 16 x 4 trajectories (CPU).
+- trajectory_scores of 2,000 trajectories x 10 waypoints at 64x48 on the 128^3 grid;
+- the authors' own check (ANCHORS.md; their torch code on an H100: integrate 0.70 s, render
+  0.30 s): an object (a unit sphere of points) in a 100^3 grid over its box, 100 training and
+  100 candidate cameras at 200x200 (f = 100) around it.
+--small: 64^3 grid, 4 frames at 160x120, 64 candidates, 16 x 4 trajectories; authors' check at
+32^3 with 10 cameras at 64x64 (CPU).
 
     python -m benchmarks.bench_voxel --device cuda:0 --record
     python -m benchmarks.bench_voxel --device cpu --small --record
@@ -70,6 +74,39 @@ def intrinsics(width: int, height: int) -> np.ndarray:
     return np.array([[f, 0, width / 2], [0, f, height / 2], [0, 0, 1.0]])
 
 
+def authors_check(device: str, args, rng: np.random.Generator) -> list[list]:
+    """The sizes of the authors' bunny check, on a sphere of points instead of the bunny."""
+    n, cams, size = (32, 10, 64) if args.small else (100, 100, 200)
+    points = rng.normal(size=(200_000 if not args.small else 20_000, 3))
+    points /= np.linalg.norm(points, axis=1, keepdims=True)
+    vmap = VoxelMap([-1.0] * 3, [1.0] * 3, 2.0 / n, device=device)
+    vmap.integrate_points(torch.as_tensor(points, dtype=torch.float32, device=device))
+    points_only = vmap._classes.clone()
+
+    def ring(count):
+        d = rng.normal(size=(count, 3))
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        return look_at(2.5 * d, np.zeros((count, 3)), up=(0.3, 0.2, 0.93)).to(device)
+
+    train, cands = ring(cams), ring(cams)
+    K = np.array([[100.0 * size / 200, 0, size / 2], [0, 100.0 * size / 200, size / 2], [0, 0, 1]])
+
+    def integrate():
+        vmap._classes.copy_(points_only)
+        vmap._masks.zero_()
+        vmap.integrate_cameras(K, train, size, size)
+
+    t_int = time_median(integrate, device, args.repeats, args.warmup)
+    t_ren = time_median(lambda: vmap.render(K, cands, size, size), device, args.repeats, args.warmup)
+    rays = cams * size * size
+    return [
+        [f"authors' check: integrate {cams} x {size}x{size}", f"{n}^3", t_int * 1e3, rays / t_int, "-",
+         "theirs (H100): 700 ms at 100 x 200x200"],
+        [f"authors' check: render {cams} x {size}x{size}", f"{n}^3", t_ren * 1e3, rays / t_ren, "-",
+         "theirs (H100): 300 ms at 100 x 200x200"],
+    ]
+
+
 def main() -> None:
     args = parser(__doc__.splitlines()[0]).parse_args()
     device = vista_device.resolve(args.device)
@@ -114,6 +151,7 @@ def main() -> None:
             rows.append([f"trajectory_scores {n_traj} x {n_way} x {cw}x{ch}", f"{n}^3", seconds * 1e3,
                          n_traj * n_way * cw * ch / seconds, "-",
                          f"{n_traj * n_way / seconds:.4g} cameras/s"])
+    rows += authors_check(device, args, rng)
     text = table(["operation", "grid", "ms", "rays/s", "voxel steps/s", "note"], rows)
     report("bench_voxel: VISTA-Map integration and VISTA-Score", device, text, args.record,
            notes="Room scene, cameras inside it; targets on an H100: integrate 30 x 640x480 < 50 ms, "

@@ -7,8 +7,9 @@ per-pixel gradient is J^T times that pixel's 2D gradient), so the pass is:
    cotangents: d(mean2d, conic, colour) / d mean (8 x 3), d conic / d quat (3 x 4), d conic /
    d scale (3 x 3).
 2. accumulate_fisher (per pixel): back to front as in the backward with v_rgb = (1, 1, 1),
-   each pixel's screen-space gradient of each Gaussian is multiplied by these Jacobians and its
-   square is added atomically.
+   each pixel's screen-space gradient of each Gaussian is multiplied by these Jacobians and
+   squared; the squares of a 32-pixel block are summed (wp.tile_sum) and added with one
+   atomic, as in kernels/splat_backward.rasterize_pixels_backward_reduced.
 3. expand_fisher_sh (per Gaussian): SH coefficient k of channel c has per-pixel gradient
    basis_k(d) * mask_c * v_colour_c, and basis_k and the clamp mask are per-Gaussian
    constants, so sum_p of its square is basis_k^2 mask_c sum_p v_colour_c^2 (exact).

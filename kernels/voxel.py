@@ -266,17 +266,22 @@ def direction_bin(d: wp.vec3, n: int) -> int:
 
 @wp.func
 def _lowest_bit(low: wp.uint32) -> int:
-    """Index of the single set bit of `low` (a power of two), by binary search."""
+    """Index of the single set bit of `low` (a power of two), by binary search on its size."""
+    v = low
     index = int(0)
-    if (low & wp.uint32(0xFFFF0000)) != wp.uint32(0):
+    if v >= wp.uint32(65536):
+        v = v >> wp.uint32(16)
         index += 16
-    if (low & wp.uint32(0xFF00FF00)) != wp.uint32(0):
+    if v >= wp.uint32(256):
+        v = v >> wp.uint32(8)
         index += 8
-    if (low & wp.uint32(0xF0F0F0F0)) != wp.uint32(0):
+    if v >= wp.uint32(16):
+        v = v >> wp.uint32(4)
         index += 4
-    if (low & wp.uint32(0xCCCCCCCC)) != wp.uint32(0):
+    if v >= wp.uint32(4):
+        v = v >> wp.uint32(2)
         index += 2
-    if (low & wp.uint32(0xAAAAAAAA)) != wp.uint32(0):
+    if v >= wp.uint32(2):
         index += 1
     return index
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from tests.helpers import all_devices
 from tests.test_map_reference import reference_rays
 from vista.geometry import look_at
 from vista.map.voxel_map import VoxelMap
@@ -90,7 +91,7 @@ def test_bounded_directions_gain_error(max_directions, mean_limit):
     assert errors.mean() > 0.0  # binning is not exact: the comparison is real
 
 
-@pytest.mark.parametrize("device", ["cpu"])
+@all_devices
 def test_every_bit_position_is_stored_and_read(device):
     """One voxel seen along chosen bin centres (bit 0, 1, 17, 30, 31 of every mask word): the
     stored bins are exactly those, and candidate gains use every one of them."""

@@ -10,6 +10,15 @@ from numpy.lib.stride_tricks import sliding_window_view
 from vista.metrics.image import dssim_loss, gaussian_window, psnr, ssim
 
 
+@pytest.fixture(autouse=True)
+def _one_torch_thread():
+    # Tiny tensors on a shared 2-core machine: torch's thread pool only adds contention.
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
 def _numpy_ssim(x: np.ndarray, y: np.ndarray, max_value: float = 1.0, size: int = 11, sigma: float = 1.5) -> float:
     """Direct SSIM: for every window fully inside the image, weighted statistics with the 2-D
     Gaussian window (no separable filtering), averaged over windows and channels."""

@@ -105,6 +105,9 @@ def test_vista_scorer_matches_manual_map_and_updates_recursively(device):
     state.model.opacities = torch.linspace(0, 1, len(state.model.means))
     thin = VistaScorer(0.1, None, 1, bounds=([-1.6] * 3, [1.6] * 3), min_opacity=0.5, device=device)
     assert thin.voxel_map(state).point_counts.sum() == int((state.model.opacities >= 0.5).sum())
+    # A scorer with other parameters never reuses another scorer's cached map.
+    coarse = VistaScorer(0.2, None, 1, bounds=([-1.6] * 3, [1.6] * 3), min_opacity=0.5, device=device)
+    assert coarse.voxel_map(state).dims == (16, 16, 16)
 
 
 @all_devices

@@ -15,6 +15,15 @@ from vista.splat.model import SH_C0, GaussianModel, backproject_depth, knn_mean_
 from vista.splat.reference import rasterize_reference
 
 
+@pytest.fixture(autouse=True)
+def _one_torch_thread():
+    # Tiny tensors on a shared 2-core machine: torch's thread pool only adds contention.
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
 def _brute_knn(points: np.ndarray, k: int) -> np.ndarray:
     d = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=-1)
     d[np.arange(len(points)), np.arange(len(points))] = np.inf

@@ -271,3 +271,72 @@ def test_backward_variants_match_reference(device, variant, monkeypatch):
     grads_b = torch.autograd.grad(sum((getattr(ref, k) * c).sum() for k, c in zip(OUTPUTS, cots)), params)
     for name, a, b in zip(tensors, grads_a, grads_b):
         assert relative_error(a, b) < 1e-3, f"{name}: relative error {relative_error(a, b)}"
+
+
+def rotated_camera(device, seed=11):
+    """A world-to-camera transform with a generic rotation, looking at the origin from ~4 m."""
+    gen = torch.Generator().manual_seed(seed)
+    q, _ = torch.linalg.qr(torch.randn(3, 3, generator=gen))
+    rot = q * torch.sign(torch.det(q))  # proper rotation
+    viewmat = torch.eye(4)
+    viewmat[:3, :3] = rot
+    viewmat[:3, 3] = torch.tensor([0.05, -0.1, 4.0])
+    return viewmat.to(device)
+
+
+@all_devices
+def test_rotated_camera_and_frustum_clamp(device):
+    """Generic camera rotation (exercises W in the EWA chain rule) and Gaussians beyond the
+    1.3 tan(fov / 2) margin whose footprint still reaches the image (clamped Jacobian)."""
+    tensors, _, K, w, h = random_scene(n=150, sh_degree=2, seed=12, device=device)
+    viewmat = rotated_camera(device)
+    gen = torch.Generator().manual_seed(13)
+    means = (torch.randn(150, 3, generator=gen) * 0.9).to(device)
+    inv = torch.linalg.inv(viewmat)
+    # three large Gaussians at x/z = 1.0 and y/z = -0.9, beyond the margin (0.72 and 0.72 here)
+    cam_points = torch.tensor([[4.0, 0.0, 4.0], [0.0, -3.6, 4.0], [3.0, 2.7, 3.0]], device=device)
+    means[:3] = cam_points @ inv[:3, :3].T + inv[:3, 3]
+    tensors["means"] = means
+    tensors["scales"] = tensors["scales"].clone()
+    tensors["scales"][:3] = torch.tensor([1.5, 0.8, 0.4], device=device)  # anisotropic: rotation matters
+    tensors["opacities"] = tensors["opacities"].clone()
+    tensors["opacities"][:3] = 0.6
+    tensors, ours, ref = render_both(tensors, viewmat, K, w, h, grad=True)
+    assert_outputs_close(ours, ref)
+    assert torch.all(ours.radii[:3] > 0)
+    gen = torch.Generator().manual_seed(14)
+    cots = [torch.randn(getattr(ref, k).shape, generator=gen).to(device) for k in OUTPUTS]
+    params = list(tensors.values())
+    grads_a = torch.autograd.grad(sum((getattr(ours, k) * c).sum() for k, c in zip(OUTPUTS, cots)), params)
+    grads_b = torch.autograd.grad(sum((getattr(ref, k) * c).sum() for k, c in zip(OUTPUTS, cots)), params)
+    for name, a, b in zip(tensors, grads_a, grads_b):
+        assert relative_error(a, b) < 1e-3, f"{name}: relative error {relative_error(a, b)}"
+    # the clamped Gaussians' own gradients match too (not hidden by the others' magnitude)
+    for idx in (0, 1, 2):
+        for name in ("means", "quats", "scales"):
+            a, b = grads_a[list(tensors).index(name)][idx], grads_b[list(tensors).index(name)][idx]
+            assert relative_error(a, b) < 1e-3, f"{name}[{idx}]"
+
+
+@all_devices
+def test_all_culled_and_numpy_inputs(device):
+    tensors, viewmat, K, w, h = random_scene(n=30, seed=15, device=device)
+    behind = tensors["means"].clone()
+    behind[:, 2] = -behind[:, 2]  # every Gaussian behind the camera
+    background = tensors["background"].clone().requires_grad_(True)
+    opacities = tensors["opacities"].clone().requires_grad_(True)
+    out = rasterize(behind, tensors["quats"], tensors["scales"], opacities, tensors["colors"], viewmat, K, w, h,
+                    background=background)
+    assert torch.allclose(out.rgb, background.detach().expand(h, w, 3)) and int(out.radii.max()) == 0
+    g_op, g_bg = torch.autograd.grad(out.rgb.sum(), [opacities, background])
+    assert float(g_op.abs().max()) == 0 and torch.allclose(g_bg, torch.full_like(g_bg, h * w))
+    # numpy inputs give the same images as tensors (device from the keyword)
+    as_numpy = {k: v.cpu().numpy() for k, v in tensors.items() if v is not None}
+    out_np = rasterize(as_numpy["means"], as_numpy["quats"], as_numpy["scales"], as_numpy["opacities"],
+                       as_numpy["colors"], viewmat.cpu().numpy(), K.cpu().numpy(), w, h,
+                       features=as_numpy["features"], background=as_numpy["background"], device=device)
+    out_t = rasterize(tensors["means"], tensors["quats"], tensors["scales"], tensors["opacities"], tensors["colors"],
+                      viewmat, K, w, h, features=tensors["features"], background=tensors["background"])
+    assert out_np.rgb.device == out_t.rgb.device
+    for name in OUTPUTS:
+        assert torch.equal(getattr(out_np, name), getattr(out_t, name))

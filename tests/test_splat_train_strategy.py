@@ -14,6 +14,15 @@ from vista.splat.model import GaussianModel, make_optimizer
 from vista.splat.reference import SplatInputs, project_reference
 from vista.splat.strategy import Strategy, StrategyConfig, pixel_gradients, projection_jacobian
 
+@pytest.fixture(autouse=True)
+def _one_torch_thread():
+    # Tiny tensors on a shared 2-core machine: torch's thread pool only adds contention.
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
 LRS = {"means": 0.01, "quats": 0.01, "log_scales": 0.01, "opacity_logits": 0.01, "sh0": 0.01, "shN": 0.01}
 
 

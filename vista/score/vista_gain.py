@@ -87,6 +87,7 @@ class _Cached:
     cameras: torch.Tensor  # [n, 4, 4] training cameras already integrated
     K: torch.Tensor
     size: tuple[int, int]
+    config: tuple  # the building scorer's parameters: another scorer's map is never reused
 
 
 class VistaScorer(Scorer):
@@ -130,6 +131,12 @@ class VistaScorer(Scorer):
         self.bounds = bounds
         self.device = device
 
+    def _config(self) -> tuple:
+        query = None if self.query is None else tuple(np.asarray(torch.as_tensor(self.query).cpu()).ravel().tolist())
+        bounds = None if self.bounds is None else tuple(tuple(float(x) for x in b) for b in self.bounds)
+        return (self.voxel_size, self.resolution, self.padding, self.max_directions, self.train_pixel_stride,
+                self.min_opacity, bounds, query, self.device)
+
     # The points, colours, features and cameras the map is built from.
     def _sources(self, state: ScoringState):
         snapshot = state.extras.get("snapshot")
@@ -161,7 +168,8 @@ class VistaScorer(Scorer):
         K = as_tensor(K, "K", (3, 3))
         c2w = as_tensor(c2w, "c2w", (None, 4, 4))
         cached: _Cached | None = state.extras.get(_CACHE_KEY)
-        if (cached is not None and cached.fingerprint == fingerprint and cached.size == size
+        config = self._config()
+        if (cached is not None and cached.config == config and cached.fingerprint == fingerprint and cached.size == size
                 and torch.equal(cached.K, K) and c2w.shape[0] >= cached.cameras.shape[0]
                 and torch.equal(c2w[: cached.cameras.shape[0]], cached.cameras)):
             new = c2w[cached.cameras.shape[0]:]
@@ -181,7 +189,7 @@ class VistaScorer(Scorer):
         if self.query is not None:
             vmap.set_query(self.query)
         vmap.integrate_cameras(K, c2w, *size, pixel_stride=self.train_pixel_stride)
-        state.extras[_CACHE_KEY] = _Cached(vmap, fingerprint, c2w.clone(), K.clone(), size)
+        state.extras[_CACHE_KEY] = _Cached(vmap, fingerprint, c2w.clone(), K.clone(), size, config)
         return vmap
 
     def score(self, state: ScoringState, candidates: CameraBatch) -> torch.Tensor:

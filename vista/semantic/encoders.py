@@ -357,3 +357,28 @@ def text_encoder(name: str, **options) -> TextEncoder:
     if name == "clip":
         return _clip_module().CLIPTextEncoder(**options)
     raise ValueError(f"text encoder name: expected one of {list(TEXT_ENCODERS)}, got {name!r}")
+
+
+def encoders_from_config(config, *, labels=None, device: str | None = None) -> tuple[ImageEncoder, TextEncoder]:
+    """The (image, text) encoder pair of a configs/encoder/*.yaml mapping.
+
+    Args:
+        config: mapping with `name` (image side), `text` (text side) and the encoder's options.
+        labels: the scene's label table (label-text only).
+        device: default vista.device.default().
+
+    Returns:
+        (ImageEncoder, TextEncoder) sharing one feature space (label-text reuses the text model).
+    """
+    options = dict(config)
+    name = options.pop("name", None)
+    text_name = options.pop("text", None)
+    if name is None:
+        raise ValueError(f"encoder config: expected a 'name' (one of {list(IMAGE_ENCODERS)})")
+    if name == "label-text":
+        text = text_encoder(text_name or "minilm", device=device)
+        return LabelTextEncoder(labels, text_encoder=text, device=device, **options), text
+    image = image_encoder(name, device=device, **options)
+    if text_name not in (None, name):
+        raise ValueError(f"encoder config: text: the {name!r} image encoder pairs with its own text side, got {text_name!r}")
+    return image, image.text_encoder()

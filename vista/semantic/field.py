@@ -95,7 +95,7 @@ class TrainerConfig:
     rays_per_frame: int = 4096
     iterations: int = 1
     grid_lr: float = 1e-2
-    mlp_lr: float = 1e-3
+    mlp_lr: float = 3e-3
     mse_weight: float = 1.0
     cosine_weight: float = 1.0
     feature_cache: int = 512
@@ -340,3 +340,15 @@ def make_field_trainer(
     """A FieldTrainer for a new SemanticField over [lower, upper] sized to `encoder.dim`."""
     field = SemanticField(lower, upper, int(encoder.dim), field_config, device=device, seed=seed)
     return FieldTrainer(field, encoder, trainer_config, device=field.device, seed=seed)
+
+
+def field_trainer_from_config(config, lower, upper, encoder, *, device: str | None = None, seed: int = 0) -> FieldTrainer:
+    """A FieldTrainer from a configs/semantic/default.yaml mapping (`field`, `trainer`,
+    `bounds_margin`) over the scene bounds [lower, upper] grown by the margin."""
+    options = dict(config)
+    margin = float(options.get("bounds_margin", 0.0))
+    if not margin >= 0.0:
+        raise ValueError(f"bounds_margin: expected a non-negative number of metres, got {margin!r}")
+    lower = torch.as_tensor(lower, dtype=torch.float32) - margin
+    upper = torch.as_tensor(upper, dtype=torch.float32) + margin
+    return make_field_trainer(lower, upper, encoder, options.get("field"), options.get("trainer"), device=device, seed=seed)

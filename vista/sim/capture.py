@@ -3,9 +3,10 @@
 - `capture_frames`: a tour from the start pose through every room (shortest collision-free
   legs through the most open cell of each quadrant of each room, nearest first), sampled
   at `num_frames` poses evenly spaced along the path. The camera is at the robot's camera
-  height (+-0.1 m jitter) and looks along the direction of travel plus a sinusoidal sweep of
-  +-60 degrees (period 8 frames, random phase) with +-0.1 rad of pitch jitter, so each region
-  is seen from several directions, as a splat needs. Timestamps are the time a robot at the
+  height (+-0.1 m jitter) and looks towards the centre of the room it is in (along the path
+  within 0.6 m of the centre) plus a sinusoidal sweep of +-50 degrees (period 8 frames, random
+  phase) with +-0.1 rad of pitch jitter, so each region is seen from several directions, as a
+  splat needs, rather than the nearest wall. Timestamps are the time a robot at the
   default limits needs for each leg: max(distance / max_speed, turn / max_yaw_rate).
 - `candidate_poses` / `test_poses`: cameras spread over the reachable free space (free cells of
   the occupancy grid connected to the start), jittered within their cell, with uniform random
@@ -101,9 +102,17 @@ def capture_poses(scene, num_frames: int, seed: int, model: RobotModel | None = 
     heading = np.where(np.linalg.norm(tangent, axis=1) > 1e-6, np.arctan2(tangent[:, 1], tangent[:, 0]),
                        float(scene.start_state[2]))
     heading[0] = float(scene.start_state[2]) if total < 1e-6 else heading[0]
+    # Away from the room centre, look towards it (a camera at a quadrant anchor then sees most of
+    # its room instead of the nearest wall); near the centre, along the path.
+    rooms = scene.rooms.numpy().astype(np.float64)
+    inside = ((xy[:, None] > rooms[None, :, 0]) & (xy[:, None] < rooms[None, :, 1])).all(-1)
+    centre = rooms.mean(1)[np.argmax(inside, axis=1)]
+    to_centre = centre - xy
+    far = inside.any(1) & (np.linalg.norm(to_centre, axis=1) > 0.6)
+    heading = np.where(far, np.arctan2(to_centre[:, 1], to_centre[:, 0]), heading)
     phase = rng.uniform(0.0, 2 * np.pi)
     k = np.arange(num_frames)
-    yaw = heading + np.radians(60.0) * np.sin(2 * np.pi * k / 8.0 + phase)
+    yaw = heading + np.radians(50.0) * np.sin(2 * np.pi * k / 8.0 + phase)
     height = model.camera_height + rng.uniform(-0.1, 0.1, num_frames)
     pitch = model.camera_pitch + rng.uniform(-0.1, 0.1, num_frames)
     pose = np.stack([xy[:, 0], xy[:, 1], height, np.zeros(num_frames), pitch, yaw], axis=1)

@@ -3,7 +3,8 @@
 `Renderer(scene, device=)` uploads the scene once (a wp.Mesh BVH plus per-face labels and
 materials) and renders any batch of poses in one kernel launch (kernels/raycast.py,
 dim = B * H * W). Outputs are torch tensors on the renderer's device, written in place by the
-kernel through wp.from_torch (no copies, no host synchronisation beyond the launch).
+kernel through wp.from_torch (no copies, no host synchronisation), on torch's current CUDA
+stream so that torch code reading the outputs is ordered after the kernel.
 
 Decisions:
 - Depth is the camera-frame z of the hit (not the ray length), 0 where the ray misses; label 0
@@ -172,6 +173,9 @@ class Renderer:
             self._scene.face_labels = wp.array(face_labels, dtype=wp.int32)
             self._scene.face_materials = wp.array(face_materials, dtype=wp.int32)
             self._scene.textures = wp.array(textures, dtype=Texture)
+            # The kernels run on torch's current stream (see _stream): finish the uploads and the
+            # BVH build on Warp's stream first.
+            wp.synchronize_device(self.device)
         self._face_labels_torch = torch.as_tensor(face_labels, device=self.device)
         light = np.asarray(self.settings.light_dir, dtype=np.float64)
         light = light / np.linalg.norm(light)
@@ -180,6 +184,11 @@ class Renderer:
         self._shading.ambient = float(self.settings.ambient)
         self._shading.background = wp.vec3(*self.settings.background)
         self._shading.max_distance = float(self.settings.max_distance)
+
+    def _stream(self):
+        """Torch's current CUDA stream as a Warp stream (None on the CPU), so the kernels are
+        ordered with the torch ops that allocate their inputs and read their outputs."""
+        return wp.stream_from_torch(self.device) if self.device.startswith("cuda") else None
 
     def render(self, K, c2w, width: int, height: int) -> RenderedViews:
         """Render B views.
@@ -223,6 +232,7 @@ class Renderer:
                     wp.from_torch(labels.view(-1)),
                 ],
                 device=self.device,
+                stream=self._stream(),
             )
         if self.depth_sensor is not None:
             depth = self.depth_sensor.apply(depth)
@@ -264,6 +274,7 @@ class Renderer:
                 ],
                 outputs=[wp.from_torch(t), wp.from_torch(face)],
                 device=self.device,
+                stream=self._stream(),
             )
         label = torch.where(face >= 0, self._face_labels_torch[face.clamp(min=0).long()], torch.zeros_like(face))
         return t, face, label

@@ -494,10 +494,10 @@ def _add_object(builder: MeshBuilder, name: str, parts, centre_local, half, rota
     offset = rotation @ centre_local
     translation = np.array([xy[0] - offset[0], xy[1] - offset[1], 0.0])
     label_id = DEFAULT_LABELS.by_name(name).id
-    first = sum(len(f) for f in builder._faces)
+    first = builder.face_count
     for vertices, faces, material in parts:
         builder.add((vertices, faces), label_id, material, translation=translation)
-    end = sum(len(f) for f in builder._faces)
+    end = builder.face_count
     top = 2.0 * half[2]
     builder.add_rect(float(xy[0]), float(xy[1]), float(half[0]), float(half[1]), float(yaw), 0.0, top)
     return SceneObject(name, label_id, (float(xy[0]), float(xy[1]), float(half[2])), float(yaw),
@@ -514,10 +514,10 @@ def _visible_fraction(cast, eye: np.ndarray, points: np.ndarray, target_faces: t
     distance = np.linalg.norm(directions, axis=1)
     origins = np.ascontiguousarray(np.broadcast_to(eye, points.shape))
     if target_faces is None:
-        t, face, _ = cast(origins, directions, np.maximum(distance - 1e-3, 1e-4))
+        _, face, _ = cast(origins, directions, np.maximum(distance - 1e-3, 1e-4))
         seen = face.numpy() < 0
     else:
-        t, face, _ = cast(origins, directions, distance + 1e-3)
+        _, face, _ = cast(origins, directions, distance + 1e-3)
         face = face.numpy()
         seen = (face >= target_faces[0]) & (face < target_faces[1])
     return seen.reshape(groups, -1).mean(1)
@@ -532,29 +532,24 @@ def _proxy_points(parts, centre_local, rotation, count: int, rng) -> np.ndarray:
     return centre + 0.9 * (vertices - centre)
 
 
-def _make_caster():
+def _cpu_renderer(builder: MeshBuilder):
+    """A CPU Renderer of the builder's current mesh (generation always ray-casts on the CPU)."""
+    from types import SimpleNamespace
+
     from vista.sim.render import Renderer
 
-    class _Mesh:
-        pass
-
-    def build(builder: MeshBuilder, renderer: bool = False):
-        vertices, faces, face_labels, face_materials, materials, _ = builder.build()
-        mesh = _Mesh()
-        mesh.vertices, mesh.faces, mesh.face_labels = vertices, faces, face_labels
-        mesh.face_materials, mesh.materials = face_materials, materials
-        result = Renderer(mesh, device="cpu")
-        return result if renderer else result.cast
-
-    return build
+    vertices, faces, face_labels, face_materials, materials, _ = builder.build()
+    mesh = SimpleNamespace(vertices=vertices, faces=faces, face_labels=face_labels,
+                           face_materials=face_materials, materials=materials)
+    return Renderer(mesh, device="cpu")
 
 
 def _distance_class(distance: float, bounds) -> str:
     return "close" if distance < bounds[0] else ("medium" if distance < bounds[1] else "far")
 
 
-def _attempt(rng: np.random.Generator, layout: SceneLayout, name: str):
-    build_caster = _make_caster()
+def _attempt(rng: np.random.Generator, layout: SceneLayout):
+    """One generation attempt: (builder, objects, target, start, rooms, doors) or None."""
     builder = MeshBuilder()
     doors, rooms = _structure(rng, layout, builder)
     band = (0.05, layout.robot_height)
@@ -580,7 +575,7 @@ def _attempt(rng: np.random.Generator, layout: SceneLayout, name: str):
                 continue
             for _ in range(20):
                 xy = rng.uniform(lo + inset, hi - inset)
-                clear = builder_footprints(builder).clearance(xy[None], band)[0]
+                clear = builder.footprints().clearance(xy[None], band)[0]
                 if clear < radius + 0.1:
                     continue
                 if np.linalg.norm(xy - start_xy) < radius + layout.robot_radius + 0.4:
@@ -592,7 +587,7 @@ def _attempt(rng: np.random.Generator, layout: SceneLayout, name: str):
 
     lower = np.array([-layout.wall_thickness, -layout.wall_thickness])
     upper = np.array(layout.rooms) * np.array(layout.room_size) + layout.wall_thickness
-    grid = _occupancy(builder_footprints(builder), lower, upper, layout.grid_resolution, layout.robot_radius, band)
+    grid = _occupancy(builder.footprints(), lower, upper, layout.grid_resolution, layout.robot_radius, band)
     if not grid.is_free(start_xy[None])[0]:
         return None
     geodesic = grid.geodesic(start_xy)
@@ -621,7 +616,7 @@ def _attempt(rng: np.random.Generator, layout: SceneLayout, name: str):
     # The target's footprint rectangle must fit: clearance > 0.1 m at a 7 x 7 lattice over it.
     index = np.flatnonzero(ok.reshape(-1))
     if len(index):
-        obstacles = builder_footprints(builder)
+        obstacles = builder.footprints()
         index = index[obstacles.clearance(centres[index]) > 0.1]
         u = np.linspace(-1.0, 1.0, 7)
         lattice = np.stack(np.meshgrid(u * half[0], u * half[1]), -1).reshape(-1, 2) @ rotation[:2, :2].T
@@ -636,7 +631,7 @@ def _attempt(rng: np.random.Generator, layout: SceneLayout, name: str):
     proxy = _proxy_points(parts, centre_local, rotation, 24, rng)
     offset = rotation @ centre_local
     if layout.difficulty != "any":
-        cast = build_caster(builder)
+        cast = _cpu_renderer(builder).cast
         points = (centres[candidates][:, None, :] - offset[None, None, :2])
         points = np.concatenate([points, np.zeros(points.shape[:2] + (1,))], -1)
         points = (points + proxy[None]).reshape(-1, 3)
@@ -649,10 +644,10 @@ def _attempt(rng: np.random.Generator, layout: SceneLayout, name: str):
         return None
 
     for choice in rng.permutation(candidates)[:4]:
-        trial = _copy_builder(builder)
+        trial = builder.copy()
         xy = centres[choice]
         target_obj = _add_object(trial, layout.target, parts, centre_local, half, rotation, xy, target_yaw)
-        footprints = builder_footprints(trial)
+        footprints = trial.footprints()
         grid_t = _occupancy(footprints, lower, upper, layout.grid_resolution, layout.robot_radius, band)
         if not grid_t.is_free(start_xy[None])[0]:
             continue
@@ -668,7 +663,7 @@ def _attempt(rng: np.random.Generator, layout: SceneLayout, name: str):
         if path < layout.min_target_distance:
             continue
         points = _target_points(trial, target_obj)
-        renderer = build_caster(trial, renderer=True)
+        renderer = _cpu_renderer(trial)
         visible = float(_visible_fraction(renderer.cast, eye, points, target_obj.faces)[0])
         if layout.difficulty == "easy" and visible < layout.easy_visible_fraction:
             continue
@@ -707,26 +702,11 @@ def _target_points(builder: MeshBuilder, obj: SceneObject) -> np.ndarray:
     return target_points(vertices, faces, obj.faces)
 
 
-def builder_footprints(builder: MeshBuilder) -> Footprints:
-    return Footprints(np.asarray(builder._rects, dtype=np.float64).reshape(-1, 7),
-                      np.asarray(builder._discs, dtype=np.float64).reshape(-1, 5))
-
-
-def _copy_builder(builder: MeshBuilder) -> MeshBuilder:
-    copy = MeshBuilder()
-    copy._vertices, copy._faces = list(builder._vertices), list(builder._faces)
-    copy._labels, copy._materials = list(builder._labels), list(builder._materials)
-    copy.materials, copy._material_index = list(builder.materials), dict(builder._material_index)
-    copy._count = builder._count
-    copy._rects, copy._discs = list(builder._rects), list(builder._discs)
-    return copy
-
-
 def generate(name: str, seed: int, layout: SceneLayout) -> Scene:
     """Generate a scene from a layout and seed (deterministic; see the module docstring)."""
     for attempt in range(layout.max_attempts):
         rng = np.random.default_rng([int(seed), attempt])
-        result = _attempt(rng, layout, name)
+        result = _attempt(rng, layout)
         if result is None:
             continue
         builder, objects, target, start, rooms, doors = result

@@ -267,6 +267,25 @@ class MeshBuilder:
     def add_disc(self, cx, cy, radius, z_min, z_max) -> None:
         self._discs.append([cx, cy, radius, z_min, z_max])
 
+    @property
+    def face_count(self) -> int:
+        return sum(len(f) for f in self._faces)
+
+    def footprints(self) -> Footprints:
+        """The obstacle shapes added so far."""
+        return Footprints(np.asarray(self._rects, dtype=np.float64).reshape(-1, 7),
+                          np.asarray(self._discs, dtype=np.float64).reshape(-1, 5))
+
+    def copy(self) -> MeshBuilder:
+        """An independent builder with the same content (arrays are shared, never mutated)."""
+        other = MeshBuilder()
+        other._vertices, other._faces = list(self._vertices), list(self._faces)
+        other._labels, other._materials = list(self._labels), list(self._materials)
+        other.materials, other._material_index = list(self.materials), dict(self._material_index)
+        other._count = self._count
+        other._rects, other._discs = list(self._rects), list(self._discs)
+        return other
+
     def build(self):
         """(vertices [V, 3] float32, faces [F, 3] int32, face_labels [F] int32, face_materials [F] int32,
         materials, footprints)."""
@@ -274,8 +293,4 @@ class MeshBuilder:
         faces = np.concatenate(self._faces).astype(np.int32)
         labels = np.concatenate(self._labels)
         materials = np.concatenate(self._materials)
-        footprints = Footprints(
-            np.asarray(self._rects, dtype=np.float64).reshape(-1, 7),
-            np.asarray(self._discs, dtype=np.float64).reshape(-1, 5),
-        )
-        return vertices, faces, labels, materials, list(self.materials), footprints
+        return vertices, faces, labels, materials, list(self.materials), self.footprints()

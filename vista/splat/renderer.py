@@ -133,9 +133,10 @@ class _ProjectGaussians(torch.autograd.Function):
     def backward(ctx, v_means2d, v_conics, v_depths, _v_radii, _v_counts):
         means, quats, scales, conics, radii = ctx.saved_tensors
         device = ctx.device
-        v_means2d = torch.zeros_like(means[:, :2]) if v_means2d is None else v_means2d.contiguous()
-        v_conics = torch.zeros_like(means) if v_conics is None else v_conics.contiguous()
-        v_depths = torch.zeros_like(means[:, 0]) if v_depths is None else v_depths.contiguous()
+        n = means.shape[0]
+        v_means2d = torch.zeros(n, 2, device=device) if v_means2d is None else v_means2d.contiguous()
+        v_conics = torch.zeros(n, 3, device=device) if v_conics is None else v_conics.contiguous()
+        v_depths = torch.zeros(n, device=device) if v_depths is None else v_depths.contiguous()
         v_means = torch.zeros_like(means)
         v_quats = torch.zeros_like(quats)
         v_scales = torch.zeros_like(scales)
@@ -203,7 +204,7 @@ def _bin_tiles(means2d, radii, depths, counts, cam, device) -> _Bins:
     offsets = torch.empty(n, dtype=torch.int32, device=device)
     with _stream(device):
         wp.utils.array_scan(_arr(counts), _arr(offsets), inclusive=True)
-    count = int(offsets[-1].item())  # the one host sync: sizes the sort buffers
+    count = int(offsets[-1].item())  # host sync: the intersection count sizes the sort buffers
     ranges = torch.zeros(n_tiles, 2, dtype=torch.int32, device=device)
     if count == 0:
         return _Bins(torch.zeros(1, dtype=torch.int32, device=device), ranges, n_tiles, 0)

@@ -31,7 +31,8 @@ Rules (Inria defaults; every number in `StrategyConfig`):
 
 The view-space gradient is the gradient of the rasterizer's projected means (`means2d`, in
 pixels, retained in the autograd graph; `radii` gives visibility and screen size), exactly
-Inria's statistic. Fallback for a rasterizer whose output has no `means2d`: the view-space
+Inria's statistic. Fallback for a rasterizer whose output has no `means2d`, or whose `means2d`
+receives no gradient (the dense torch twin returns a masked copy outside its render graph): the view-space
 gradient is recovered from the 3D mean gradient g (world) as the least-squares pixel gradient
     g_px = (A A^T)^-1 A R g,   A = d(pixel)/d(camera point) = [[fx/z, 0, -fx x/z^2], [0, fy/z, -fy y/z^2]]
 with R the world-to-camera rotation. When the loss depends on the mean only through its
@@ -357,7 +358,7 @@ class Strategy:
         clone = candidates & small
         split = candidates & ~small
         if cfg.max_gaussians is not None:
-            clone, split = self._cap(mean_grad, clone, split, count, cfg.max_gaussians)
+            clone, split = self._cap(mean_grad, clone, split, count, cfg.max_gaussians, cfg.split_samples)
         n_clone, n_split = int(clone.sum()), int(split.sum())
 
         # Split samples are drawn before anything moves, from the Gaussians as they are now.
@@ -371,10 +372,12 @@ class Strategy:
             new_rows = {name: param.detach()[split].repeat((reps,) + (1,) * (param.ndim - 1)) for name, param in params.items()}
             new_rows["means"] = new_rows["means"] + (rot @ noise[:, :, None])[:, :, 0]
             new_rows["log_scales"] = torch.log(scales / cfg.split_scale_divisor)
-        if n_clone:
-            model.append({name: param.detach()[clone] for name, param in params.items()}, optimizer)
-        if new_rows is not None:
-            model.append(new_rows, optimizer)
+        if n_clone or n_split:
+            # One append (one copy of every parameter and moment) for clones and samples.
+            rows = {name: param.detach()[clone] for name, param in params.items()}
+            if new_rows is not None:
+                rows = {name: torch.cat([rows[name], new_rows[name]]) for name in rows}
+            model.append(rows, optimizer)
         # Originals of the split Gaussians go; clones and split samples are appended after them.
         added = n_clone + n_split * cfg.split_samples
         remove = torch.cat([split, torch.zeros(added, dtype=torch.bool, device=model.device)])
@@ -394,17 +397,18 @@ class Strategy:
         return RefineStats(cloned=n_clone, split=n_split, pruned=n_pruned, refined=True)
 
     @staticmethod
-    def _cap(score: torch.Tensor, clone: torch.Tensor, split: torch.Tensor, count: int, limit: int) -> tuple[torch.Tensor, torch.Tensor]:
-        """Keep the highest-gradient candidates so the model does not exceed `limit`."""
+    def _cap(score: torch.Tensor, clone: torch.Tensor, split: torch.Tensor, count: int, limit: int, samples: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """Keep the highest-gradient candidates whose growth fits in `limit` Gaussians: a clone
+        adds one, a split adds samples - 1."""
         budget = max(limit - count, 0)
-        chosen = clone | split
-        # Every candidate adds one Gaussian (a clone adds a copy, a split of 2 replaces one by two).
-        if int(chosen.sum()) <= budget:
+        cost = torch.where(clone, 1.0, torch.where(split, float(samples - 1), 0.0))
+        if float(cost.sum()) <= budget:
             return clone, split
-        ranked = torch.where(chosen, score, torch.full_like(score, -math.inf))
-        keep = torch.zeros_like(chosen)
-        if budget:
-            keep[torch.topk(ranked, budget).indices] = True
+        ranked = torch.where(clone | split, score, torch.full_like(score, -math.inf))
+        order = torch.argsort(ranked, descending=True, stable=True)
+        fits = torch.cumsum(cost[order], dim=0) <= budget
+        keep = torch.zeros_like(clone)
+        keep[order[fits]] = True
         return clone & keep, split & keep
 
     @torch.no_grad()
