@@ -37,6 +37,9 @@ protocol:
   views_per_round: 2    # k
   eval_every: 50        # E: evaluate every E iterations (and at the end of every phase)
   share_initial: true   # methods of one process share the (identical) initial training phase
+  grow: true            # selected RGB-D views add Gaussians where the splat's alpha < grow_alpha
+  grow_alpha: 0.5
+  grow_opacity: 0.5
 
 splat:
   train:                # vista.splat.trainer.TrainConfig fields, on top of configs/splat/default.yaml

@@ -30,6 +30,12 @@ Decisions:
 - Candidate pool: the dataset's training split (blender: train, nerfstudio: every frame but
   every 8th, sim: `data.pool_size` generated candidate poses); test views: the test split (or
   `data.test_size` simulated poses), at most `data.max_test`, evenly spaced.
+- Growth: a selected view that carries depth (the simulator's) also adds Gaussians where the
+  current splat does not cover it (`grow_from_depth`, SplaTAM's alpha < 0.5 rule), as the
+  depth-initialised splat of the initial views has nothing where they never looked and the
+  short default runs do not densify; RGB-only datasets (blender, nerfstudio) start from random
+  points and rely on Inria densification (`+preset=paper`). Growth is deterministic, so it
+  does not break "same seed, same training noise".
 - Images logged to run.rrd: the selected cameras with their images, test renders at the end of
   every phase, and the gain image (VISTA) / uncertainty image (Bayes' Rays) of a few candidates
   per round, for the methods that define an image.
@@ -462,6 +468,45 @@ class Logger:
             self.recorder.close()
 
 
+@torch.no_grad()
+def grow_from_depth(trainer, frame, cfg: DictConfig) -> int:
+    """Add Gaussians for a new RGB-D view where the splat does not cover it; returns the count.
+
+    SplaTAM's silhouette rule: every `splat.train.init_stride`-th pixel with valid depth whose
+    rendered alpha is below `protocol.grow_alpha` becomes one isotropic Gaussian at the
+    back-projected point, with the pixel's colour, opacity `protocol.grow_opacity` and the
+    projective scale stride * depth / focal (one stride cell's footprint).
+    """
+    from vista.splat.model import backproject_depth, rgb_to_sh
+
+    model, device = trainer.model, trainer.device
+    stride = int(cfg.splat.train.init_stride)
+    depth = frame.depth.to(device)
+    K = frame.K.to(device)
+    mask = torch.zeros_like(depth, dtype=torch.bool)
+    mask[::stride, ::stride] = True
+    alpha = model.render(frame.w2c.to(device), K, frame.width, frame.height).alpha
+    points, index = backproject_depth(depth, K, frame.c2w.to(device), mask & (alpha < float(cfg.protocol.grow_alpha)))
+    count = int(points.shape[0])
+    if count == 0:
+        return 0
+    sigma = (stride * depth.reshape(-1)[index] / (0.5 * (K[0, 0] + K[1, 1]))).clamp(min=1e-7)
+    quats = torch.zeros(count, 4, device=device)
+    quats[:, 0] = 1.0
+    opacity = float(cfg.protocol.grow_opacity)
+    rows = {
+        "means": points,
+        "quats": quats,
+        "log_scales": torch.log(sigma)[:, None].repeat(1, 3),
+        "opacity_logits": torch.full((count,), math.log(opacity / (1.0 - opacity)), device=device),
+        "sh0": rgb_to_sh(frame.rgb.to(device).reshape(-1, 3)[index].clamp(0.0, 1.0))[:, None, :],
+        "shN": torch.zeros(count, model.shN.shape[1], 3, device=device),
+    }
+    model.append(rows, trainer.optimizer)
+    trainer.strategy_state.grow(count)
+    return count
+
+
 def _scoring_state(trainer, frames: list):
     from vista.score.base import CameraBatch, ScoringState
 
@@ -553,17 +598,22 @@ class Trial:
         seconds = time.perf_counter() - start
         chosen = [remaining[i] for i in local]
         step = int(self.trainer.step_count)
-        for i in chosen:
-            self.logger.camera(f"world/nbv/{self.method}/selected/{self.views.pool[i].name or i}", self.views.pool[i], rgb=self.views.pool[i].rgb, step=step)
+        # Fixed entity names per slot (the STEP timeline tells the rounds apart) keep the
+        # recording's blueprint to a handful of views.
+        for slot, i in enumerate(chosen):
+            self.logger.camera(f"world/nbv/{self.method}/selected_{slot}", self.views.pool[i], rgb=self.views.pool[i].rgb, step=step)
         count = int(self.cfg.log.gain_images)
         if count and self.logger.recorder is not None:
-            shown = candidates.subset(list(range(min(count, len(candidates)))))
-            images = _images(scorer, state, shown)
+            # The picked candidates first, then the others in pool order.
+            order = (list(local) + [b for b in range(len(candidates)) if b not in local])[:count]
+            images = _images(scorer, state, candidates.subset(order))
             if images is not None:
-                for b in range(len(shown)):
+                for slot, b in enumerate(order):
                     frame = self.views.pool[remaining[b]]
-                    self.logger.gray(f"world/nbv/{self.method}/gain_{b}", frame.K, frame.c2w, frame.width, frame.height, images[b].cpu(), step)
+                    self.logger.gray(f"world/nbv/{self.method}/gain_{slot}", frame.K, frame.c2w, frame.width, frame.height, images[slot].cpu(), step)
         for i in chosen:
+            if self.cfg.protocol.grow and self.views.pool[i].depth is not None:
+                grow_from_depth(self.trainer, self.views.pool[i], self.cfg)
             self.trainer.add_view(self.views.pool[i])
         self.train_ids += chosen
         self.record["rounds"].append(
@@ -631,8 +681,8 @@ def run(cfg: DictConfig, out_dir: str | os.PathLike) -> dict:
     todo = [n for n in names if n not in {t["method"] for t in keep}]
     logger = Logger(out / "run.rrd" if cfg.log.rerun else None)
     try:
-        for i in initial:
-            logger.camera(f"world/nbv/initial/{views.pool[i].name or i}", views.pool[i], rgb=views.pool[i].rgb, step=0)
+        for slot, i in enumerate(initial):
+            logger.camera(f"world/nbv/initial_{slot}", views.pool[i], rgb=views.pool[i].rgb, step=0)
         base, base_evals = None, None
         for name in todo:
             torch.manual_seed(seed)

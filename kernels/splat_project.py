@@ -251,8 +251,8 @@ def project_gaussians_backward(
 
     Launch dim: N. Inputs: the forward's inputs and outputs (conics, radii) and the cotangents
     v_means2d [N] vec2, v_conics [N] vec3, v_depths [N]. Outputs: v_means [N] vec3 (added to),
-    v_quats [N] vec4, v_scales [N] vec3. Culled Gaussians (radius 0) get zero gradients
-    except the depth path, which is also zero because nothing composited them.
+    v_quats [N] vec4, v_scales [N] vec3. Culled Gaussians (radius 0) are skipped: they were
+    never composited, so all their gradients are zero.
     """
     i = wp.tid()
     if radii[i] <= 0:

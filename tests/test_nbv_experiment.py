@@ -68,6 +68,21 @@ def test_every_method_runs_and_results_pass_the_schema(all_run):
     assert all(f"| {m} |" in table for m in nbv.METHODS)
 
 
+def test_recording_holds_selections_test_renders_and_gain_images(all_run):
+    from vista.viz.readback import read_recording
+
+    cfg, out, _ = all_run
+    entities = read_recording(out / "run.rrd")
+    for method in nbv.METHODS:
+        for slot in range(cfg.protocol.views_per_round):
+            assert f"world/nbv/{method}/selected_{slot}/rgb" in entities
+    assert "world/nbv/vista/test_0/rgb" in entities and "metrics/fisherrf/psnr" in entities
+    # VISTA's gain and Bayes' Rays' uncertainty are images; FisherRF's score is not.
+    for method in ("vista", "bayesrays"):
+        assert f"world/nbv/{method}/gain_{cfg.log.gain_images - 1}/rgb" in entities
+    assert not any(name.startswith("world/nbv/fisherrf/gain") for name in entities)
+
+
 def test_same_seed_gives_identical_selections_and_metrics(all_run, tmp_path):
     cfg, _, data = all_run
     # A separate one-method run (as one job of a sweep) reproduces the shared-run trial exactly.

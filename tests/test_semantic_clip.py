@@ -145,3 +145,17 @@ def test_text_side_tokenises_and_embeds(clip_dir):
     reference = reference if isinstance(reference, torch.Tensor) else reference.pooler_output
     torch.testing.assert_close(embeddings[0], F.normalize(reference[0], dim=0), atol=1e-5, rtol=1e-5)
     assert image_encoder("clip", path=path, device="cpu").text_encoder().dim == 24
+
+
+def test_encoder_config_builds_the_clip_pair(clip_dir):
+    import pathlib
+
+    from omegaconf import OmegaConf
+
+    from vista.semantic.encoders import encoders_from_config
+
+    config = OmegaConf.load(pathlib.Path(__file__).resolve().parents[1] / "configs" / "encoder" / "clip.yaml")
+    config.path = str(clip_dir[0])
+    image, text = encoders_from_config(config, device="cpu")
+    assert image.dim == text.dim == 24
+    assert image.encode(_images(0)).shape == (2, 4, 5, 24) and text.encode(["a sofa"]).shape == (1, 24)

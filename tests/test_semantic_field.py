@@ -22,6 +22,15 @@ from vista.semantic.field import (
 )
 from vista.semantic.relevance import relevance, voxel_relevance
 
+@pytest.fixture
+def one_thread():
+    # Two cores shared by many processes: torch's thread pool spins; one thread is much faster.
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(previous)
+
+
 SMALL = FieldConfig(levels=6, features_per_level=2, log2_table_size=12, base_resolution=4, max_resolution=64, hidden_dim=32)
 
 
@@ -141,7 +150,7 @@ def test_feature_dimension_mismatch_is_a_clear_error():
 
 
 @all_devices
-def test_trainer_distils_label_features_onto_the_floor(device):
+def test_trainer_distils_label_features_onto_the_floor(device, one_thread):
     text = HashedTextEncoder(dim=8, device=device)
     encoder = CountingEncoder(labels={1: "left", 2: "right", 3: "strip"}, text_encoder=text, patch_size=2, device=device)
     trainer = make_field_trainer(
@@ -213,3 +222,41 @@ def test_voxel_relevance_goes_to_the_voxel_map():
     cosine = voxel_relevance(voxel_map, query, mode="cosine")
     torch.testing.assert_close(voxel_map.relevance, relevance(means, query, mode="cosine").clamp(min=0))
     assert float(cosine.min()) >= 0.0
+
+
+def test_yaml_config_is_the_dataclass_defaults_and_builds_a_trainer():
+    import pathlib
+
+    from omegaconf import OmegaConf
+
+    from vista.semantic.field import field_trainer_from_config
+
+    config = OmegaConf.load(pathlib.Path(__file__).resolve().parents[1] / "configs" / "semantic" / "default.yaml")
+    assert FieldConfig.from_dict(config.field) == FieldConfig()
+    assert TrainerConfig.from_dict(config.trainer) == TrainerConfig()
+    assert list(config.relevance.negatives) == ["object", "things", "stuff", "texture"]
+    assert config.relevance.temperature == 10.0
+    small = OmegaConf.merge(config, {"field": {"levels": 4, "log2_table_size": 10, "max_resolution": 32}})
+    encoder = LabelTextEncoder(labels={1: "left", 2: "right"}, text_encoder=HashedTextEncoder(dim=8), device="cpu")
+    trainer = field_trainer_from_config(small, [0, 0, 0], [2, 2, 1], encoder, device="cpu")
+    torch.testing.assert_close(trainer.field.lower, torch.full((3,), -config.bounds_margin))
+    torch.testing.assert_close(trainer.field.upper, torch.tensor([2.0, 2.0, 1.0]) + config.bounds_margin)
+    assert trainer.field.encoding.layout.levels == 4 and trainer.config.rays_per_frame == 4096
+
+
+def test_voxel_relevance_from_point_relevance():
+    voxel_map_module = pytest.importorskip("vista.map.voxel_map")
+    from vista.semantic.relevance import voxel_relevance_from_points
+
+    voxel_map = voxel_map_module.VoxelMap([0, 0, 0], [1, 1, 0.5], 0.25, device="cpu")
+    generator = torch.Generator().manual_seed(1)
+    points = torch.rand(200, 3, generator=generator) * torch.tensor([0.99, 0.99, 0.49])
+    voxel_map.integrate_points(points)
+    values = torch.rand(200, generator=generator)
+    extra = torch.tensor([[2.0, 0.5, 0.2]])  # outside the grid: ignored
+    got = voxel_relevance_from_points(voxel_map, torch.cat([points, extra]), torch.cat([values, torch.ones(1)]))
+    voxel_of = torch.floor(points / 0.25).long()
+    for slot, index in enumerate(voxel_map.occupied_indices().tolist()):  # brute force per voxel
+        members = (voxel_of == torch.tensor(index)).all(dim=1)
+        torch.testing.assert_close(got[slot], values[members].mean())
+    torch.testing.assert_close(voxel_map.relevance, got)

@@ -168,3 +168,18 @@ def test_label_text_bad_input(minilm):
 
 def test_canonical_negatives_are_lerfs():
     assert CANONICAL_NEGATIVES == ("object", "things", "stuff", "texture")
+
+
+def test_encoder_config_builds_the_offline_pair(minilm):
+    import pathlib
+
+    from omegaconf import OmegaConf
+
+    from vista.semantic.encoders import encoders_from_config
+
+    config = OmegaConf.load(pathlib.Path(__file__).resolve().parents[1] / "configs" / "encoder" / "label-text.yaml")
+    image, text = encoders_from_config(config, labels=DEFAULT_LABELS, device="cpu")
+    assert image.name == "label-text" and text.name == "minilm" and image.dim == text.dim == 384
+    assert image.patch_size == config.patch_size and image.text_encoder() is text
+    with pytest.raises(ValueError, match="name"):
+        encoders_from_config({"patch_size": 4}, device="cpu")

@@ -127,3 +127,21 @@ def test_capture_config_groups():
     cfg = _compose(["scene=hard", "scene.layout.target=ladder"])
     assert cfg.scene.name == "hard" and cfg.scene.layout.difficulty == "hard" and cfg.scene.layout.target == "ladder"
     assert cfg.capture.num_frames == 30 and cfg.capture.width == 160 and cfg.capture.height == 120
+
+
+def test_capture_experiment_depth_sensor_and_layout_overrides(tmp_path):
+    from experiments.capture import run
+    from vista.data import load_dataset
+
+    cfg = _compose(["capture.num_frames=2", "capture.width=24", "capture.height=18", "device=cpu", "rerun=false",
+                    "depth_sensor.enabled=true", "depth_sensor.max_range=2.0", "depth_sensor.noise_std_per_m=0.0",
+                    "+scene.layout.rooms=[1,1]", "+scene.layout.furniture_per_room=1", "scene.layout.target=box"])
+    summary = run(cfg, tmp_path)
+    assert summary["target"]["name"] == "box" and not (tmp_path / "run.rrd").exists()
+    scene = make_scene("default", seed=0, rooms=(1, 1), furniture_per_room=1, target="box")
+    assert summary["triangles"] == scene.faces.shape[0] and scene.rooms.shape == (1, 2, 2)
+    exact = capture_frames(scene, num_frames=2, width=24, height=18, seed=0, device="cpu")
+    for frame, reference in zip(load_dataset(tmp_path, split="all"), exact):
+        expected = torch.where(reference.depth > 2.0, torch.zeros_like(reference.depth), reference.depth)
+        assert float((frame.depth - expected).abs().max()) <= 0.5e-3 + 1e-6
+        assert (reference.depth > 2.0).any()

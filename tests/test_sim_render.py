@@ -224,9 +224,20 @@ def test_batch_equals_single_views_and_cast(device):
     origins, directions = camera_rays(K, c2w[0], 16, 12)
     t, face, label = renderer.cast(origins, directions)
     forward = c2w[0, :3, 2].numpy()
-    depth = np.where(face.cpu().numpy() >= 0, t.cpu().numpy() * (directions @ forward), 0.0)
-    np.testing.assert_allclose(depth.reshape(12, 16), batch.depth[0].cpu().numpy(), rtol=1e-5, atol=1e-6)
-    assert torch.equal(label.cpu().reshape(12, 16), batch.labels[0].cpu())
+    depth = np.where(face.cpu().numpy() >= 0, t.cpu().numpy() * (directions @ forward), 0.0).reshape(12, 16)
+    # Directions normalised in float64 here and in float32 in the kernel: a ray grazing an edge
+    # may land on the neighbouring triangle, so compare depth where the labels agree.
+    same = (label.cpu().reshape(12, 16) == batch.labels[0].cpu()).numpy()
+    assert same.mean() > 0.98
+    np.testing.assert_allclose(depth[same], batch.depth[0].cpu().numpy()[same], rtol=1e-5, atol=1e-6)
+    # Preallocated outputs are written in place and give the same images.
+    out = renderer.render(K, c2w, 16, 12)
+    for tensor in (out.rgb, out.depth, out.labels):
+        tensor.zero_()
+    again = renderer.render(K, c2w, 16, 12, out=out)
+    assert again is out and torch.equal(out.rgb, batch.rgb) and torch.equal(out.labels, batch.labels)
+    with pytest.raises(ValueError, match="out.rgb"):
+        renderer.render(K, c2w[:1], 16, 12, out=out)
     short_t, short_face, _ = renderer.cast(origins, directions, max_distance=0.01)
     assert (short_face.cpu() == -1).all() and (short_t.cpu() == -1).all()
 

@@ -141,5 +141,7 @@ def test_follower_on_shortest_path_reaches_target_without_collision():
     run = PathFollower(model, torch.from_numpy(path), tolerance=0.05).run(scene.start_state, dt=0.05, scene=scene)
     assert run.reached and run.blocked == 0
     assert not model.collides(scene, run.states).any()
+    assert float((run.states[-1, :2].double() - torch.from_numpy(goal)).norm()) <= 0.05
+    assert scene.at_target(goal[None])[0] and not scene.at_target(scene.start_state[None, :2])[0]
     with pytest.raises(ValueError, match="goal"):
         grid.shortest_path(start[:2], np.array([-5.0, -5.0]))

@@ -97,6 +97,10 @@ def test_unknown_scene_name_and_bad_layout():
         make_scene("default", target="unicorn")
     with pytest.raises(ValueError, match="seed"):
         make_scene("default", seed=-1)
+    with pytest.raises(ValueError, match="rooms"):
+        make_scene("default", rooms=("a", "b"))
+    with pytest.raises(ValueError, match="wall_height"):
+        make_scene("default", wall_height="high")
 
 
 @pytest.mark.parametrize("seed,target,distance", [(0, "wagon", "any"), (1, "ladder", "close")])

@@ -114,11 +114,12 @@ def test_render_passes_activated_parameters(device):
         rng.normal(size=count),
         rng.normal(size=(count, 1, 3)),
         0.3 * rng.normal(size=(count, 3, 3)),
+        rng.normal(size=(count, 5)),
         device=device,
     )
     viewmat = torch.linalg.inv(look_at([0.0, -3.0, 0.4], [0.0, 0.0, 0.0]))
     K = torch.tensor([[30.0, 0.0, 16.0], [0.0, 30.0, 12.0], [0.0, 0.0, 1.0]])
-    out = model.render(viewmat, K, 32, 24, background=[0.1, 0.2, 0.3])
+    out = model.render(viewmat, K, 32, 24, background=[0.1, 0.2, 0.3], with_features=True)
     quats = model.quats.detach().cpu().double().numpy()
     ref = rasterize_reference(
         torch.as_tensor(model.means.detach().cpu()),
@@ -127,8 +128,11 @@ def test_render_passes_activated_parameters(device):
         1.0 / (1.0 + torch.exp(-model.opacity_logits.detach().cpu())),
         torch.cat([model.sh0, model.shN], 1).detach().cpu(),
         viewmat, K, 32, 24, sh_degree=1, background=torch.tensor([0.1, 0.2, 0.3]),
+        features=model.features.detach().cpu(),
     )
     assert float(ref.alpha.max()) > 0.5  # the scene is in view
+    np.testing.assert_allclose(out.features.detach().cpu().numpy(), ref.features.numpy(), atol=1e-4)
+    assert model.render(viewmat, K, 32, 24).features is None
     np.testing.assert_allclose(out.rgb.detach().cpu().numpy(), ref.rgb.numpy(), atol=1e-4)
     np.testing.assert_allclose(out.depth.detach().cpu().numpy(), ref.depth.numpy(), atol=1e-4)
     # Lower SH degree: the higher bands are ignored.

@@ -340,3 +340,32 @@ def test_all_culled_and_numpy_inputs(device):
     assert out_np.rgb.device == out_t.rgb.device
     for name in OUTPUTS:
         assert torch.equal(getattr(out_np, name), getattr(out_t, name))
+
+
+@all_devices
+def test_sh_degree_below_stored_coefficients_and_far_plane(device):
+    """Progressive SH training stores 16 coefficients and renders with a lower degree: the
+    unused ones get zero gradient. Gaussians beyond `far` are culled like those before `near`."""
+    tensors, viewmat, K, w, h = random_scene(n=100, sh_degree=3, seed=16, device=device)
+    tensors, ours, ref = render_both(tensors, viewmat, K, w, h, grad=True, sh_degree=1, far=4.5)
+    assert_outputs_close(ours, ref)
+    depth_cam = tensors["means"].detach()[:, 2] + viewmat[2, 3]
+    assert torch.all(ours.radii[depth_cam > 4.5] == 0) and bool((ours.radii[depth_cam < 4.0] > 0).any())
+    cot = torch.randn(ref.rgb.shape, generator=torch.Generator().manual_seed(2)).to(device)
+    (ga,) = torch.autograd.grad((ours.rgb * cot).sum(), [tensors["colors"]])
+    (gb,) = torch.autograd.grad((ref.rgb * cot).sum(), [tensors["colors"]])
+    assert relative_error(ga, gb) < 1e-3
+    assert float(ga[:, 4:].abs().max()) == 0.0 and float(ga[:, :4].abs().max()) > 0.0
+
+
+def test_validation_accepts_large_finite_values():
+    """The NaN check sums each tensor; a sum that overflows must not be reported as NaN."""
+    tensors, viewmat, K, w, h = random_scene(n=10, n_features=3)
+    features = torch.full((10, 3), 3e38)
+    out = rasterize(tensors["means"], tensors["quats"], tensors["scales"], tensors["opacities"], tensors["colors"],
+                    viewmat, K, w, h, features=features)
+    assert out.features.shape == (h, w, 3)
+    features[2, 1] = float("inf")
+    with pytest.raises(ValueError, match="features"):
+        rasterize(tensors["means"], tensors["quats"], tensors["scales"], tensors["opacities"], tensors["colors"],
+                  viewmat, K, w, h, features=features)

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import torch
 
+from tests.helpers import all_devices
 from vista.data.frame import PosedFrame
 from vista.geometry import look_at
 from vista.metrics.image import psnr, ssim
@@ -71,8 +72,9 @@ GROUP_CASES = {
 }
 
 
+@all_devices
 @pytest.mark.parametrize("group", sorted(GROUP_CASES))
-def test_each_parameter_group_descends(group):
+def test_each_parameter_group_descends(group, device):
     """Optimising one perturbed parameter group alone must reduce the loss (L1 + D-SSIM +
     depth): a sign error in that group's gradient makes the loss grow instead."""
     truth = _ground_truth()
@@ -80,10 +82,10 @@ def test_each_parameter_group_descends(group):
     perturb, lrs = GROUP_CASES[group]
     state = truth.state_dict()
     state[group] = perturb(state[group])
-    model = GaussianModel.empty(sh_degree=1, device="cpu")
+    model = GaussianModel.empty(sh_degree=1, device=device)
     model.load_state_dict(state)
     config = TrainConfig(sh_degree=1, sh_degree_interval=0, depth_weight=0.1, optimize=(group,), strategy=NO_REFINE, **lrs)
-    trainer = Trainer(model, frames, config, device="cpu", seed=0)
+    trainer = Trainer(model, frames, config, device=device, seed=0)
     frozen = {name: p.detach().clone() for name, p in model.params().items() if name != group}
     before = _total_loss(trainer)
     trainer.train(48)
@@ -161,6 +163,7 @@ def test_learning_rates_follow_inria():
 
 
 def test_training_is_deterministic_per_seed():
+    # CPU only: on CUDA the rasterizer's atomic accumulation order may differ in the last bits.
     frames = _frames_of(_ground_truth(80), count=4)
     config = TrainConfig(
         init="random", init_random_count=60, sh_degree=1, scene_box=((-1, -1, -1), (1, 1, 1)), random_background=True,
@@ -180,6 +183,57 @@ def test_training_is_deterministic_per_seed():
     assert order_a != order_c or not torch.equal(a.means, c.means)
     # Every frame is used once per epoch (Inria's permutation order).
     assert sorted(order_a[:4]) == [0, 1, 2, 3] and sorted(order_a[4:8]) == [0, 1, 2, 3]
+
+
+def test_random_background_and_sh_schedule():
+    frames = _frames_of(_ground_truth(40), count=3)
+    config = TrainConfig(
+        init="random", init_random_count=30, sh_degree=3, random_background=True, background=(0.2, 0.4, 0.6),
+        sh_degree_interval=2, strategy=NO_REFINE,
+    )
+    # Default box: the cube of half-size extent around the camera centroid.
+    default_box = Trainer(None, frames, config, device="cpu", seed=0)
+    centre = torch.stack([f.c2w[:3, 3] for f in frames]).mean(0)
+    assert bool(((default_box.model.means.detach() - centre).abs() <= default_box.extent + 1e-5).all())
+    config.scene_box = ((-0.3, -0.3, -0.3), (0.3, 0.3, 0.3))
+    trainer = Trainer(None, frames, config, device="cpu", seed=0)
+    backgrounds, degrees = [], []
+    for _ in range(7):
+        degrees.append(trainer.active_sh_degree())
+        trainer.step()
+        out = trainer.last_output
+        empty = out.alpha < 1e-6
+        assert int(empty.sum()) > 10  # a few pixels see no Gaussian at all: they show the background
+        backgrounds.append(out.rgb.detach()[empty][0])
+    assert degrees == [0, 0, 1, 1, 2, 2, 3]
+    assert len({tuple(b.tolist()) for b in backgrounds}) == 7  # a new colour every step
+    with torch.no_grad():
+        eval_out = trainer.render_frame(frames[0])
+    empty = eval_out.alpha < 1e-6
+    np.testing.assert_allclose(eval_out.rgb[empty].numpy(), np.tile([0.2, 0.4, 0.6], (int(empty.sum()), 1)), atol=1e-6)
+
+
+def test_hydra_config_builds_the_dataclasses():
+    """configs/splat/default.yaml is the dataclass defaults written out (one source of truth),
+    and the experiment configs' `train` blocks are valid TrainConfig mappings."""
+    import pathlib
+
+    from omegaconf import OmegaConf
+
+    from vista.splat.streaming import StreamingConfig
+
+    configs = pathlib.Path(__file__).resolve().parents[1] / "configs"
+    cfg = OmegaConf.to_container(OmegaConf.load(configs / "splat" / "default.yaml"), resolve=True)
+    assert TrainConfig.from_dict(cfg["train"]) == TrainConfig()
+    assert StreamingConfig.from_dict(cfg["streaming"]) == StreamingConfig()
+    # Experiments put `splat: default` in their defaults and override `splat.train` on top.
+    nbv = configs / "nbv.yaml"
+    if nbv.exists():
+        override = OmegaConf.load(nbv).get("splat")
+        if override is not None:
+            merged = OmegaConf.to_container(OmegaConf.merge(OmegaConf.create(cfg), override), resolve=False)
+            assert isinstance(TrainConfig.from_dict(merged["train"]), TrainConfig)
+            assert isinstance(StreamingConfig.from_dict(merged["streaming"]), StreamingConfig)
 
 
 def test_bad_inputs_are_named():

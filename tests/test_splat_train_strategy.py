@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import torch
 
+from tests.helpers import all_devices
 from vista.geometry import look_at
 from vista.splat.model import GaussianModel, make_optimizer
 from vista.splat.reference import SplatInputs, project_reference
@@ -26,7 +27,7 @@ def _one_torch_thread():
 LRS = {"means": 0.01, "quats": 0.01, "log_scales": 0.01, "opacity_logits": 0.01, "sh0": 0.01, "shN": 0.01}
 
 
-def _constructed_model():
+def _constructed_model(device: str = "cpu"):
     """8 Gaussians: 0-1 small (clone), 2-4 large (split; 4 nearly transparent), 5 never seen,
     6 transparent and quiet (prune), 7 quiet."""
     scales = np.array([0.005, 0.005, 0.05, 0.08, 0.05, 0.005, 0.005, 0.05])
@@ -37,10 +38,11 @@ def _constructed_model():
     log_scales = np.log(np.stack([scales, scales, scales * 0.5], 1))
     logits = np.log(opacity / (1 - opacity))
     rng = np.random.default_rng(0)
-    model = GaussianModel(means, quats, log_scales, logits, rng.normal(size=(8, 1, 3)), rng.normal(size=(8, 3, 3)), device="cpu")
+    model = GaussianModel(means, quats, log_scales, logits, rng.normal(size=(8, 1, 3)), rng.normal(size=(8, 3, 3)), device=device)
     grad = np.array([1e-3, 5e-4, 1e-3, 3e-4, 2e-3, 0.0, 1e-5, 1e-4])
     count = np.array([2, 1, 4, 1, 1, 0, 3, 2])
-    return model, torch.as_tensor(grad * count, dtype=torch.float32), torch.as_tensor(count, dtype=torch.float32)
+    as_tensor = lambda a: torch.as_tensor(a, dtype=torch.float32, device=device)  # noqa: E731
+    return model, as_tensor(grad * count), as_tensor(count)
 
 
 def _adam_with_moments(model):
@@ -52,8 +54,9 @@ def _adam_with_moments(model):
     return optimizer
 
 
-def test_refine_clones_splits_and_prunes_exact_counts():
-    model, grad_sum, count = _constructed_model()
+@all_devices
+def test_refine_clones_splits_and_prunes_exact_counts(device):
+    model, grad_sum, count = _constructed_model(device)
     optimizer = _adam_with_moments(model)
     before = {name: p.detach().clone() for name, p in model.params().items()}
     moments = {name: optimizer.state[p]["exp_avg"].clone() for name, p in model.params().items()}
@@ -142,8 +145,10 @@ def test_cap_keeps_the_largest_gradients():
     state = strategy.initial_state(model)
     state.grad_sum, state.count = grad_sum, count
     stats = strategy.refine(model, None, state, step=600)
-    # Budget 2: the two largest mean gradients are #4 (2e-3, split) and #0 / #2 (1e-3, tie).
-    assert stats.cloned + stats.split == 2 and len(model) == 10
+    # Budget 2: the largest mean gradients are #4 (2e-3, split), then #0 and #2 (1e-3, the tie
+    # goes to the lower index): #4 is split and #0 cloned.
+    assert (stats.cloned, stats.split) == (1, 1) and len(model) == 10
+    assert torch.equal(model.means.detach()[7], model.means.detach()[0])  # 7 originals kept, then the clone
 
 
 def test_fallback_pixel_gradient_recovers_the_2d_gradient():
@@ -174,20 +179,21 @@ class _NoScreenSpace:
     features: torch.Tensor | None
 
 
-def _scene(seed: int = 2, count: int = 60):
+def _scene(seed: int = 2, count: int = 60, device: str = "cpu"):
     rng = np.random.default_rng(seed)
-    model = GaussianModel.from_points(rng.uniform(-0.6, 0.6, (count, 3)), rng.uniform(0, 1, (count, 3)), scales=np.full(count, 0.03), opacity=0.7, sh_degree=0, device="cpu")
-    viewmat = torch.linalg.inv(look_at([0.0, -3.0, 0.5], [0.0, 0.0, 0.0]))
-    K = torch.tensor([[40.0, 0.0, 24.0], [0.0, 40.0, 16.0], [0.0, 0.0, 1.0]])
-    target = torch.as_tensor(rng.uniform(0, 1, (32, 48, 3)), dtype=torch.float32)
+    model = GaussianModel.from_points(rng.uniform(-0.6, 0.6, (count, 3)), rng.uniform(0, 1, (count, 3)), scales=np.full(count, 0.03), opacity=0.7, sh_degree=0, device=device)
+    viewmat = torch.linalg.inv(look_at([0.0, -3.0, 0.5], [0.0, 0.0, 0.0])).to(device)
+    K = torch.tensor([[40.0, 0.0, 24.0], [0.0, 40.0, 16.0], [0.0, 0.0, 1.0]], device=device)
+    target = torch.as_tensor(rng.uniform(0, 1, (32, 48, 3)), dtype=torch.float32, device=device)
     return model, viewmat, K, target
 
 
-def test_statistics_from_means2d_and_fallback_agree():
+@all_devices
+def test_statistics_from_means2d_and_fallback_agree(device):
     """Gradient statistics: with means2d (rasterizer) they are |grad| x (W/2, H/2) for the
     Gaussians with radius > 0; the fallback through the 3D gradient gives nearly the same
     values for small Gaussians (a different, independent path)."""
-    model, viewmat, K, target = _scene()
+    model, viewmat, K, target = _scene(device=device)
     strategy = Strategy(StrategyConfig(), scene_extent=1.0)
     state = strategy.initial_state(model)
     out = model.render(viewmat, K, 48, 32)
@@ -198,7 +204,7 @@ def test_statistics_from_means2d_and_fallback_agree():
     visible = out.radii > 0
     assert int(visible.sum()) > 40
     expected = torch.sqrt((grad2d[:, 0] * 24.0) ** 2 + (grad2d[:, 1] * 16.0) ** 2)
-    np.testing.assert_allclose(state.grad_sum.numpy(), torch.where(visible, expected, torch.zeros_like(expected)).numpy(), rtol=1e-6)
+    np.testing.assert_allclose(state.grad_sum.cpu().numpy(), torch.where(visible, expected, torch.zeros_like(expected)).cpu().numpy(), rtol=1e-6)
     assert torch.equal(state.count, visible.float())
     assert torch.equal(state.max_radii, out.radii.float())
 
@@ -209,7 +215,9 @@ def test_statistics_from_means2d_and_fallback_agree():
     strategy.step_pre_backward(model, fallback_state, 0, stripped, viewmat, K, 48, 32)
     ((out2.rgb - target) ** 2).mean().backward()
     strategy.step_post_backward(model, None, fallback_state, 0)
-    assert torch.equal(fallback_state.max_radii, out.radii.float())  # same radii rule as the rasterizer
+    # Same radii rule as the rasterizer (float rounding may move a ceil by one pixel).
+    radius_gap = (fallback_state.max_radii - out.radii.float()).abs()
+    assert float(radius_gap.max()) <= 1.0 and float((radius_gap == 0).float().mean()) >= 0.95
     big = state.grad_sum > 0.1 * float(state.grad_sum.max())
     ratio = fallback_state.grad_sum[big] / state.grad_sum[big]
     assert int(big.sum()) >= 10

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import torch
 
+from tests.helpers import all_devices
 from vista.data.frame import PosedFrame
 from vista.data.streaming import StreamingDataset
 from vista.geometry import look_at
@@ -63,18 +64,19 @@ def _config(**overrides) -> StreamingConfig:
     return StreamingConfig(**values)
 
 
-def test_first_frame_adds_one_projective_gaussian_per_strided_pixel():
+@all_devices
+def test_first_frame_adds_one_projective_gaussian_per_strided_pixel(device):
     dataset = StreamingDataset([FACING_Y])
-    trainer = StreamingTrainer(dataset, _config(iterations_per_frame=0), device="cpu", seed=0)
+    trainer = StreamingTrainer(dataset, _config(iterations_per_frame=0), device=device, seed=0)
     expected_mask = torch.zeros(HEIGHT, WIDTH, dtype=torch.bool)
     expected_mask[::2, ::2] = True
     expected_mask &= FACING_Y.depth > 0
-    assert torch.equal(trainer.unmapped_pixels(FACING_Y), expected_mask)
+    assert torch.equal(trainer.unmapped_pixels(FACING_Y).cpu(), expected_mask)
     result = trainer.poll()
     assert result.added == [int(expected_mask.sum())] and len(trainer.model) == int(expected_mask.sum())
     points, index = backproject_depth(FACING_Y.depth, K, FACING_Y.c2w, expected_mask)
-    model = trainer.model
-    np.testing.assert_allclose(model.means.detach().numpy(), points.numpy(), atol=1e-6)
+    model = trainer.model.to("cpu")
+    np.testing.assert_allclose(model.means.detach().numpy(), points.numpy(), atol=1e-5)
     depth = FACING_Y.depth.reshape(-1)[index]
     sigma = 2 * depth / 26.0  # stride x depth / focal
     np.testing.assert_allclose(model.scales().detach().numpy(), sigma[:, None].repeat(1, 3).numpy(), rtol=1e-5)
@@ -82,9 +84,10 @@ def test_first_frame_adds_one_projective_gaussian_per_strided_pixel():
     np.testing.assert_allclose(model.sh0[:, 0].detach().numpy() * SH_C0 + 0.5, FACING_Y.rgb.reshape(-1, 3)[index].numpy(), atol=1e-6)
 
 
-def test_growth_for_new_region_not_for_repeated_frame():
+@all_devices
+def test_growth_for_new_region_not_for_repeated_frame(device):
     dataset = StreamingDataset()
-    trainer = StreamingTrainer(dataset, _config(), device="cpu", seed=0)
+    trainer = StreamingTrainer(dataset, _config(), device=device, seed=0)
     dataset.append(FACING_Y)
     first = trainer.poll().added[0]
     dataset.append(FACING_Y)  # the same view again: nothing unmapped
@@ -240,3 +243,33 @@ def test_bad_streams_are_named():
     with pytest.raises(ValueError, match="unknown keys"):
         StreamingConfig.from_dict({"iterations": 3})
     assert math.isfinite(trainer.trainer.extent)
+
+
+def test_streams_a_simulated_rgbd_capture():
+    """Online mapping of the simulator's tour: every frame is integrated, the map grows as the
+    robot sees new space, and the frames seen so far are reproduced (measured on CPU: about
+    21-23 dB after 6 frames x 10 iterations; an empty map renders them at about 8-10 dB)."""
+    from vista.metrics.image import psnr
+    from vista.sim import capture_frames, make_scene
+
+    frames = capture_frames(make_scene("easy", seed=0), num_frames=24, width=64, height=48, seed=0, device="cpu")[:6]
+    train = online_train_config()
+    train.sh_degree = 1
+    dataset = StreamingDataset()
+    trainer = StreamingTrainer(dataset, StreamingConfig(iterations_per_frame=10, train=train), device="cpu", seed=0)
+    sizes = []
+    for frame in frames:
+        dataset.append(frame)
+        result = trainer.poll()
+        assert result.new_frames == 1 and result.steps == 10
+        sizes.append(len(trainer.model))
+    assert sizes[0] == int((frames[0].depth[::2, ::2] > 0).sum())
+    assert all(b > a for a, b in zip(sizes, sizes[1:]))  # each tour frame sees some new space
+    empty = [float(psnr(torch.zeros_like(f.rgb), f.rgb)) for f in frames]
+    with torch.no_grad():
+        mapped = [float(psnr(trainer.trainer.render_frame(f).rgb.clamp(0, 1), f.rgb)) for f in frames]
+    print(f"seen-frame PSNR {np.mean(empty):.2f} (empty map) -> {np.mean(mapped):.2f} dB")
+    assert np.mean(mapped) > np.mean(empty) + 8.0 and min(mapped) > 18.0
+    assert set(trainer.history) == set(range(6))
+    snap = trainer.snapshot(max_cameras=4, seed=0)
+    assert snap.means.shape[0] == sizes[-1] and snap.c2w.shape == (4, 4, 4)

@@ -28,7 +28,13 @@ WINDOW_SIZE = 11
 WINDOW_SIGMA = 1.5
 
 
-def gaussian_window(size: int = WINDOW_SIZE, sigma: float = WINDOW_SIGMA, *, device="cpu", dtype=torch.float32) -> torch.Tensor:
+def gaussian_window(
+    size: int = WINDOW_SIZE,
+    sigma: float = WINDOW_SIGMA,
+    *,
+    device="cpu",
+    dtype=torch.float32,
+) -> torch.Tensor:
     """Normalised 1-D Gaussian weights [size] centred on the middle tap."""
     if size < 1 or size % 2 == 0:
         raise ValueError(f"size: expected a positive odd window size, got {size}")
@@ -77,7 +83,13 @@ def psnr(image, target, max_value: float = 1.0) -> torch.Tensor:
     return out if batched else out[0]
 
 
-def ssim(image, target, max_value: float = 1.0, window_size: int = WINDOW_SIZE, sigma: float = WINDOW_SIGMA) -> torch.Tensor:
+def ssim(
+    image,
+    target,
+    max_value: float = 1.0,
+    window_size: int = WINDOW_SIZE,
+    sigma: float = WINDOW_SIGMA,
+) -> torch.Tensor:
     """Structural similarity (Gaussian window, valid filtering), differentiable.
 
     Args:
@@ -94,17 +106,17 @@ def ssim(image, target, max_value: float = 1.0, window_size: int = WINDOW_SIZE, 
         raise ValueError(f"ssim: image: expected at least {window_size}x{window_size} pixels, got {height}x{width}")
     channels = x.shape[1]
     taps = gaussian_window(window_size, sigma, device=x.device, dtype=x.dtype)
-    # Separable filter: a row pass then a column pass, one group per channel.
-    row = taps.view(1, 1, 1, window_size).expand(channels, 1, 1, window_size)
-    col = taps.view(1, 1, window_size, 1).expand(channels, 1, window_size, 1)
-
-    def blur(z: torch.Tensor) -> torch.Tensor:
-        return F.conv2d(F.conv2d(z, row, groups=channels), col, groups=channels)
-
-    mu_x, mu_y = blur(x), blur(y)
-    sigma_xx = blur(x * x) - mu_x * mu_x
-    sigma_yy = blur(y * y) - mu_y * mu_y
-    sigma_xy = blur(x * y) - mu_x * mu_y
+    # The five local moments are filtered together: one separable pass (row, then column) over
+    # 5C channels, one group per channel.
+    groups = 5 * channels
+    row = taps.view(1, 1, 1, window_size).expand(groups, 1, 1, window_size)
+    col = taps.view(1, 1, window_size, 1).expand(groups, 1, window_size, 1)
+    stacked = torch.cat([x, y, x * x, y * y, x * y], dim=1)
+    blurred = F.conv2d(F.conv2d(stacked, row, groups=groups), col, groups=groups)
+    mu_x, mu_y, xx, yy, xy = blurred.split(channels, dim=1)
+    sigma_xx = xx - mu_x * mu_x
+    sigma_yy = yy - mu_y * mu_y
+    sigma_xy = xy - mu_x * mu_y
     c1 = (0.01 * max_value) ** 2
     c2 = (0.03 * max_value) ** 2
     numerator = (2.0 * mu_x * mu_y + c1) * (2.0 * sigma_xy + c2)

@@ -15,7 +15,7 @@ Decisions:
   degree, on a black background (the background adds no parameter dependence beyond T_final,
   which is there either way).
 - Candidate diagonals are cached for the greedy loop when B * P * 4 bytes fit in `cache_bytes`
-  (default 2 GiB); otherwise each greedy step re-renders the candidates (same numbers, k times
+  (default 4 GiB); otherwise each greedy step re-renders the candidates (same numbers, k times
   the work). Either way the per-view work is one forward + one Fisher backward in the kernels.
 - The product path is `vista.splat.renderer.fisher_diagonal` (Warp kernels); when the Warp
   renderer is not importable the dense torch twin `fisher_diagonal_reference` stands in, which
@@ -74,7 +74,7 @@ class FisherRFScorer(Scorer):
         self,
         params: Sequence[str] = DEFAULT_PARAMETERS,
         damping: float = 1e-6,
-        cache_bytes: int = 2 << 30,
+        cache_bytes: int = 4 << 30,
         fisher: Callable | None = None,
     ):
         params = tuple(params)

@@ -162,3 +162,39 @@ def voxel_relevance(
     values = torch.where(features.abs().sum(dim=1) > 0, values, torch.zeros_like(values))
     voxel_map.set_relevance(values)
     return values
+
+
+def voxel_relevance_from_points(voxel_map, points, values) -> torch.Tensor:
+    """Per-voxel relevance as the mean relevance of the points inside each occupied voxel.
+
+    For maps built without features: compute point relevance (e.g. `relevance` of the
+    snapshot's per-point features) and hand the voxel means to `voxel_map.set_relevance`.
+
+    Args:
+        voxel_map: a vista.map VoxelMap (uses its public `lower`, `voxel_size`, `dims`,
+            `occupied_indices()` and `set_relevance`).
+        points: [M, 3] world points; points outside the grid are ignored.
+        values: [M] their relevance.
+
+    Returns:
+        [N] the values set, in the order of `occupied_indices()`; occupied voxels without any
+        of the points get 0.
+    """
+    device = vista_device.resolve(voxel_map.device)
+    points = as_tensor(points, "points", (None, 3), device=device)
+    values = as_tensor(values, "values", (points.shape[0],), device=device)
+    dims = torch.tensor(voxel_map.dims, device=device)
+    lower = torch.as_tensor(voxel_map.lower, dtype=torch.float64, device=device)
+    ijk = torch.floor((points.double() - lower) / voxel_map.voxel_size).long()
+    inside = ((ijk >= 0) & (ijk < dims)).all(dim=1)
+    linear = (ijk[:, 0] * dims[1] + ijk[:, 1]) * dims[2] + ijk[:, 2]
+    occupied = voxel_map.occupied_indices().to(device)
+    slot_of = torch.full((int(dims.prod()),), -1, dtype=torch.long, device=device)
+    slot_of[(occupied[:, 0] * dims[1] + occupied[:, 1]) * dims[2] + occupied[:, 2]] = torch.arange(occupied.shape[0], device=device)
+    slots = torch.where(inside, slot_of[linear.clamp(0, slot_of.shape[0] - 1)], -1)
+    keep = slots >= 0
+    sums = torch.zeros(occupied.shape[0], device=device).index_add_(0, slots[keep], values[keep])
+    counts = torch.zeros(occupied.shape[0], device=device).index_add_(0, slots[keep], torch.ones_like(values[keep]))
+    per_voxel = torch.where(counts > 0, sums / counts.clamp(min=1.0), torch.zeros_like(sums))
+    voxel_map.set_relevance(per_voxel)
+    return per_voxel

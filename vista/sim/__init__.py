@@ -1,9 +1,11 @@
 """Procedural indoor scenes, the Warp ray-cast RGB-D renderer and the planar robot model.
 
     scene = make_scene("hard", seed=0, target="sofa", distance="medium")
-    frames = capture_frames(scene, num_frames=30, width=160, height=120, seed=0)
-    pool = candidate_poses(scene, 500, seed=0)
-    views = Renderer(scene).render(K, pool, 640, 480)
+    frames = capture_frames(scene, num_frames=30, width=160, height=120, seed=0)  # list[PosedFrame]
+    pool = candidate_poses(scene, 500, seed=0)                                   # c2w [500, 4, 4]
+    K = intrinsics_from_fov(70.0, 640, 480)
+    views = scene.renderer().render(K, pool[:64], 640, 480)                      # rgb, depth, labels
+    run = PathFollower(robot_for(scene), waypoints).run(scene.start_state, dt=0.1, scene=scene)
 """
 
 from vista.sim.capture import candidate_poses, capture_frames, capture_poses, render_frames, robot_for, test_poses

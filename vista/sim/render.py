@@ -190,16 +190,20 @@ class Renderer:
         ordered with the torch ops that allocate their inputs and read their outputs."""
         return wp.stream_from_torch(self.device) if self.device.startswith("cuda") else None
 
-    def render(self, K, c2w, width: int, height: int) -> RenderedViews:
+    def render(self, K, c2w, width: int, height: int, out: RenderedViews | None = None) -> RenderedViews:
         """Render B views.
 
         Args:
             K: [3, 3] pinhole intrinsics in pixels (shared by the batch).
             c2w: [B, 4, 4] or [4, 4] camera-to-world, OpenCV axes.
             width, height: image size in pixels.
+            out: optional preallocated RenderedViews (contiguous, on this device, float32 /
+                float32 / int32 of the shapes below) written in place, e.g. for a control loop
+                that renders every step without allocating.
 
         Returns:
-            RenderedViews with rgb [B, H, W, 3], depth [B, H, W], labels [B, H, W] int32.
+            RenderedViews with rgb [B, H, W, 3], depth [B, H, W], labels [B, H, W] int32 (`out`
+            itself when given; with a depth-sensor model its depth is replaced in place too).
         """
         if isinstance(width, bool) or not isinstance(width, (int, np.integer)) or width <= 0:
             raise ValueError(f"width: expected a positive int, got {width!r}")
@@ -218,9 +222,19 @@ class Renderer:
         cam.fx, cam.fy = float(K[0, 0]), float(K[1, 1])
         cam.cx, cam.cy = float(K[0, 2]), float(K[1, 2])
         cam.width, cam.height = int(width), int(height)
-        rgb = torch.empty((batch, height, width, 3), dtype=torch.float32, device=self.device)
-        depth = torch.empty((batch, height, width), dtype=torch.float32, device=self.device)
-        labels = torch.empty((batch, height, width), dtype=torch.int32, device=self.device)
+        if out is None:
+            rgb = torch.empty((batch, height, width, 3), dtype=torch.float32, device=self.device)
+            depth = torch.empty((batch, height, width), dtype=torch.float32, device=self.device)
+            labels = torch.empty((batch, height, width), dtype=torch.int32, device=self.device)
+        else:
+            rgb, depth, labels = out.rgb, out.depth, out.labels
+            for name, tensor, shape, dtype in (("rgb", rgb, (batch, height, width, 3), torch.float32),
+                                               ("depth", depth, (batch, height, width), torch.float32),
+                                               ("labels", labels, (batch, height, width), torch.int32)):
+                if (tuple(tensor.shape) != shape or tensor.dtype != dtype or not tensor.is_contiguous()
+                        or str(tensor.device) != str(torch.device(self.device))):
+                    raise ValueError(f"out.{name}: expected a contiguous {dtype} tensor of shape {list(shape)} on "
+                                     f"{self.device}, got {tensor.dtype} {list(tensor.shape)} on {tensor.device}")
         if batch > 0:
             wp.launch(
                 render_views,
@@ -235,8 +249,12 @@ class Renderer:
                 stream=self._stream(),
             )
         if self.depth_sensor is not None:
-            depth = self.depth_sensor.apply(depth)
-        return RenderedViews(rgb=rgb, depth=depth, labels=labels)
+            noisy = self.depth_sensor.apply(depth)
+            if out is None:
+                depth = noisy
+            else:
+                depth.copy_(noisy)
+        return out if out is not None else RenderedViews(rgb=rgb, depth=depth, labels=labels)
 
     def cast(self, origins, directions, max_distance=None) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Closest hits of N rays.

@@ -98,6 +98,15 @@ class SceneLayout:
     max_attempts: int = 60
 
     def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            numbers = value if isinstance(value, tuple) else (value,)
+            if f.name in ("target", "difficulty", "distance"):
+                if not isinstance(value, str):
+                    raise ValueError(f"{f.name}: expected a string, got {value!r}")
+            elif not all(isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
+                         for v in numbers):
+                raise ValueError(f"{f.name}: expected number(s), got {value!r}")
         if len(self.rooms) != 2 or min(self.rooms) < 1 or any(int(r) != r for r in self.rooms):
             raise ValueError(f"rooms: expected two positive ints (nx, ny), got {self.rooms!r}")
         if len(self.room_size) != 2 or min(self.room_size) < 2.0:
@@ -195,6 +204,9 @@ class Door:
 class Scene:
     """A generated scene (arrays are CPU torch tensors; they move to a device when rendered).
 
+    The floor-plan queries (`clearance`, `at_target`, `occupancy`) take and return numpy arrays:
+    they are CPU planning helpers (grid search with scipy), not per-pixel work.
+
     Attributes:
         name, seed, layout: what generated it.
         vertices: [V, 3] float32 metres; faces: [F, 3] int32; face_labels: [F] int32;
@@ -225,6 +237,12 @@ class Scene:
     doors: list[Door]
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
+    def __repr__(self) -> str:
+        t = self.target
+        return (f"Scene({self.name!r}, seed={self.seed}, rooms={self.layout.rooms}, triangles={self.faces.shape[0]}, "
+                f"objects={len(self.objects)}, target={t.name!r} {t.distance_class} {t.path_distance:.2f} m, "
+                f"visible={t.visible_fraction:.2f})")
+
     @property
     def bounds(self) -> tuple[torch.Tensor, torch.Tensor]:
         """(lower [3], upper [3]) of the mesh, metres."""
@@ -240,12 +258,18 @@ class Scene:
             digest.update(array.numpy().tobytes())
         return digest.hexdigest()
 
+    def at_target(self, xy) -> np.ndarray:
+        """[N] bool: points xy [N, 2] lie within the target's approach radius (the success test of
+        an object search; `target.path_distance` is the shortest path to that disc's free cells)."""
+        xy = np.asarray(xy.detach().cpu() if isinstance(xy, torch.Tensor) else xy, dtype=np.float64).reshape(-1, 2)
+        return np.linalg.norm(xy - np.asarray(self.target.position[:2]), axis=1) <= self.target.approach_radius
+
     def clearance(self, xy) -> np.ndarray:
         """[N] distance from points xy [N, 2] to the nearest obstacle in the robot's height band.
 
         Negative inside obstacles and outside the floor plan (beyond the outer walls' inner faces).
         """
-        xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        xy = np.asarray(xy.detach().cpu() if isinstance(xy, torch.Tensor) else xy, dtype=np.float64).reshape(-1, 2)
         extent = np.array(self.layout.rooms, dtype=np.float64) * np.array(self.layout.room_size)
         inside = np.minimum(xy, extent - xy).min(1)
         return np.minimum(self.footprints.clearance(xy, (0.05, self.layout.robot_height)), inside)
@@ -548,20 +572,9 @@ def _distance_class(distance: float, bounds) -> str:
     return "close" if distance < bounds[0] else ("medium" if distance < bounds[1] else "far")
 
 
-def _attempt(rng: np.random.Generator, layout: SceneLayout):
-    """One generation attempt: (builder, objects, target, start, rooms, doors) or None."""
-    builder = MeshBuilder()
-    doors, rooms = _structure(rng, layout, builder)
-    band = (0.05, layout.robot_height)
-    door_xy = np.array([d.center for d in doors]).reshape(-1, 2)
-
-    # Start pose: a random room, away from its walls.
-    room = rooms[rng.integers(len(rooms))]
-    margin = 0.6
-    start_xy = rng.uniform(room[0] + margin, room[1] - margin)
-    start_yaw = float(rng.uniform(-np.pi, np.pi))
-
-    # Clutter.
+def _place_clutter(rng, layout: SceneLayout, builder: MeshBuilder, rooms, start_xy, door_xy, band) -> list[SceneObject]:
+    """Scatter `furniture_per_room` non-target objects per room by rejection sampling: clear of
+    other obstacles (circle around the footprint + 0.1 m), of the start and of the doorways."""
     objects: list[SceneObject] = []
     classes = [c for c in OBJECTS if c != layout.target]
     for lo, hi in rooms:
@@ -575,8 +588,7 @@ def _attempt(rng: np.random.Generator, layout: SceneLayout):
                 continue
             for _ in range(20):
                 xy = rng.uniform(lo + inset, hi - inset)
-                clear = builder.footprints().clearance(xy[None], band)[0]
-                if clear < radius + 0.1:
+                if builder.footprints().clearance(xy[None], band)[0] < radius + 0.1:
                     continue
                 if np.linalg.norm(xy - start_xy) < radius + layout.robot_radius + 0.4:
                     continue
@@ -584,6 +596,59 @@ def _attempt(rng: np.random.Generator, layout: SceneLayout):
                     continue
                 objects.append(_add_object(builder, cls, parts, centre_local, half, rotation, xy, yaw))
                 break
+    return objects
+
+
+def _target_candidates(layout: SceneLayout, builder: MeshBuilder, grid: OccupancyGrid, geodesic, start_xy,
+                       door_xy, half, rotation, approach) -> np.ndarray:
+    """Flat cell indices where the target (half extents, rotation) fits, away from doors and the
+    start, with a lower bound of its path distance in the requested class."""
+    radius = float(np.hypot(half[0], half[1]))
+    centres = grid.cell_centres().reshape(-1, 2)
+    ok = np.ones(len(centres), dtype=bool)
+    if len(door_xy):
+        door_distance = np.linalg.norm(centres[:, None] - door_xy[None], axis=-1).min(1)
+        ok &= door_distance > radius + 0.5 * layout.door_width + 2 * layout.robot_radius
+    ok &= np.linalg.norm(centres - start_xy, axis=1) > radius + layout.robot_radius + 0.3
+    # Path distance lower bound: the smallest geodesic distance within the approach disc.
+    cells = int(math.ceil(approach / layout.grid_resolution))
+    yy, xx = np.mgrid[-cells:cells + 1, -cells:cells + 1]
+    disc = np.hypot(yy, xx) * layout.grid_resolution <= approach
+    estimate = minimum_filter(np.where(np.isfinite(geodesic), geodesic, 1e9), footprint=disc, mode="constant",
+                              cval=1e9).reshape(-1)
+    ok &= (estimate < 1e8) & (estimate >= layout.min_target_distance)
+    if layout.distance != "any":
+        lo_d, hi_d = {"close": (0.0, layout.distance_bounds[0]), "medium": layout.distance_bounds,
+                      "far": (layout.distance_bounds[1], np.inf)}[layout.distance]
+        # The estimate is a lower bound (the target itself removes free cells): keep a little slack.
+        ok &= (estimate >= lo_d - 0.3) & (estimate < hi_d)
+    # The target's footprint rectangle must fit: clearance > 0.1 m at a 7 x 7 lattice over it.
+    index = np.flatnonzero(ok)
+    if len(index) == 0:
+        return index
+    obstacles = builder.footprints()
+    index = index[obstacles.clearance(centres[index]) > 0.1]
+    u = np.linspace(-1.0, 1.0, 7)
+    lattice = np.stack(np.meshgrid(u * half[0], u * half[1]), -1).reshape(-1, 2) @ rotation[:2, :2].T
+    samples = (centres[index][:, None, :] + lattice[None]).reshape(-1, 2)
+    fit = (obstacles.clearance(samples) > 0.1).reshape(len(index), -1).all(1)
+    return index[fit]
+
+
+def _attempt(rng: np.random.Generator, layout: SceneLayout):
+    """One generation attempt: (builder, objects, target, start, rooms, doors), or None when the
+    requested difficulty / distance class cannot be met with this attempt's layout."""
+    builder = MeshBuilder()
+    doors, rooms = _structure(rng, layout, builder)
+    band = (0.05, layout.robot_height)
+    door_xy = np.array([d.center for d in doors]).reshape(-1, 2)
+
+    # Start pose: a random room, away from its walls.
+    room = rooms[rng.integers(len(rooms))]
+    margin = 0.6
+    start_xy = rng.uniform(room[0] + margin, room[1] - margin)
+    start_yaw = float(rng.uniform(-np.pi, np.pi))
+    objects = _place_clutter(rng, layout, builder, rooms, start_xy, door_xy, band)
 
     lower = np.array([-layout.wall_thickness, -layout.wall_thickness])
     upper = np.array(layout.rooms) * np.array(layout.room_size) + layout.wall_thickness
@@ -592,50 +657,22 @@ def _attempt(rng: np.random.Generator, layout: SceneLayout):
         return None
     geodesic = grid.geodesic(start_xy)
 
-    # Target candidates.
+    # Target: candidate cells, then a cheap visibility screen without the target in the mesh.
     target_yaw = float(rng.uniform(-np.pi, np.pi))
     parts, centre_local, half, rotation = _object_geometry(layout.target, rng, target_yaw)
-    radius = float(np.hypot(half[0], half[1]))
-    approach = radius + layout.robot_radius + 0.3
-    centres = grid.cell_centres().reshape(-1, 2)
-    fits = np.ones(grid.shape, dtype=bool)
-    if len(door_xy):
-        door_distance = np.linalg.norm(centres[:, None] - door_xy[None], axis=-1).min(1).reshape(grid.shape)
-        fits &= door_distance > radius + 0.5 * layout.door_width + 2 * layout.robot_radius
-    fits &= np.linalg.norm(centres - start_xy, axis=1).reshape(grid.shape) > radius + layout.robot_radius + 0.3
-    cells = int(math.ceil(approach / layout.grid_resolution))
-    yy, xx = np.mgrid[-cells:cells + 1, -cells:cells + 1]
-    disc = np.hypot(yy, xx) * layout.grid_resolution <= approach
-    estimate = minimum_filter(np.where(np.isfinite(geodesic), geodesic, 1e9), footprint=disc, mode="constant", cval=1e9)
-    ok = fits & (estimate < 1e8) & (estimate >= layout.min_target_distance)
-    if layout.distance != "any":
-        lo_d, hi_d = {"close": (0.0, layout.distance_bounds[0]), "medium": layout.distance_bounds,
-                      "far": (layout.distance_bounds[1], np.inf)}[layout.distance]
-        # The estimate is a lower bound (the target itself removes free cells): keep a little slack.
-        ok &= (estimate >= lo_d - 0.3) & (estimate < hi_d)
-    # The target's footprint rectangle must fit: clearance > 0.1 m at a 7 x 7 lattice over it.
-    index = np.flatnonzero(ok.reshape(-1))
-    if len(index):
-        obstacles = builder.footprints()
-        index = index[obstacles.clearance(centres[index]) > 0.1]
-        u = np.linspace(-1.0, 1.0, 7)
-        lattice = np.stack(np.meshgrid(u * half[0], u * half[1]), -1).reshape(-1, 2) @ rotation[:2, :2].T
-        samples = (centres[index][:, None, :] + lattice[None]).reshape(-1, 2)
-        fit = (obstacles.clearance(samples) > 0.1).reshape(len(index), -1).all(1)
-        ok = np.zeros(ok.size, dtype=bool)
-        ok[index[fit]] = True
-    candidates = np.flatnonzero(ok.reshape(-1))
+    approach = float(np.hypot(half[0], half[1])) + layout.robot_radius + 0.3
+    candidates = _target_candidates(layout, builder, grid, geodesic, start_xy, door_xy, half, rotation, approach)
     if len(candidates) == 0:
         return None
+    centres = grid.cell_centres().reshape(-1, 2)
     eye = np.array([start_xy[0], start_xy[1], layout.camera_height])
     proxy = _proxy_points(parts, centre_local, rotation, 24, rng)
     offset = rotation @ centre_local
     if layout.difficulty != "any":
-        cast = _cpu_renderer(builder).cast
         points = (centres[candidates][:, None, :] - offset[None, None, :2])
         points = np.concatenate([points, np.zeros(points.shape[:2] + (1,))], -1)
         points = (points + proxy[None]).reshape(-1, 3)
-        fraction = _visible_fraction(cast, eye, points, None, groups=len(candidates))
+        fraction = _visible_fraction(_cpu_renderer(builder).cast, eye, points, None, groups=len(candidates))
         if layout.difficulty == "easy":
             candidates = candidates[fraction >= min(1.0, layout.easy_visible_fraction + 0.1)]
         else:
@@ -643,12 +680,12 @@ def _attempt(rng: np.random.Generator, layout: SceneLayout):
     if len(candidates) == 0:
         return None
 
+    # Verify a few candidates on the final mesh: path distance class and visibility.
     for choice in rng.permutation(candidates)[:4]:
         trial = builder.copy()
         xy = centres[choice]
         target_obj = _add_object(trial, layout.target, parts, centre_local, half, rotation, xy, target_yaw)
-        footprints = trial.footprints()
-        grid_t = _occupancy(footprints, lower, upper, layout.grid_resolution, layout.robot_radius, band)
+        grid_t = _occupancy(trial.footprints(), lower, upper, layout.grid_resolution, layout.robot_radius, band)
         if not grid_t.is_free(start_xy[None])[0]:
             continue
         geo = grid_t.geodesic(start_xy)
@@ -658,13 +695,10 @@ def _attempt(rng: np.random.Generator, layout: SceneLayout):
             continue
         path = float(reach.min())
         klass = _distance_class(path, layout.distance_bounds)
-        if layout.distance != "any" and klass != layout.distance:
+        if (layout.distance != "any" and klass != layout.distance) or path < layout.min_target_distance:
             continue
-        if path < layout.min_target_distance:
-            continue
-        points = _target_points(trial, target_obj)
         renderer = _cpu_renderer(trial)
-        visible = float(_visible_fraction(renderer.cast, eye, points, target_obj.faces)[0])
+        visible = float(_visible_fraction(renderer.cast, eye, _target_points(trial, target_obj), target_obj.faces)[0])
         if layout.difficulty == "easy" and visible < layout.easy_visible_fraction:
             continue
         if layout.difficulty == "hard" and (visible > 0.0 or _seen_in_panorama(renderer, eye, target_obj.label_id)):

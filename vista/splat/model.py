@@ -101,7 +101,12 @@ def knn_mean_distance(points: torch.Tensor, k: int = 3, chunk_elements: int = 1 
     return out
 
 
-def backproject_depth(depth: torch.Tensor, K: torch.Tensor, c2w: torch.Tensor, mask: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+def backproject_depth(
+    depth: torch.Tensor,
+    K: torch.Tensor,
+    c2w: torch.Tensor,
+    mask: torch.Tensor | None = None,
+) -> tuple[torch.Tensor, torch.Tensor]:
     """World points of the pixels where `mask` (default: depth > 0) holds.
 
     Pixel (i, j) is sampled at (j + 0.5, i + 0.5); depth is camera z (OpenCV).
@@ -203,7 +208,14 @@ class GaussianModel:
     # ----------------------------------------------------------------------------- constructors
 
     @classmethod
-    def empty(cls, sh_degree: int = 3, feature_dim: int = 0, *, device: str | None = None, rasterizer: Callable | None = None) -> "GaussianModel":
+    def empty(
+        cls,
+        sh_degree: int = 3,
+        feature_dim: int = 0,
+        *,
+        device: str | None = None,
+        rasterizer: Callable | None = None,
+    ) -> "GaussianModel":
         """A model with no Gaussians (the online mapper's start)."""
         _check_degree(sh_degree)
         dev = vista_device.resolve(device)
@@ -304,7 +316,9 @@ class GaussianModel:
             generator = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
             keep = torch.as_tensor(np.sort(generator.choice(points.shape[0], size=max_points, replace=False)), device=dev)
             points, colors = points[keep], colors[keep]
-        return cls.from_points(points, colors, sh_degree=sh_degree, opacity=opacity, feature_dim=feature_dim, device=dev, rasterizer=rasterizer)
+        return cls.from_points(
+            points, colors, sh_degree=sh_degree, opacity=opacity, feature_dim=feature_dim, device=dev, rasterizer=rasterizer
+        )
 
     @classmethod
     def random_in_box(
@@ -331,7 +345,9 @@ class GaussianModel:
         generator = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
         points = generator.uniform(lo, hi, size=(count, 3)).astype(np.float32)
         colors = generator.uniform(0.0, 1.0, size=(count, 3)).astype(np.float32)
-        return cls.from_points(points, colors, sh_degree=sh_degree, opacity=opacity, feature_dim=feature_dim, device=device, rasterizer=rasterizer)
+        return cls.from_points(
+            points, colors, sh_degree=sh_degree, opacity=opacity, feature_dim=feature_dim, device=device, rasterizer=rasterizer
+        )
 
     # ----------------------------------------------------------------------------- accessors
 
@@ -403,7 +419,17 @@ class GaussianModel:
             self._rasterizer = default_rasterizer()
         return self._rasterizer
 
-    def render(self, viewmat, K, width: int, height: int, background=None, *, sh_degree: int | None = None, with_features: bool = False):
+    def render(
+        self,
+        viewmat,
+        K,
+        width: int,
+        height: int,
+        background=None,
+        *,
+        sh_degree: int | None = None,
+        with_features: bool = False,
+    ):
         """Render the model from one camera.
 
         Args:
@@ -429,7 +455,16 @@ class GaussianModel:
             background = as_tensor(background, "background", (3,), device=self.device)
         return self.render_checked(viewmat, K, int(width), int(height), background, degree, with_features)
 
-    def render_checked(self, viewmat: torch.Tensor, K: torch.Tensor, width: int, height: int, background: torch.Tensor | None, sh_degree: int, with_features: bool = False):
+    def render_checked(
+        self,
+        viewmat: torch.Tensor,
+        K: torch.Tensor,
+        width: int,
+        height: int,
+        background: torch.Tensor | None,
+        sh_degree: int,
+        with_features: bool = False,
+    ):
         """`render` for inputs already validated (float32 tensors on the model's device, finite,
         sh_degree in range): no host synchronisation of its own, for training loops."""
         bands = (sh_degree + 1) ** 2
@@ -482,7 +517,13 @@ class GaussianModel:
 
     # ----------------------------------------------------------------------------- editing
 
-    def _replace(self, name: str, new_value: torch.Tensor, optimizer: torch.optim.Optimizer | None, edit_state: Callable[[torch.Tensor], torch.Tensor]) -> None:
+    def _replace(
+        self,
+        name: str,
+        new_value: torch.Tensor,
+        optimizer: torch.optim.Optimizer | None,
+        edit_state: Callable[[torch.Tensor], torch.Tensor],
+    ) -> None:
         """Swap parameter `name` for `new_value`, editing the optimizer's moments with `edit_state`."""
         old = self._params[name]
         new = torch.nn.Parameter(new_value.detach().contiguous())
@@ -494,7 +535,9 @@ class GaussianModel:
                         state = optimizer.state.pop(old, None)
                         if state:
                             for key, value in state.items():
-                                if isinstance(value, torch.Tensor) and value.shape[:1] == old.shape[:1] and value.ndim == old.ndim:
+                                # Per-row moments (exp_avg, exp_avg_sq); scalars such as "step" stay.
+                                per_row = isinstance(value, torch.Tensor) and value.ndim == old.ndim
+                                if per_row and value.shape[:1] == old.shape[:1]:
                                     state[key] = edit_state(value)
                             optimizer.state[new] = state
         self._params[name] = new
@@ -519,7 +562,7 @@ class GaussianModel:
                 name,
                 torch.cat([param.detach(), rows]),
                 optimizer,
-                lambda moment, rows=rows: torch.cat([moment, torch.zeros((rows.shape[0],) + moment.shape[1:], device=moment.device, dtype=moment.dtype)]),
+                lambda moment, rows=rows: torch.cat([moment, moment.new_zeros((rows.shape[0],) + moment.shape[1:])]),
             )
 
     @torch.no_grad()
@@ -543,7 +586,8 @@ class GaussianModel:
         """Overwrite opacities [N] (in (0, 1)); zero their Adam moments when `reset_moments`."""
         values = as_tensor(values, "values", (len(self),), device=self.device).clamp(1e-6, 1.0 - 1e-6)
         logits = torch.log(values / (1.0 - values))
-        self._replace("opacity_logits", logits, optimizer, (lambda moment: torch.zeros_like(moment)) if reset_moments else (lambda moment: moment))
+        edit = torch.zeros_like if reset_moments else (lambda moment: moment)
+        self._replace("opacity_logits", logits, optimizer, edit)
 
 
 def _rows(value) -> int:

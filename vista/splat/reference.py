@@ -211,10 +211,16 @@ def prepare_inputs(
              ("features", features), ("background", background), ("viewmat", viewmat), ("K", K)]
     named = [(name, t) for name, t in named if t is not None]
     with torch.no_grad():
-        flags = [~torch.isfinite(t).all() for _, t in named]
+        # A sum is non-finite iff an element is (or the sum overflows, re-checked exactly below):
+        # one read of each tensor, no [N, F]-sized temporary.
+        flags = [~torch.isfinite(t.sum()) for _, t in named]
         flags += [(scales <= 0).any(), ((opacities < 0) | (opacities > 1)).any(), (quats.norm(dim=-1) == 0).any()]
         host = torch.cat([torch.stack(flags).float(), viewmat.flatten(), K.flatten()]).cpu().double().numpy()
-    problems = [f"{name}: contains NaN or infinite values" for (name, _), bad in zip(named, host) if bad]
+    problems = [
+        f"{name}: contains NaN or infinite values"
+        for (name, t), bad in zip(named, host)
+        if bad and not bool(torch.isfinite(t.detach()).all())
+    ]
     problems += [
         message for message, bad in zip(
             ["scales: expected positive values (scales, not log-scales)",

@@ -116,16 +116,18 @@ class _ProjectGaussians(torch.autograd.Function):
         depths = torch.empty(n, device=device)
         radii = torch.empty(n, dtype=torch.int32, device=device)
         counts = torch.empty(n, dtype=torch.int32, device=device)
+        # The Warp views are reused by backward (their tensors are saved), halving view creation.
+        views = [_arr(means, wp.vec3), _arr(quats, wp.vec4), _arr(scales, wp.vec3), _arr(conics, wp.vec3), _arr(radii)]
         with _stream(device):
             wp.launch(
                 splat_project.project_gaussians,
                 dim=n,
-                inputs=[_arr(means, wp.vec3), _arr(quats, wp.vec4), _arr(scales, wp.vec3), cam],
-                outputs=[_arr(means2d, wp.vec2), _arr(conics, wp.vec3), _arr(depths), _arr(radii), _arr(counts)],
+                inputs=[views[0], views[1], views[2], cam],
+                outputs=[_arr(means2d, wp.vec2), views[3], _arr(depths), views[4], _arr(counts)],
                 device=device,
             )
         ctx.save_for_backward(means, quats, scales, conics, radii)
-        ctx.cam, ctx.device = cam, device
+        ctx.cam, ctx.device, ctx.views = cam, device, views
         ctx.mark_non_differentiable(radii, counts)
         return means2d, conics, depths, radii, counts
 
@@ -145,8 +147,7 @@ class _ProjectGaussians(torch.autograd.Function):
                 splat_project.project_gaussians_backward,
                 dim=means.shape[0],
                 inputs=[
-                    _arr(means, wp.vec3), _arr(quats, wp.vec4), _arr(scales, wp.vec3), ctx.cam,
-                    _arr(conics, wp.vec3), _arr(radii), _arr(v_means2d, wp.vec2), _arr(v_conics, wp.vec3),
+                    *ctx.views[:3], ctx.cam, *ctx.views[3:], _arr(v_means2d, wp.vec2), _arr(v_conics, wp.vec3),
                     _arr(v_depths),
                 ],
                 outputs=[_arr(v_means, wp.vec3), _arr(v_quats, wp.vec4), _arr(v_scales, wp.vec3)],
@@ -275,7 +276,7 @@ class _RasterizeTiles(torch.autograd.Function):
                     device=device,
                 )
         ctx.save_for_backward(means2d, conics, colors, opacities, depths, features, background, t_final, last)
-        ctx.bins, ctx.cam, ctx.device = bins, cam, device
+        ctx.bins, ctx.cam, ctx.device, ctx.data = bins, cam, device, data  # data's tensors are saved
         return rgb, depth, 1.0 - t_final, feats
 
     @staticmethod
@@ -292,21 +293,22 @@ class _RasterizeTiles(torch.autograd.Function):
         v_alpha_c = torch.zeros(h, w, device=device) if v_alpha is None else v_alpha.contiguous()
         cot.v_rgb, cot.v_depth, cot.v_alpha = _arr(v_rgb_c, wp.vec3), _arr(v_depth_c), _arr(v_alpha_c)
         v_gauss = torch.zeros(n, 10, device=device)
-        data = _raster_data(means2d, conics, colors, opacities, depths, background, bins, w, h, cam.tiles_x)
+        data = ctx.data
         threads = bins.n_tiles * splat_raster.TILE_PIXELS
         g_features = None
         reduced = REDUCED_BACKWARD
         block = {"block_dim": splat_backward.REDUCE_LANES} if reduced else {}
         with _stream(device):
-            wp.launch(
-                splat_backward.rasterize_pixels_backward_reduced if reduced
-                else splat_backward.rasterize_pixels_backward_atomic,
-                dim=threads,
-                inputs=[data, cot],
-                outputs=[_arr(v_gauss, splat_backward.GaussianGrad)],
-                device=device,
-                **block,
-            )
+            if v_rgb is not None or v_depth is not None or v_alpha is not None:  # else: a features-only loss
+                wp.launch(
+                    splat_backward.rasterize_pixels_backward_reduced if reduced
+                    else splat_backward.rasterize_pixels_backward_atomic,
+                    dim=threads,
+                    inputs=[data, cot],
+                    outputs=[_arr(v_gauss, splat_backward.GaussianGrad)],
+                    device=device,
+                    **block,
+                )
             if features is not None:
                 g_features = torch.zeros_like(features)
                 if v_feats is not None:

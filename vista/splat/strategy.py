@@ -53,7 +53,15 @@ import torch
 from vista.checks import as_tensor, check_positive
 from vista.splat.model import GaussianModel
 
-__all__ = ["StrategyConfig", "StrategyState", "RefineStats", "Strategy", "screen_radii", "pixel_gradients", "projection_jacobian"]
+__all__ = [
+    "StrategyConfig",
+    "StrategyState",
+    "RefineStats",
+    "Strategy",
+    "screen_radii",
+    "pixel_gradients",
+    "projection_jacobian",
+]
 
 
 @dataclass
@@ -154,8 +162,9 @@ class RefineStats:
 def _as_matrix(value, name: str, size: int, device: str) -> torch.Tensor:
     """A [size, size] float32 tensor on `device`; tensors already in that form pass unchecked
     (no host sync in the training loop), anything else goes through as_tensor's checks."""
-    if isinstance(value, torch.Tensor) and value.shape == (size, size) and value.dtype == torch.float32 and str(value.device) == str(torch.device(device)):
-        return value
+    if isinstance(value, torch.Tensor) and value.shape == (size, size) and value.dtype == torch.float32:
+        if str(value.device) == str(torch.device(device)):
+            return value
     return as_tensor(value, name, (size, size), device=device)
 
 
@@ -163,7 +172,14 @@ def _camera_points(means: torch.Tensor, viewmat: torch.Tensor) -> torch.Tensor:
     return means @ viewmat[:3, :3].T + viewmat[:3, 3]
 
 
-def screen_radii(model: GaussianModel, viewmat: torch.Tensor, K: torch.Tensor, width: int, height: int, near: float = 0.01) -> tuple[torch.Tensor, torch.Tensor]:
+def screen_radii(
+    model: GaussianModel,
+    viewmat: torch.Tensor,
+    K: torch.Tensor,
+    width: int,
+    height: int,
+    near: float = 0.01,
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Screen radius (pixels) and visibility of every Gaussian, as the rasterizer defines them.
 
     Returns:
@@ -266,7 +282,17 @@ class Strategy:
         stop = self.config.refine_stop
         return stop is None or step < stop
 
-    def step_pre_backward(self, model: GaussianModel, state: StrategyState, step: int, output, viewmat, K, width: int, height: int) -> None:
+    def step_pre_backward(
+        self,
+        model: GaussianModel,
+        state: StrategyState,
+        step: int,
+        output,
+        viewmat,
+        K,
+        width: int,
+        height: int,
+    ) -> None:
         """Record this step's view: call after rendering `output` and before backward.
 
         With a rasterizer output that carries `means2d` (in the autograd graph) and `radii`,
@@ -275,7 +301,10 @@ class Strategy:
         module docstring).
         """
         if state.grad_sum.shape[0] != len(model):
-            raise ValueError(f"state: statistics for {state.grad_sum.shape[0]} Gaussians, model has {len(model)}; call state.resize after editing the model")
+            raise ValueError(
+                f"state: statistics for {state.grad_sum.shape[0]} Gaussians, model has {len(model)}; "
+                "call state.resize after editing the model"
+            )
         state.visible = None
         state.means2d = None
         state.view = None
@@ -314,14 +343,22 @@ class Strategy:
             viewmat, K, _, _ = state.view
             means = model.means.detach()
             # Invisible rows may sit behind the camera: give them a harmless depth, mask after.
-            safe = torch.where(visible[:, None], means, means.new_tensor([0.0, 0.0, 1.0]) @ viewmat[:3, :3] - viewmat[:3, 3] @ viewmat[:3, :3])
+            rotation, translation = viewmat[:3, :3], viewmat[:3, 3]
+            on_axis = (means.new_tensor([0.0, 0.0, 1.0]) - translation) @ rotation  # camera point (0, 0, 1)
+            safe = torch.where(visible[:, None], means, on_axis)
             grad = pixel_gradients(model.means.grad, projection_jacobian(safe, viewmat, K))
         else:
             return None
         return torch.where(visible[:, None], grad, torch.zeros_like(grad))
 
     @torch.no_grad()
-    def step_post_backward(self, model: GaussianModel, optimizer: torch.optim.Optimizer | None, state: StrategyState, step: int) -> RefineStats:
+    def step_post_backward(
+        self,
+        model: GaussianModel,
+        optimizer: torch.optim.Optimizer | None,
+        state: StrategyState,
+        step: int,
+    ) -> RefineStats:
         """Accumulate this step's gradient statistics, then refine / reset when scheduled.
 
         Call after backward and before the optimizer step (the means must be those rendered).
@@ -346,12 +383,18 @@ class Strategy:
         return stats
 
     @torch.no_grad()
-    def refine(self, model: GaussianModel, optimizer: torch.optim.Optimizer | None, state: StrategyState, step: int) -> RefineStats:
+    def refine(
+        self,
+        model: GaussianModel,
+        optimizer: torch.optim.Optimizer | None,
+        state: StrategyState,
+        step: int,
+    ) -> RefineStats:
         """Clone, split and prune from the accumulated statistics, then restart them."""
         cfg = self.config
         extent = self.scene_extent
         count = len(model)
-        mean_grad = torch.where(state.count > 0, state.grad_sum / state.count.clamp(min=1.0), torch.zeros_like(state.grad_sum))
+        mean_grad = state.grad_sum / state.count.clamp(min=1.0)  # 0 where never visible
         candidates = mean_grad >= cfg.grad_threshold
         max_scale = model.scales().detach().max(dim=1).values if count else torch.zeros(0, device=model.device)
         small = max_scale <= cfg.percent_dense * extent
@@ -369,7 +412,9 @@ class Strategy:
             scales = model.scales().detach()[split].repeat(reps, 1)
             rot = _quat_to_matrix(model.normalized_quats().detach()[split]).repeat(reps, 1, 1)
             noise = torch.randn(scales.shape, device=model.device, generator=self._generator(model.device)) * scales
-            new_rows = {name: param.detach()[split].repeat((reps,) + (1,) * (param.ndim - 1)) for name, param in params.items()}
+            new_rows = {
+                name: param.detach()[split].repeat((reps,) + (1,) * (param.ndim - 1)) for name, param in params.items()
+            }
             new_rows["means"] = new_rows["means"] + (rot @ noise[:, :, None])[:, :, 0]
             new_rows["log_scales"] = torch.log(scales / cfg.split_scale_divisor)
         if n_clone or n_split:
@@ -383,7 +428,9 @@ class Strategy:
         remove = torch.cat([split, torch.zeros(added, dtype=torch.bool, device=model.device)])
         opacity = model.opacities().detach()
         prune = opacity < cfg.prune_opacity
-        size_start = cfg.prune_size_start if cfg.prune_size_start is not None else (cfg.reset_every if cfg.reset_every > 0 else None)
+        size_start = cfg.prune_size_start
+        if size_start is None and cfg.reset_every > 0:
+            size_start = cfg.reset_every
         if size_start is not None and step > size_start:
             radii = torch.cat([state.max_radii, torch.zeros(added, device=model.device)])
             if cfg.prune_screen_size > 0:
@@ -397,7 +444,14 @@ class Strategy:
         return RefineStats(cloned=n_clone, split=n_split, pruned=n_pruned, refined=True)
 
     @staticmethod
-    def _cap(score: torch.Tensor, clone: torch.Tensor, split: torch.Tensor, count: int, limit: int, samples: int) -> tuple[torch.Tensor, torch.Tensor]:
+    def _cap(
+        score: torch.Tensor,
+        clone: torch.Tensor,
+        split: torch.Tensor,
+        count: int,
+        limit: int,
+        samples: int,
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """Keep the highest-gradient candidates whose growth fits in `limit` Gaussians: a clone
         adds one, a split adds samples - 1."""
         budget = max(limit - count, 0)

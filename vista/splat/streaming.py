@@ -166,7 +166,10 @@ class StreamingTrainer:
         if self.trainer is not None:
             first = self.trainer.views[0]
             if (frame.height, frame.width) != (first.height, first.width):
-                raise ValueError(f"dataset[{index}]: expected a {first.height}x{first.width} image like the first frame, got {frame.height}x{frame.width}")
+                raise ValueError(
+                    f"dataset[{index}]: expected a {first.height}x{first.width} image like the first frame, "
+                    f"got {frame.height}x{frame.width}"
+                )
 
     @torch.no_grad()
     def unmapped_pixels(self, frame: PosedFrame) -> torch.Tensor:

@@ -61,7 +61,7 @@ class TrainConfig:
     depth_weight: float = 0.1  # 0 disables the depth term
     random_background: bool = False
     background: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    sh_degree: int = 3
+    sh_degree: int = 3  # of a model the trainer initialises
     sh_degree_interval: int = 1000  # 0: full degree from the first step
     scene_extent: float | None = None  # None: from the cameras (see scene_extent_of)
     init: str = "auto"  # "auto" | "depth" | "random"
@@ -100,7 +100,9 @@ class TrainConfig:
         if len(self.background) != 3:
             raise ValueError(f"background: expected 3 values (RGB), got {self.background!r}")
         if self.sh_degree_interval < 0:
-            raise ValueError(f"sh_degree_interval: expected >= 0 steps (0: full degree from the start), got {self.sh_degree_interval}")
+            raise ValueError(
+                f"sh_degree_interval: expected >= 0 steps (0: full degree from the start), got {self.sh_degree_interval}"
+            )
 
     def learning_rates(self, extent: float) -> dict[str, float]:
         """Initial learning rate per parameter name."""
@@ -196,8 +198,13 @@ class Trainer:
         self.seed = int(seed)
         self.views = [TrainView.of(frame, self.device) for frame in frames]
         poses = torch.stack([frame.c2w for frame in frames])
-        self.extent = float(self.config.scene_extent) if self.config.scene_extent else scene_extent_of(poses, _median_depth(frames))
-        self.model = self._initial_model(frames) if model is None else (model if model.device == self.device else model.to(self.device))
+        if self.config.scene_extent:
+            self.extent = float(self.config.scene_extent)
+        else:
+            self.extent = scene_extent_of(poses, _median_depth(frames))
+        if model is None:
+            model = self._initial_model(frames)
+        self.model = model if model.device == self.device else model.to(self.device)
         self.strategy = Strategy(self.config.strategy, scene_extent=self.extent, seed=seed)
         self._setup_optimizer()
         self.step_count = 0
@@ -259,7 +266,8 @@ class Trainer:
         if not isinstance(frame, PosedFrame):
             raise ValueError(f"frame: expected a PosedFrame, got {type(frame).__name__}")
         if (frame.height, frame.width) != (self.views[0].height, self.views[0].width):
-            raise ValueError(f"frame: expected a {self.views[0].height}x{self.views[0].width} image, got {frame.height}x{frame.width}")
+            first = self.views[0]
+            raise ValueError(f"frame: expected a {first.height}x{first.width} image, got {frame.height}x{frame.width}")
         self.views.append(TrainView.of(frame, self.device))
         return len(self.views) - 1
 
@@ -278,10 +286,15 @@ class Trainer:
             self._order = self.rng.permutation(len(self.views)).tolist()
         return self._order.pop()
 
-    def loss(self, view: TrainView, background: torch.Tensor | None = None) -> tuple[torch.Tensor, dict[str, float], object]:
+    def loss(
+        self,
+        view: TrainView,
+        background: torch.Tensor | None = None,
+    ) -> tuple[torch.Tensor, dict[str, float], object]:
         """Render `view` and return (loss, its terms as floats, the RenderOutput)."""
         cfg = self.config
-        output = self.model.render_checked(view.viewmat, view.K, view.width, view.height, background, self.active_sh_degree())
+        degree = self.active_sh_degree()
+        output = self.model.render_checked(view.viewmat, view.K, view.width, view.height, background, degree)
         l1 = (output.rgb - view.rgb).abs().mean()
         loss = (1.0 - cfg.ssim_weight) * l1
         terms = {"l1": l1}
@@ -331,11 +344,15 @@ class Trainer:
         step = self.step_count
         background = self._background()
         loss, terms, output = self.loss(view, background)
-        self.strategy.step_pre_backward(self.model, self.strategy_state, step, output, view.viewmat, view.K, view.width, view.height)
+        self.strategy.step_pre_backward(
+            self.model, self.strategy_state, step, output, view.viewmat, view.K, view.width, view.height
+        )
         loss.backward()
         stats = self.strategy.step_post_backward(self.model, self.optimizer, self.strategy_state, step)
         self.optimizer.step()
-        self.optimizer.zero_grad(set_to_none=True)
+        # Frozen groups (config.optimize) get gradients too: clear every parameter's.
+        for param in self.model.params().values():
+            param.grad = None
         return stats, {k: v.detach() for k, v in terms.items()}, output
 
     def train(self, iterations: int) -> list[dict[str, float]]:
@@ -350,7 +367,8 @@ class Trainer:
     def render_frame(self, frame: PosedFrame):
         """Render the model at a frame's camera with the evaluation background (full SH degree)."""
         background = torch.tensor(self.config.background, dtype=torch.float32, device=self.device)
-        return self.model.render(frame.w2c.to(self.device), frame.K.to(self.device), frame.width, frame.height, background=background)
+        viewmat, K = frame.w2c.to(self.device), frame.K.to(self.device)
+        return self.model.render(viewmat, K, frame.width, frame.height, background=background)
 
     @torch.no_grad()
     def evaluate(self, frames: Sequence[PosedFrame]) -> tuple[float, float]:
