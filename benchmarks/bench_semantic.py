@@ -125,7 +125,9 @@ def bench_encoders(device: str, small: bool, repeats: int, warmup: int) -> list[
                             text_config=dict(hidden_size=64, intermediate_size=128, num_hidden_layers=1, num_attention_heads=2), projection_dim=128)
         label = "ViT-tiny/16"
     else:
-        config = CLIPConfig(vision_config=dict(patch_size=16), projection_dim=512)
+        # ViT-B/16 vision tower; a one-layer text tower keeps the saved checkpoint small.
+        config = CLIPConfig(vision_config=dict(patch_size=16), projection_dim=512,
+                            text_config=dict(hidden_size=64, intermediate_size=128, num_hidden_layers=1, num_attention_heads=2))
         label = "ViT-B/16"
     torch.manual_seed(0)
     with tempfile.TemporaryDirectory() as folder:

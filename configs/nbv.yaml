@@ -21,19 +21,19 @@ data:
   downscale: 16         # blender / nerfstudio: image downscale (lego 800 -> 50 px); null: the dataset's
   scene_seed: 0         # sim: scene generation, candidate and test poses
   max_pool: null        # keep at most this many pool views (evenly spaced); null: all
-  max_test: 4           # fixed test views (evenly spaced over the test split)
+  max_test: 6           # fixed test views (evenly spaced over the test split)
   width: 64             # sim: image size of the simulated captures
   height: 48
   fov_deg: 70.0
-  pool_size: 24         # sim: candidate poses in the pool
-  test_size: 4          # sim: held-out test poses (disjoint from the pool)
+  pool_size: 32         # sim: candidate poses in the pool
+  test_size: 6          # sim: held-out test poses (disjoint from the pool)
   use_depth: true       # sim: give the trainer the rendered depth (RGB-only datasets have none)
 
 protocol:
   initial_views: 3
   initial: random       # random (seeded) | spread (farthest-point over the pool) | first
   iterations: 100       # T: training iterations before the first selection and after each
-  rounds: 2             # R: selection rounds
+  rounds: 3             # R: selection rounds
   views_per_round: 2    # k
   eval_every: 50        # E: evaluate every E iterations (and at the end of every phase)
   share_initial: true   # methods of one process share the (identical) initial training phase

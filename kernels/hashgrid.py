@@ -56,8 +56,9 @@ def cell_coordinate(x: float, resolution: int) -> wp.vec2:
 
 
 @wp.func
-def corner_rows(grid: HashGrid, level: int, p: wp.vec3) -> vec8i:
-    """Table rows of the 8 corners of the cell holding p at `level`."""
+def cell_corners(grid: HashGrid, level: int, p: wp.vec3):
+    """(table rows vec8i, trilinear weights vec8f, fractions vec3) of the 8 corners of the
+    cell holding p at `level`."""
     resolution = grid.resolution[level]
     cx = cell_coordinate(p[0], resolution)
     cy = cell_coordinate(p[1], resolution)
@@ -65,29 +66,24 @@ def corner_rows(grid: HashGrid, level: int, p: wp.vec3) -> vec8i:
     ix = int(cx[0])
     iy = int(cy[0])
     iz = int(cz[0])
+    fx = cx[1]
+    fy = cy[1]
+    fz = cz[1]
     size = grid.size[level]
     dense = grid.dense[level]
     offset = grid.offset[level]
     rows = vec8i()
-    for c in range(8):
-        rows[c] = offset + vertex_index(ix + (c & 1), iy + ((c >> 1) & 1), iz + ((c >> 2) & 1), resolution, size, dense)
-    return rows
-
-
-@wp.func
-def corner_weights(grid: HashGrid, level: int, p: wp.vec3) -> vec8f:
-    """Trilinear weights of the 8 corners of the cell holding p at `level`."""
-    resolution = grid.resolution[level]
-    fx = cell_coordinate(p[0], resolution)[1]
-    fy = cell_coordinate(p[1], resolution)[1]
-    fz = cell_coordinate(p[2], resolution)[1]
     weights = vec8f()
     for c in range(8):
-        wx = wp.where((c & 1) != 0, fx, 1.0 - fx)
-        wy = wp.where(((c >> 1) & 1) != 0, fy, 1.0 - fy)
-        wz = wp.where(((c >> 2) & 1) != 0, fz, 1.0 - fz)
+        bx = c & 1
+        by = (c >> 1) & 1
+        bz = (c >> 2) & 1
+        rows[c] = offset + vertex_index(ix + bx, iy + by, iz + bz, resolution, size, dense)
+        wx = wp.where(bx != 0, fx, 1.0 - fx)
+        wy = wp.where(by != 0, fy, 1.0 - fy)
+        wz = wp.where(bz != 0, fz, 1.0 - fz)
         weights[c] = wx * wy * wz
-    return weights
+    return rows, weights, wp.vec3(fx, fy, fz)
 
 
 @wp.func
@@ -111,8 +107,7 @@ def encode_hashgrid(
     """
     n, level = wp.tid()
     p = positions[n]
-    rows = corner_rows(grid, level, p)
-    weights = corner_weights(grid, level, p)
+    rows, weights, fractions = cell_corners(grid, level, p)
     base = level * grid.features
     for f in range(grid.features):
         acc = float(0.0)
@@ -136,8 +131,7 @@ def accumulate_hashgrid_table_grad(
     """
     n, level = wp.tid()
     p = positions[n]
-    rows = corner_rows(grid, level, p)
-    weights = corner_weights(grid, level, p)
+    rows, weights, fractions = cell_corners(grid, level, p)
     base = level * grid.features
     for f in range(grid.features):
         g = v_encoded[n, base + f]
@@ -163,10 +157,10 @@ def accumulate_hashgrid_position_grad(
     n, level = wp.tid()
     p = positions[n]
     resolution = grid.resolution[level]
-    rows = corner_rows(grid, level, p)
-    fx = cell_coordinate(p[0], resolution)[1]
-    fy = cell_coordinate(p[1], resolution)[1]
-    fz = cell_coordinate(p[2], resolution)[1]
+    rows, weights, fractions = cell_corners(grid, level, p)
+    fx = fractions[0]
+    fy = fractions[1]
+    fz = fractions[2]
     dx = axis_derivative(p[0], resolution)
     dy = axis_derivative(p[1], resolution)
     dz = axis_derivative(p[2], resolution)

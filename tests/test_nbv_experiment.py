@@ -156,3 +156,33 @@ def test_schema_check_rejects_broken_documents(all_run):
     bad["trials"][0]["method"] = "oracle"
     with pytest.raises(ValueError, match="unknown method 'oracle'"):
         nbv.validate_results(bad)
+
+
+def test_grow_from_depth_adds_gaussians_only_where_the_splat_is_transparent():
+    from vista.sim.capture import candidate_poses, render_frames
+    from vista.sim.render import intrinsics_from_fov
+    from vista.sim.scene import make_scene
+    from vista.splat.trainer import Trainer
+
+    cfg = _compose(["method=random"])
+    scene = make_scene("default", seed=0)
+    K = intrinsics_from_fov(70.0, 32, 24)
+    frames = render_frames(scene, K, candidate_poses(scene, 2, seed=0), 32, 24, device="cpu")
+    trainer = Trainer(None, [frames[0]], {"init_stride": 4, "sh_degree": 0}, device="cpu", seed=0)
+    before = len(trainer.model)
+    # The first view is covered by its own initial Gaussians: few pixels get new ones.
+    alpha = trainer.model.render(frames[1].w2c, K, 32, 24).alpha
+    stride = torch.zeros(24, 32, dtype=torch.bool)
+    stride[::4, ::4] = True
+    expected = int((stride & (frames[1].depth > 0) & (alpha < 0.5)).sum())
+    added = nbv.grow_from_depth(trainer, frames[1], cfg)
+    assert added == expected and len(trainer.model) == before + added
+    assert trainer.strategy_state.grad_sum.shape[0] == len(trainer.model)
+    new = trainer.model.means.detach()[before:]
+    # New means lie on the observed surface: their camera depth equals the measured depth.
+    w2c = frames[1].w2c
+    z = new @ w2c[:3, :3].T + w2c[:3, 3]
+    u = (K[0, 0] * z[:, 0] / z[:, 2] + K[0, 2] - 0.5).round().long()
+    v = (K[1, 1] * z[:, 1] / z[:, 2] + K[1, 2] - 0.5).round().long()
+    torch.testing.assert_close(z[:, 2], frames[1].depth[v, u], rtol=1e-4, atol=1e-4)
+    trainer.train(2)  # the optimizer and strategy accept the grown model

@@ -245,6 +245,16 @@ def test_bad_streams_are_named():
     assert math.isfinite(trainer.trainer.extent)
 
 
+def test_max_gaussians_caps_frame_growth():
+    dataset = StreamingDataset([FACING_Y])
+    trainer = StreamingTrainer(dataset, _config(iterations_per_frame=0, max_gaussians=50), device="cpu")
+    assert trainer.poll().added == [50] and len(trainer.model) == 50
+    rows = (trainer.model.means.detach() @ FACING_Y.w2c[:3, :3].T + FACING_Y.w2c[:3, 3])[:, 1]
+    assert float(rows.min()) < -0.5 and float(rows.max()) > 0.5  # spread over the image, not the top rows
+    dataset.append(FACING_X)
+    assert trainer.poll().added == [0]
+
+
 def test_streams_a_simulated_rgbd_capture():
     """Online mapping of the simulator's tour: every frame is integrated, the map grows as the
     robot sees new space, and the frames seen so far are reproduced (measured on CPU: about

@@ -28,7 +28,14 @@ from vista.semantic.field import (
     make_field_trainer,
 )
 from vista.semantic.hashgrid import HashGridEncoding, HashGridLayout, encode_hashgrid, encode_hashgrid_torch
-from vista.semantic.relevance import CANONICAL_NEGATIVES, Query, encode_query, relevance, voxel_relevance
+from vista.semantic.relevance import (
+    CANONICAL_NEGATIVES,
+    Query,
+    encode_query,
+    relevance,
+    voxel_relevance,
+    voxel_relevance_from_points,
+)
 
 __all__ = [
     "CANONICAL_NEGATIVES",
@@ -53,4 +60,5 @@ __all__ = [
     "relevance",
     "text_encoder",
     "voxel_relevance",
+    "voxel_relevance_from_points",
 ]

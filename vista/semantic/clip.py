@@ -61,7 +61,9 @@ def _check_path(path, backend: str) -> pathlib.Path:
         if path.is_file():
             path = path.parent  # a weights file inside a save_pretrained directory
         if not (path / "config.json").exists():
-            raise FileNotFoundError(f"clip: {path / 'config.json'} not found; expected a CLIPModel save_pretrained directory")
+            raise FileNotFoundError(
+                f"clip: {path / 'config.json'} not found; expected a CLIPModel save_pretrained directory"
+            )
     elif not path.is_file():
         raise FileNotFoundError(f"clip: expected an OpenCLIP checkpoint file at {path}, found a directory")
     return path
@@ -212,7 +214,8 @@ class CLIPImageEncoder(ImageEncoder):
                     images = F.interpolate(images, size=size, mode="bilinear", align_corners=False, antialias=True)
                 pixels = (images - mean) / std
                 tokens = self._dense_tokens(pixels)  # [b, h * w, l]
-                outputs.append(tokens.reshape(pixels.shape[0], size[0] // self.patch_size, size[1] // self.patch_size, -1))
+                grid = (size[0] // self.patch_size, size[1] // self.patch_size)
+                outputs.append(tokens.reshape(pixels.shape[0], grid[0], grid[1], -1))
         return F.normalize(torch.cat(outputs).to(torch.float32), dim=-1)
 
     def _dense_tokens(self, pixels: torch.Tensor) -> torch.Tensor:
@@ -274,7 +277,9 @@ class CLIPTextEncoder(TextEncoder):
 
     name = "clip"
 
-    def __init__(self, path=None, *, backend: str = "transformers", model_name: str | None = None, device: str | None = None):
+    def __init__(
+        self, path=None, *, backend: str = "transformers", model_name: str | None = None, device: str | None = None
+    ):
         if backend not in BACKENDS:
             raise ValueError(f"clip: backend: expected one of {list(BACKENDS)}, got {backend!r}")
         self.device = vista_device.resolve(device)
@@ -282,7 +287,9 @@ class CLIPTextEncoder(TextEncoder):
         self.backend = backend
         self._loaded = _load(str(self.path), self.device, backend, model_name)
         if self._loaded.tokenizer is None:
-            raise FileNotFoundError(f"clip: no tokenizer files (vocab.json + merges.txt or tokenizer.json) in {self.path}")
+            raise FileNotFoundError(
+                f"clip: no tokenizer files (vocab.json + merges.txt or tokenizer.json) in {self.path}"
+            )
         model = self._loaded.model
         self.dim = int(model.config.projection_dim) if backend == "transformers" else int(model.visual.output_dim)
 

@@ -65,7 +65,8 @@ def _disable_hub_kernels() -> None:
 
     spec = importlib.util.find_spec("kernels")
     origin = getattr(spec, "origin", None) or ""
-    project_kernels = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "kernels")
+    repository = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    project_kernels = os.path.join(repository, "kernels")
     if not origin.startswith(project_kernels):
         return
     import transformers.utils as transformers_utils
@@ -187,9 +188,9 @@ class ImageEncoder(abc.ABC):
     def text_encoder(self) -> TextEncoder:
         """The text encoder whose embeddings live in this encoder's feature space."""
 
+    @abc.abstractmethod
     def grid_size(self, height: int, width: int) -> tuple[int, int]:
         """(h, w) of the feature grid for an H x W image."""
-        raise NotImplementedError(f"{type(self).__name__} does not define its grid size")
 
 
 def check_rgb(rgb, device: str) -> torch.Tensor:
@@ -380,5 +381,7 @@ def encoders_from_config(config, *, labels=None, device: str | None = None) -> t
         return LabelTextEncoder(labels, text_encoder=text, device=device, **options), text
     image = image_encoder(name, device=device, **options)
     if text_name not in (None, name):
-        raise ValueError(f"encoder config: text: the {name!r} image encoder pairs with its own text side, got {text_name!r}")
+        raise ValueError(
+            f"encoder config: text: the {name!r} image encoder pairs with its own text side, got {text_name!r}"
+        )
     return image, image.text_encoder()

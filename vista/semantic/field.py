@@ -130,7 +130,15 @@ class SemanticField(torch.nn.Module):
         seed: seeds the table and MLP initialisation.
     """
 
-    def __init__(self, lower, upper, out_dim: int, config: FieldConfig | dict | None = None, device: str | None = None, seed: int = 0):
+    def __init__(
+        self,
+        lower,
+        upper,
+        out_dim: int,
+        config: FieldConfig | dict | None = None,
+        device: str | None = None,
+        seed: int = 0,
+    ):
         super().__init__()
         self.device = vista_device.resolve(device)
         self.config = FieldConfig.from_dict(config)
@@ -139,7 +147,9 @@ class SemanticField(torch.nn.Module):
         lower = as_tensor(lower, "lower", (3,), device=self.device)
         upper = as_tensor(upper, "upper", (3,), device=self.device)
         if not bool((upper > lower).all()):
-            raise ValueError(f"upper: expected upper > lower on every axis, got lower={lower.tolist()} upper={upper.tolist()}")
+            raise ValueError(
+                f"upper: expected upper > lower on every axis, got lower={lower.tolist()} upper={upper.tolist()}"
+            )
         self.register_buffer("lower", lower)
         self.register_buffer("upper", upper)
         self.out_dim = out_dim
@@ -149,7 +159,10 @@ class SemanticField(torch.nn.Module):
         )
         self.encoding = HashGridEncoding(layout, device=self.device, seed=seed, backend=cfg.backend)
         if cfg.hidden_layers < 0 or cfg.hidden_dim < 1:
-            raise ValueError(f"field config: hidden_layers >= 0 and hidden_dim >= 1 expected, got {cfg.hidden_layers}, {cfg.hidden_dim}")
+            raise ValueError(
+                "field config: expected hidden_layers >= 0 and hidden_dim >= 1, "
+                f"got {cfg.hidden_layers}, {cfg.hidden_dim}"
+            )
         widths = [layout.output_dim] + [cfg.hidden_dim] * cfg.hidden_layers + [out_dim]
         layers: list[torch.nn.Module] = []
         with torch.random.fork_rng(devices=[]):
@@ -180,14 +193,19 @@ class SemanticField(torch.nn.Module):
         outside = int((~self.inside(points)).sum()) if points.shape[0] else 0
         if outside:
             self.outside_count += outside
-            log.warning("semantic field: %d of %d points lie outside the field bounds; clamped to the box", outside, points.shape[0])
+            log.warning(
+                "semantic field: %d of %d points lie outside the field bounds; clamped to the box",
+                outside, points.shape[0],
+            )
         out = torch.empty(points.shape[0], self.out_dim, device=self.device)
         for start in range(0, points.shape[0], chunk):
             out[start : start + chunk] = F.normalize(self(points[start : start + chunk]), dim=-1)
         return out
 
 
-def bilinear_lookup(features: torch.Tensor, rows: torch.Tensor, cols: torch.Tensor, height: int, width: int) -> torch.Tensor:
+def bilinear_lookup(
+    features: torch.Tensor, rows: torch.Tensor, cols: torch.Tensor, height: int, width: int
+) -> torch.Tensor:
     """Features of a dense grid at pixel centres.
 
     Args:
@@ -206,7 +224,9 @@ def bilinear_lookup(features: torch.Tensor, rows: torch.Tensor, cols: torch.Tens
     return sampled[0, :, 0, :].T
 
 
-def backproject(depth: torch.Tensor, rows: torch.Tensor, cols: torch.Tensor, K: torch.Tensor, c2w: torch.Tensor) -> torch.Tensor:
+def backproject(
+    depth: torch.Tensor, rows: torch.Tensor, cols: torch.Tensor, K: torch.Tensor, c2w: torch.Tensor
+) -> torch.Tensor:
     """World points [R, 3] of pixels (rows, cols) at z-depth `depth` [R] (OpenCV camera, pixel centres)."""
     x = (cols.to(torch.float32) + 0.5 - K[0, 2]) / K[0, 0] * depth
     y = (rows.to(torch.float32) + 0.5 - K[1, 2]) / K[1, 1] * depth
@@ -225,7 +245,14 @@ class FieldTrainer:
         seed: seeds the pixel sampling.
     """
 
-    def __init__(self, field: SemanticField, encoder, config: TrainerConfig | dict | None = None, device: str | None = None, seed: int = 0):
+    def __init__(
+        self,
+        field: SemanticField,
+        encoder,
+        config: TrainerConfig | dict | None = None,
+        device: str | None = None,
+        seed: int = 0,
+    ):
         self.device = vista_device.resolve(device if device is not None else field.device)
         if self.device != field.device:
             raise ValueError(f"device: expected the field's device {field.device!r}, got {self.device!r}")
@@ -242,7 +269,10 @@ class FieldTrainer:
         for name in ("grid_lr", "mlp_lr"):
             check_positive(getattr(cfg, name), name)
         if cfg.mse_weight < 0 or cfg.cosine_weight < 0 or cfg.mse_weight + cfg.cosine_weight <= 0:
-            raise ValueError(f"mse_weight, cosine_weight: expected non-negative with a positive sum, got {cfg.mse_weight}, {cfg.cosine_weight}")
+            raise ValueError(
+                "mse_weight, cosine_weight: expected non-negative weights with a positive sum, "
+                f"got {cfg.mse_weight}, {cfg.cosine_weight}"
+            )
         self.field = field
         self.encoder = encoder
         self.optimizer = torch.optim.Adam(
@@ -273,7 +303,9 @@ class FieldTrainer:
         if not isinstance(frames, (list, tuple)) or not frames:
             raise ValueError("frames: expected a non-empty list of PosedFrames")
         if rendered_depths is not None and len(rendered_depths) != len(frames):
-            raise ValueError(f"rendered_depths: expected {len(frames)} depth images (one per frame), got {len(rendered_depths)}")
+            raise ValueError(
+                f"rendered_depths: expected {len(frames)} depth images (one per frame), got {len(rendered_depths)}"
+            )
         count = self.config.rays_per_frame
         points, targets, weights = [], [], []
         for index, frame in enumerate(frames):
@@ -297,7 +329,9 @@ class FieldTrainer:
             weights.append(valid.to(torch.float32))
         return torch.cat(points), torch.cat(targets), torch.cat(weights)
 
-    def loss(self, points: torch.Tensor, targets: torch.Tensor, weights: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    def loss(
+        self, points: torch.Tensor, targets: torch.Tensor, weights: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """(loss, mean squared distance, mean cosine) over the weighted points."""
         prediction = self.field(points)
         squared = ((prediction - targets) ** 2).sum(dim=-1)
@@ -325,7 +359,8 @@ class FieldTrainer:
         self.steps += 1
         valid = weights.sum()
         values = torch.stack([loss.detach(), mse.detach(), cosine.detach(), valid, weights.numel() - valid]).tolist()
-        return dict(zip(("semantic_loss", "semantic_mse", "semantic_cosine", "semantic_points", "semantic_dropped"), values))
+        keys = ("semantic_loss", "semantic_mse", "semantic_cosine", "semantic_points", "semantic_dropped")
+        return dict(zip(keys, values))
 
     def embed(self, points) -> torch.Tensor:
         """Unit-norm embeddings [M, l] of world points [M, 3] (the MapSnapshot's features)."""
@@ -334,15 +369,23 @@ class FieldTrainer:
 
 
 def make_field_trainer(
-    lower, upper, encoder, field_config: FieldConfig | dict | None = None, trainer_config: TrainerConfig | dict | None = None,
-    *, device: str | None = None, seed: int = 0,
+    lower,
+    upper,
+    encoder,
+    field_config: FieldConfig | dict | None = None,
+    trainer_config: TrainerConfig | dict | None = None,
+    *,
+    device: str | None = None,
+    seed: int = 0,
 ) -> FieldTrainer:
     """A FieldTrainer for a new SemanticField over [lower, upper] sized to `encoder.dim`."""
     field = SemanticField(lower, upper, int(encoder.dim), field_config, device=device, seed=seed)
     return FieldTrainer(field, encoder, trainer_config, device=field.device, seed=seed)
 
 
-def field_trainer_from_config(config, lower, upper, encoder, *, device: str | None = None, seed: int = 0) -> FieldTrainer:
+def field_trainer_from_config(
+    config, lower, upper, encoder, *, device: str | None = None, seed: int = 0
+) -> FieldTrainer:
     """A FieldTrainer from a configs/semantic/default.yaml mapping (`field`, `trainer`,
     `bounds_margin`) over the scene bounds [lower, upper] grown by the margin."""
     options = dict(config)
@@ -351,4 +394,6 @@ def field_trainer_from_config(config, lower, upper, encoder, *, device: str | No
         raise ValueError(f"bounds_margin: expected a non-negative number of metres, got {margin!r}")
     lower = torch.as_tensor(lower, dtype=torch.float32) - margin
     upper = torch.as_tensor(upper, dtype=torch.float32) + margin
-    return make_field_trainer(lower, upper, encoder, options.get("field"), options.get("trainer"), device=device, seed=seed)
+    return make_field_trainer(
+        lower, upper, encoder, options.get("field"), options.get("trainer"), device=device, seed=seed
+    )

@@ -225,7 +225,7 @@ def encode_hashgrid_torch(positions: torch.Tensor, table: torch.Tensor, layout: 
     for level in range(layout.levels):
         resolution = layout.resolutions[level]
         scaled = clamped * resolution
-        origin = torch.minimum(torch.floor(scaled.detach()), torch.tensor(float(resolution - 1), device=positions.device))
+        origin = torch.floor(scaled.detach()).clamp(max=float(resolution - 1))
         frac = scaled - origin  # [N, 3]
         vertex = origin.to(torch.int64)[:, None, :] + corners[None]  # [N, 8, 3]
         if layout.dense[level]:

@@ -190,7 +190,8 @@ def voxel_relevance_from_points(voxel_map, points, values) -> torch.Tensor:
     linear = (ijk[:, 0] * dims[1] + ijk[:, 1]) * dims[2] + ijk[:, 2]
     occupied = voxel_map.occupied_indices().to(device)
     slot_of = torch.full((int(dims.prod()),), -1, dtype=torch.long, device=device)
-    slot_of[(occupied[:, 0] * dims[1] + occupied[:, 1]) * dims[2] + occupied[:, 2]] = torch.arange(occupied.shape[0], device=device)
+    occupied_linear = (occupied[:, 0] * dims[1] + occupied[:, 1]) * dims[2] + occupied[:, 2]
+    slot_of[occupied_linear] = torch.arange(occupied.shape[0], device=device)
     slots = torch.where(inside, slot_of[linear.clamp(0, slot_of.shape[0] - 1)], -1)
     keep = slots >= 0
     sums = torch.zeros(occupied.shape[0], device=device).index_add_(0, slots[keep], values[keep])

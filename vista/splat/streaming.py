@@ -80,7 +80,7 @@ class StreamingConfig:
     add_opacity: float = 0.5
     alpha_threshold: float = 0.5
     depth_margin: float = 0.1  # metres
-    max_gaussians: int | None = None  # stop adding new Gaussians beyond this size
+    max_gaussians: int | None = None  # no new frame Gaussians beyond this model size
     train_when_idle: bool = True  # background thread: keep training between frames
     train: TrainConfig = field(default_factory=online_train_config)
 
@@ -197,9 +197,11 @@ class StreamingTrainer:
         K = frame.K.to(self.device)
         points, index = backproject_depth(frame.depth.to(self.device), K, frame.c2w.to(self.device), mask)
         count = points.shape[0]
-        if cfg.max_gaussians is not None:
-            count = min(count, max(cfg.max_gaussians - len(self.model), 0))
-            points, index = points[:count], index[:count]
+        if cfg.max_gaussians is not None and count > cfg.max_gaussians - len(self.model):
+            # Near the cap: an evenly spaced subset of the selected pixels, not the top rows.
+            budget = max(cfg.max_gaussians - len(self.model), 0)
+            keep = torch.linspace(0, count - 1, budget, device=self.device).round().long()
+            points, index, count = points[keep], index[keep], budget
         if count == 0:
             return 0
         depth = frame.depth.to(self.device).reshape(-1)[index]
