@@ -2,7 +2,7 @@
 1M points, and encoder throughput.
 
     python -m benchmarks.bench_semantic --device cuda:0 --record      # GPU sizes
-    python -m benchmarks.bench_semantic --device cpu --small --record # CPU sizes
+    python -m benchmarks.bench_semantic --device cpu --small --threads 1 --record  # CPU sizes
 
 Field: the default configs/semantic/default.yaml field (L=16, F=2, T=2^19, N 16..1024, MLP 64x2)
 with l = 384 (MiniLM). A training step = sample + lift + bilinear lookup of `rays` pixels over
@@ -63,7 +63,8 @@ def bench_hashgrid(device: str, small: bool, repeats: int, warmup: int) -> list[
                 param.grad = None
 
             rows.append([f"hash grid {name} forward", count, time_median(forward, device, repeats, warmup) * 1e3])
-            rows.append([f"hash grid {name} fwd+bwd", count, time_median(forward_backward, device, repeats, warmup) * 1e3])
+            seconds = time_median(forward_backward, device, repeats, warmup)
+            rows.append([f"hash grid {name} fwd+bwd", count, seconds * 1e3])
     return rows
 
 
@@ -81,16 +82,20 @@ def bench_field(device: str, small: bool, repeats: int, warmup: int) -> list[lis
 
     height, width = (60, 80) if small else (480, 640)
     frames = _plane_frames(4, height, width, 15, 0)
-    encoder = LabelTextEncoder({i: f"class {i}" for i in range(15)}, text_encoder=RandomText(), patch_size=8, device=device)
+    labels = {i: f"class {i}" for i in range(15)}
+    encoder = LabelTextEncoder(labels, text_encoder=RandomText(), patch_size=8, device=device)
     rows = []
     ray_counts = [1024] if small else [4096, 65536]
     for rays in ray_counts:
-        trainer = make_field_trainer([-5, -5, -1], [5, 5, 4], encoder, FieldConfig(), TrainerConfig(rays_per_frame=rays // len(frames)), device=device)
+        config = TrainerConfig(rays_per_frame=rays // len(frames))
+        trainer = make_field_trainer([-5, -5, -1], [5, 5, 4], encoder, FieldConfig(), config, device=device)
         step = time_median(lambda trainer=trainer: trainer.step(frames, None), device, repeats, warmup)
         rows.append(["field training step (sample+fwd+bwd+Adam)", rays, step * 1e3])
-    count = 1 << 17 if small else 1 << 20
-    points = torch.rand(count, 3, device=device) * torch.tensor([10.0, 10.0, 5.0], device=device) - torch.tensor([5.0, 5.0, 1.0], device=device)
-    rows.append(["field evaluation (embed)", count, time_median(lambda: trainer.embed(points), device, repeats, warmup) * 1e3])
+    count = 1 << 20  # the 1M points on both devices; fewer repeats on the CPU
+    extent = torch.tensor([10.0, 10.0, 5.0], device=device)
+    points = torch.rand(count, 3, device=device) * extent - torch.tensor([5.0, 5.0, 1.0], device=device)
+    seconds = time_median(lambda: trainer.embed(points), device, min(repeats, 3) if small else repeats, min(warmup, 1))
+    rows.append(["field evaluation (embed)", count, seconds * 1e3])
     return rows
 
 
@@ -120,14 +125,14 @@ def bench_encoders(device: str, small: bool, repeats: int, warmup: int) -> list[
     _disable_hub_kernels()
     from transformers import CLIPConfig, CLIPModel
 
+    # The text tower does not enter image timings: one small layer keeps the checkpoint small.
+    tiny_text = dict(hidden_size=64, intermediate_size=128, num_hidden_layers=1, num_attention_heads=2)
     if small:  # a narrow ViT on the CPU; the GPU run uses ViT-B/16
-        config = CLIPConfig(vision_config=dict(hidden_size=192, intermediate_size=768, num_hidden_layers=4, num_attention_heads=3, patch_size=16),
-                            text_config=dict(hidden_size=64, intermediate_size=128, num_hidden_layers=1, num_attention_heads=2), projection_dim=128)
+        vision = dict(hidden_size=192, intermediate_size=768, num_hidden_layers=4, num_attention_heads=3, patch_size=16)
+        config = CLIPConfig(vision_config=vision, text_config=tiny_text, projection_dim=128)
         label = "ViT-tiny/16"
     else:
-        # ViT-B/16 vision tower; a one-layer text tower keeps the saved checkpoint small.
-        config = CLIPConfig(vision_config=dict(patch_size=16), projection_dim=512,
-                            text_config=dict(hidden_size=64, intermediate_size=128, num_hidden_layers=1, num_attention_heads=2))
+        config = CLIPConfig(vision_config=dict(patch_size=16), projection_dim=512, text_config=tiny_text)
         label = "ViT-B/16"
     torch.manual_seed(0)
     with tempfile.TemporaryDirectory() as folder:
@@ -135,25 +140,31 @@ def bench_encoders(device: str, small: bool, repeats: int, warmup: int) -> list[
         clip = CLIPImageEncoder(folder, short_side=224, batch_size=batch, device=device)
         seconds = time_median(lambda: clip.encode(rgb), device, repeats, warmup)
     grid = clip.grid_size(height, width)
-    rows.append([f"clip {label} dense {grid[0]}x{grid[1]} from {height}x{width}, batch {batch}", batch, seconds * 1e3, batch / seconds])
+    name = f"clip {label} dense {grid[0]}x{grid[1]} from {height}x{width}, batch {batch}"
+    rows.append([name, batch, seconds * 1e3, batch / seconds])
     return rows
 
 
 def main() -> None:
-    args = parser(__doc__.splitlines()[0]).parse_args()
+    options = parser(__doc__.splitlines()[0])
+    options.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's choice)")
+    args = options.parse_args()
+    if args.threads is not None:
+        torch.set_num_threads(args.threads)
     device = vista_device.resolve(args.device)
+    threads = f"torch CPU threads: {torch.get_num_threads()}."
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
     repeats, warmup = args.repeats, args.warmup
     kernel_rows = bench_hashgrid(device, args.small, repeats, warmup)
     report("semantic: hash-grid encoding (L=16, F=2, T=2^19)", device,
-           table(["operation", "points", "ms"], kernel_rows), args.record)
+           table(["operation", "points", "ms"], kernel_rows), args.record, notes=threads)
     field_rows = bench_field(device, args.small, repeats, warmup)
     report("semantic: field training and evaluation (l=384)", device,
-           table(["operation", "points", "ms"], field_rows), args.record)
+           table(["operation", "points", "ms"], field_rows), args.record, notes=threads)
     encoder_rows = bench_encoders(device, args.small, repeats, warmup)
     report("semantic: encoder throughput", device,
            table(["encoder", "batch", "ms", "frames/s"], encoder_rows), args.record,
-           notes="CLIP at random weights (timing only).")
+           notes=f"CLIP at random weights (timing only). {threads}")
 
 
 if __name__ == "__main__":

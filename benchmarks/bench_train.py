@@ -129,6 +129,8 @@ def main() -> None:
         f"One training iteration (see bench_train.py): SH degree 3, L1 + D-SSIM + depth loss, Adam on all groups, "
         f"strategy statistics; median of {args.repeats} after {args.warmup} warm-up."
     )
+    if device == "cpu":
+        notes += f" torch threads: {torch.get_num_threads()}."
     report("bench_train: training iteration", device, table(headers, rows), args.record, notes=notes)
 
 

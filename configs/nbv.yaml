@@ -54,6 +54,7 @@ splat:
 scorers:                # parameters of every method (the `method` group picks which run)
   vista:
     resolution: 32
+    scene_bounds: true  # sim: the VoxelMap spans the scene's box (else the splat's bounding box)
   fisherrf:
     params: [means, sh_dc, sh_rest, log_scales, opacity_logits]
     damping: 1.0e-6

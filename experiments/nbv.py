@@ -4,7 +4,13 @@
     python -m experiments.nbv dataset=blender path=../shared/data/lego
     python -m experiments.nbv dataset=nerfstudio path=../shared/data/fox
     python -m experiments.nbv -m method=vista,fisherrf,bayesrays,random,uniform seed=0,1,2
+    python -m experiments.nbv -m seed=0,1,2 scene=default,easy,hard   # all methods per job
     python -m experiments.nbv +preset=paper                     # paper-sized protocol (GPU)
+    python -m experiments.report outputs/nbv/sweep              # mean +- std over seeds
+
+Sweeps run through the joblib launcher (`hydra.launcher.n_jobs`, default all cores); jobs that
+share one GPU also share its time, so quote selection times from `hydra.launcher.n_jobs=1` runs
+or from benchmarks/bench_selection.py.
 
 Protocol (configs/nbv.yaml `protocol`): the same seed gives every method the same initial views,
 the same initial splat and the same training noise (frame order, initialisation): methods differ
@@ -36,6 +42,10 @@ Decisions:
   short default runs do not densify; RGB-only datasets (blender, nerfstudio) start from random
   points and rely on Inria densification (`+preset=paper`). Growth is deterministic, so it
   does not break "same seed, same training noise".
+- VISTA's grid on simulated scenes spans the scene's box (`scorers.vista.scene_bounds`), as a
+  robot's map does; rays that leave the grid gain 0, so a grid fitted to the splat's bounding
+  box would score looking at never-seen parts of a room as worthless. Real datasets have no
+  known box and use the splat's bounding box (padded), as the authors' object-centric setting.
 - Images logged to run.rrd: the selected cameras with their images, test renders at the end of
   every phase, and the gain image (VISTA) / uncertainty image (Bayes' Rays) of a few candidates
   per round, for the methods that define an image.
@@ -152,6 +162,7 @@ class Views:
     scene: str
     pool: list
     test: list
+    bounds: tuple | None = None  # ([3], [3]) world box of a simulated scene, else None
 
 
 def _evenly(items: list, count) -> list:
@@ -200,7 +211,9 @@ def _sim_views(cfg: DictConfig, device: str) -> Views:
     if not d.use_depth:
         pool = [dataclasses.replace(f, depth=None) for f in pool]
     test = [dataclasses.replace(f, depth=None) for f in test]
-    return Views(f"sim_{scene_name}_{scene_seed}", list(pool), _evenly(list(test), d.max_test))
+    lower, upper = scene.bounds
+    bounds = (lower.double().cpu().numpy(), upper.double().cpu().numpy())
+    return Views(f"sim_{scene_name}_{scene_seed}", list(pool), _evenly(list(test), d.max_test), bounds)
 
 
 def initial_indices(cfg: DictConfig, pool: list, seed: int) -> list[int]:
@@ -238,8 +251,8 @@ def _batch(frames: list):
 # ------------------------------------------------------------------------------------ methods
 
 
-def make_scorer(name: str, cfg: DictConfig, seed: int, device: str):
-    """The Scorer of method `name` with its parameters from cfg.scorers."""
+def make_scorer(name: str, cfg: DictConfig, seed: int, device: str, bounds=None):
+    """The Scorer of method `name` with its parameters from cfg.scorers (bounds: the scene box)."""
     node = cfg.scorers.get(name)
     params = OmegaConf.to_container(node, resolve=True) if node is not None else {}
     if name == "fisherrf":
@@ -262,6 +275,8 @@ def make_scorer(name: str, cfg: DictConfig, seed: int, device: str):
     if name == "vista":
         from vista.score.vista_gain import VistaScorer
 
+        if params.pop("scene_bounds", False) and bounds is not None:
+            params["bounds"] = bounds
         return VistaScorer(**params, device=device)
     raise ValueError(f"method: unknown method {name!r}; expected one of {list(METHODS)}")
 
@@ -696,7 +711,7 @@ def run(cfg: DictConfig, out_dir: str | os.PathLike) -> dict:
                 trainer = _snapshot(base)
                 trial = Trial(cfg, name, views, trainer, initial, evaluator, results, logger, device, seed)
                 trial.start(base_evals)
-            scorer = make_scorer(name, cfg, seed, device)
+            scorer = make_scorer(name, cfg, seed, device, views.bounds)
             for rnd in range(1, int(cfg.protocol.rounds) + 1):
                 chosen, seconds = trial.select(rnd, scorer)
                 log.info("%s round %d: selected %s in %.3f s", name, rnd, chosen, seconds)

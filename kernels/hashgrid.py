@@ -49,8 +49,10 @@ def vertex_index(ix: int, iy: int, iz: int, resolution: int, size: int, dense: i
 
 @wp.func
 def cell_coordinate(x: float, resolution: int) -> wp.vec2:
-    """(cell origin as float, fraction) of the unit coordinate x at a level."""
-    scaled = wp.clamp(x, 0.0, 1.0) * float(resolution)
+    """(cell origin as float, fraction) of the unit coordinate x at a level.
+
+    x is clamped to [0, 1]; a NaN reads as 0, so no input can index outside the table."""
+    scaled = wp.where(x > 0.0, wp.min(x, 1.0), 0.0) * float(resolution)
     origin = wp.min(wp.floor(scaled), float(resolution - 1))
     return wp.vec2(origin, scaled - origin)
 

@@ -159,3 +159,94 @@ def test_encoder_config_builds_the_clip_pair(clip_dir):
     image, text = encoders_from_config(config, device="cpu")
     assert image.dim == text.dim == 24
     assert image.encode(_images(0)).shape == (2, 4, 5, 24) and text.encode(["a sofa"]).shape == (1, 24)
+
+
+class _Block(torch.nn.Module):
+    """open_clip's ResidualAttentionBlock layout: ln_1, attn (nn.MultiheadAttention), ln_2, mlp."""
+
+    def __init__(self, width: int, heads: int, batch_first: bool):
+        super().__init__()
+        self.ln_1 = torch.nn.LayerNorm(width)
+        self.attn = torch.nn.MultiheadAttention(width, heads, batch_first=batch_first)
+        self.ln_2 = torch.nn.LayerNorm(width)
+        self.mlp = torch.nn.Sequential(torch.nn.Linear(width, 4 * width), torch.nn.GELU(), torch.nn.Linear(4 * width, width))
+
+    def forward(self, x, attn_mask=None):
+        y = self.ln_1(x)
+        x = x + self.attn(y, y, y, need_weights=False, attn_mask=attn_mask)[0]
+        return x + self.mlp(self.ln_2(x))
+
+
+def _fake_open_clip(batch_first: bool):
+    """A stand-in `open_clip` module exposing the attributes of its VisionTransformer."""
+    import types
+
+    width, patch, side, out = 32, 8, 4, 16
+
+    class Visual(torch.nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.conv1 = torch.nn.Conv2d(3, width, patch, patch, bias=False)
+            self.class_embedding = torch.nn.Parameter(torch.randn(width))
+            self.positional_embedding = torch.nn.Parameter(torch.randn(side * side + 1, width))
+            self.ln_pre, self.ln_post = torch.nn.LayerNorm(width), torch.nn.LayerNorm(width)
+            self.transformer = torch.nn.Module()
+            self.transformer.resblocks = torch.nn.ModuleList([_Block(width, 4, batch_first) for _ in range(3)])
+            self.transformer.batch_first = batch_first
+            self.proj = torch.nn.Parameter(torch.randn(width, out) / width**0.5)
+            self.image_size, self.output_dim = (side * patch, side * patch), out
+
+    class Model(torch.nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.visual = Visual()
+            self.token_embedding = torch.nn.Embedding(100, out)
+            self.context_length = 8
+
+        def encode_text(self, tokens):
+            return self.token_embedding(tokens).mean(dim=1)
+
+    def create_model_and_transforms(name, pretrained=None, device="cpu"):
+        assert pretrained is not None
+        torch.manual_seed(0)
+        return Model().to(device).eval(), None, None
+
+    def get_tokenizer(name):
+        return lambda texts: torch.tensor([[len(word) % 100 for word in text.split()][:8] + [0] * (8 - len(text.split())) for text in texts])
+
+    return types.SimpleNamespace(create_model_and_transforms=create_model_and_transforms, get_tokenizer=get_tokenizer)
+
+
+@pytest.mark.parametrize("batch_first", [True, False])
+def test_open_clip_dense_path_is_maskclip(monkeypatch, tmp_path, batch_first):
+    import sys
+
+    fake = _fake_open_clip(batch_first)
+    monkeypatch.setitem(sys.modules, "open_clip", fake)
+    checkpoint = tmp_path / f"vit-{batch_first}.bin"
+    checkpoint.write_bytes(b"weights")
+    encoder = image_encoder("clip", path=checkpoint, backend="open_clip", model_name="ViT-fake", short_side=32, device="cpu")
+    images = torch.rand(2, 32, 32, 3, generator=torch.Generator().manual_seed(3))
+    features = encoder.encode(images)
+    assert features.shape == (2, 4, 4, 16) and encoder.dim == 16
+    visual = encoder._loaded.model.visual
+    mean = torch.tensor([0.48145466, 0.4578275, 0.40821073]).view(1, 3, 1, 1)
+    std = torch.tensor([0.26862954, 0.26130258, 0.27577711]).view(1, 3, 1, 1)
+    with torch.no_grad():  # reference: the last block's attention restricted to each token itself
+        x = visual.conv1((images.permute(0, 3, 1, 2) - mean) / std).flatten(2).transpose(1, 2)
+        x = torch.cat([visual.class_embedding.expand(2, 1, -1), x], dim=1) + visual.positional_embedding
+        x = visual.ln_pre(x)
+        x = x if batch_first else x.transpose(0, 1)
+        for block in visual.transformer.resblocks[:-1]:
+            x = block(x)
+        last = visual.transformer.resblocks[-1]
+        mask = torch.full((17, 17), float("-inf")).fill_diagonal_(0.0)
+        y = last.ln_1(x)
+        attended = last.attn(y, y, y, need_weights=False, attn_mask=mask)[0]
+        attended = attended if batch_first else attended.transpose(0, 1)
+        expected = F.normalize(visual.ln_post(attended[:, 1:]) @ visual.proj, dim=-1).reshape(2, 4, 4, 16)
+    torch.testing.assert_close(features, expected, atol=1e-5, rtol=1e-4)
+    text = encoder.text_encoder()
+    embeddings = text.encode(["a sofa", "a wooden chair"])
+    expected_text = F.normalize(encoder._loaded.model.encode_text(fake.get_tokenizer("ViT-fake")(["a sofa", "a wooden chair"])), dim=-1)
+    torch.testing.assert_close(embeddings, expected_text.detach())

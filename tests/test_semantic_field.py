@@ -163,14 +163,14 @@ def test_trainer_distils_label_features_onto_the_floor(device, one_thread):
         stats = trainer.step(frames, None)  # sensor depth fallback
     assert set(stats) == {"semantic_loss", "semantic_mse", "semantic_cosine", "semantic_points", "semantic_dropped"}
     assert stats["semantic_points"] == 4 * 512 and stats["semantic_dropped"] == 0
-    assert stats["semantic_loss"] < 0.3 * first["semantic_loss"] and stats["semantic_cosine"] > 0.9
+    assert stats["semantic_loss"] < 0.05 * first["semantic_loss"] and stats["semantic_cosine"] > 0.98
     assert encoder.encoded == 4  # one encoder pass per frame, then the cache
     labels = encoder.label_embeddings()
     probes = torch.tensor([[-0.7, 0.0, 0.0], [-0.5, -0.6, 0.0], [0.6, 0.0, 0.0], [0.5, -0.6, 0.0], [0.5, 0.9, 0.0]], device=device)
     expected = torch.tensor([0, 0, 1, 1, 2], device=device)
     similarity = trainer.embed(probes) @ labels.T  # [5, 3]
     assert similarity.argmax(dim=1).tolist() == expected.tolist()
-    assert float(similarity.gather(1, expected[:, None]).min()) > 0.85
+    assert float(similarity.gather(1, expected[:, None]).min()) > 0.95
 
 
 def test_trainer_drops_invalid_depth_and_checks_arguments():

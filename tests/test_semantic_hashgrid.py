@@ -145,3 +145,11 @@ def test_empty_input_and_bad_shapes():
         encode_hashgrid(torch.zeros(4, 3), torch.zeros(5, 3), LAYOUT)
     with pytest.raises(ValueError, match="backend"):
         HashGridEncoding(LAYOUT, device="cpu", backend="cuda-only")
+
+
+@all_devices
+def test_non_finite_positions_stay_inside_the_table(device):
+    table = _table(LAYOUT, 9, device)
+    bad = torch.tensor([[float("nan"), 0.5, 0.5], [float("inf"), -float("inf"), 0.2]], device=device)
+    clamped = torch.tensor([[0.0, 0.5, 0.5], [1.0, 0.0, 0.2]], device=device)
+    torch.testing.assert_close(encode_hashgrid(bad, table, LAYOUT), encode_hashgrid(clamped, table, LAYOUT))

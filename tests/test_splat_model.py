@@ -11,7 +11,7 @@ import torch
 from tests.helpers import all_devices
 from vista.data.frame import PosedFrame
 from vista.geometry import look_at, project_points
-from vista.splat.model import SH_C0, GaussianModel, backproject_depth, knn_mean_distance, make_optimizer
+from vista.splat.model import SH_C0, GaussianModel, backproject_depth, knn_rms_distance, make_optimizer
 from vista.splat.reference import rasterize_reference
 
 
@@ -27,17 +27,24 @@ def _one_torch_thread():
 def _brute_knn(points: np.ndarray, k: int) -> np.ndarray:
     d = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=-1)
     d[np.arange(len(points)), np.arange(len(points))] = np.inf
-    return np.sort(d, axis=1)[:, :k].mean(axis=1)
+    return np.sqrt((np.sort(d, axis=1)[:, :k] ** 2).mean(axis=1))
 
 
-def test_knn_mean_distance_matches_brute_force_across_chunks():
+def test_knn_rms_distance_matches_brute_force_across_chunks():
     rng = np.random.default_rng(0)
     points = rng.normal(size=(257, 3)).astype(np.float32)
     # A tiny chunk bound forces many chunks (257 * 8 distances at a time).
-    got = knn_mean_distance(torch.as_tensor(points), k=3, chunk_elements=257 * 8).numpy()
-    np.testing.assert_allclose(got, _brute_knn(points.astype(np.float64), 3), rtol=1e-4)
-    assert knn_mean_distance(torch.zeros(1, 3)).tolist() == [0.0]
-    two = knn_mean_distance(torch.tensor([[0.0, 0.0, 0.0], [0.0, 3.0, 4.0]]))
+    expected = _brute_knn(points.astype(np.float64), 3)
+    got = knn_rms_distance(torch.as_tensor(points), k=3, chunk_elements=257 * 8, method="cdist").numpy()
+    np.testing.assert_allclose(got, expected, rtol=1e-4)
+    tree = knn_rms_distance(torch.as_tensor(points), k=3, method="kdtree").numpy()
+    np.testing.assert_allclose(tree, expected, rtol=1e-5)
+    # Far from the origin with millimetre spacing: still exact (no matmul cancellation).
+    offset = torch.as_tensor(points * 1e-3 + 1000.0, dtype=torch.float32)
+    far = knn_rms_distance(offset, k=3, method="cdist").numpy()
+    np.testing.assert_allclose(far, _brute_knn(offset.double().numpy(), 3), rtol=2e-2)
+    assert knn_rms_distance(torch.zeros(1, 3)).tolist() == [0.0]
+    two = knn_rms_distance(torch.tensor([[0.0, 0.0, 0.0], [0.0, 3.0, 4.0]]))
     np.testing.assert_allclose(two.numpy(), [5.0, 5.0])
 
 
@@ -228,3 +235,53 @@ def test_bad_parameters_name_the_argument():
         model.render(torch.eye(4), torch.eye(3), 8, 8, sh_degree=2)
     with pytest.raises(ValueError, match="viewmat"):
         model.render(torch.eye(3), torch.eye(3), 8, 8)
+
+
+def _random_model(count: int, sh_degree: int) -> GaussianModel:
+    rng = np.random.default_rng(9)
+    bands = (sh_degree + 1) ** 2 - 1
+    return GaussianModel(
+        rng.normal(size=(count, 3)), rng.normal(size=(count, 4)), rng.normal(size=(count, 3)), rng.normal(size=count),
+        rng.normal(size=(count, 1, 3)), rng.normal(size=(count, bands, 3)), device="cpu",
+    )
+
+
+def test_save_and_load_round_trip(tmp_path):
+    model = _random_model(9, 2)
+    model.save(tmp_path / "model.pt")
+    loaded = GaussianModel.load(tmp_path / "model.pt", device="cpu")
+    assert loaded.sh_degree == 2 and "count=9" in repr(loaded)
+    for name, param in model.params().items():
+        assert torch.equal(param.detach(), loaded.params()[name].detach())
+    with pytest.raises(FileNotFoundError, match="missing.pt"):
+        GaussianModel.load(tmp_path / "missing.pt")
+
+
+@pytest.mark.parametrize("sh_degree", [0, 3])
+def test_ply_matches_the_inria_layout(tmp_path, sh_degree):
+    model = _random_model(7, sh_degree)
+    path = tmp_path / "splat.ply"
+    model.save_ply(path)
+    raw = path.read_bytes()
+    head, body = raw.split(b"end_header\n", 1)
+    names = [line.split()[-1].decode() for line in head.splitlines() if line.startswith(b"property")]
+    rest = 3 * ((sh_degree + 1) ** 2 - 1)
+    assert names[:9] == ["x", "y", "z", "nx", "ny", "nz", "f_dc_0", "f_dc_1", "f_dc_2"]
+    assert names[9 + rest :] == ["opacity", "scale_0", "scale_1", "scale_2", "rot_0", "rot_1", "rot_2", "rot_3"]
+    assert b"element vertex 7" in head and b"binary_little_endian" in head
+    table = np.frombuffer(body, dtype="<f4").reshape(7, len(names))
+    np.testing.assert_array_equal(table[:, :3], model.means.detach().numpy())
+    np.testing.assert_array_equal(table[:, names.index("opacity")], model.opacity_logits.detach().numpy())
+    if sh_degree:
+        # Inria stores the higher bands channel-major: f_rest_1 is band 2 of the red channel.
+        np.testing.assert_array_equal(table[:, names.index("f_rest_1")], model.shN.detach().numpy()[:, 1, 0])
+        np.testing.assert_array_equal(table[:, names.index("f_rest_15")], model.shN.detach().numpy()[:, 0, 1])
+    loaded = GaussianModel.load_ply(path, device="cpu")
+    assert loaded.sh_degree == sh_degree
+    for name, param in model.params().items():
+        assert torch.equal(param.detach(), loaded.params()[name].detach()), name
+    path.write_bytes(raw.replace(b"binary_little_endian", b"ascii"))
+    with pytest.raises(ValueError, match="binary_little_endian"):
+        GaussianModel.load_ply(path)
+    with pytest.raises(FileNotFoundError):
+        GaussianModel.load_ply(tmp_path / "none.ply")

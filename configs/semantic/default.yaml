@@ -16,7 +16,7 @@ trainer:                # vista.semantic.field.TrainerConfig
   mlp_lr: 3.0e-3        # MLP learning rate
   mse_weight: 1.0       # per-point squared L2 distance
   cosine_weight: 1.0    # 1 - cosine similarity
-  feature_cache: 512    # frames whose encoder features stay cached
+  feature_cache: 256    # frames whose encoder features stay cached (7.4 MB each at 640x480, patch 8)
   embed_chunk: 262144   # points per chunk when embedding the splat's means
 bounds_margin: 0.5      # metres added around the scene bounds for the field's box
 relevance:              # vista.semantic.relevance

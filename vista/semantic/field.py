@@ -88,7 +88,8 @@ class TrainerConfig:
         mlp_lr: learning rate of the MLP.
         mse_weight: weight of the squared-distance term.
         cosine_weight: weight of the (1 - cosine) term.
-        feature_cache: frames whose encoder features are kept.
+        feature_cache: frames whose encoder features are kept (float32 h x w x l each: 7.4 MB for
+            label-text at 640 x 480, patch 8, l = 384).
         embed_chunk: points per chunk in `embed`.
     """
 
@@ -98,7 +99,7 @@ class TrainerConfig:
     mlp_lr: float = 3e-3
     mse_weight: float = 1.0
     cosine_weight: float = 1.0
-    feature_cache: int = 512
+    feature_cache: int = 256
     embed_chunk: int = 1 << 18
 
     @classmethod
@@ -279,7 +280,9 @@ class FieldTrainer:
             [
                 {"params": [field.encoding.table], "lr": cfg.grid_lr, "eps": 1e-15},
                 {"params": list(field.mlp.parameters()), "lr": cfg.mlp_lr},
-            ]
+            ],
+            # One fused kernel for the whole (large, dense) table update on the GPU.
+            fused=self.device.startswith("cuda"),
         )
         self.generator = torch.Generator(device=self.device).manual_seed(int(seed))
         self._cache: OrderedDict[int, tuple[object, torch.Tensor]] = OrderedDict()

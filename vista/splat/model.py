@@ -14,16 +14,18 @@ SH DC and the higher bands are separate tensors because Inria's recipe gives the
 learning rates; `sh` concatenates them ([N, K, 3]). Colour from SH follows Inria / gsplat:
 rgb = SH(view direction) + 0.5, clamped at 0 (`colors()` returns the DC part: C0 * sh0 + 0.5).
 
+`save` / `load` use torch.save of `state_dict()`; `save_ply` / `load_ply` read and write the
+Inria 3DGS PLY layout (what the usual splat viewers open).
+
 `append` / `remove` / `keep` edit the parameters in place and, when given the torch Adam
 optimizer built by `make_optimizer` (one param group per parameter name), grow or shrink the
 Adam moments with them (new rows get zero moments), so densification never desynchronises the
 optimizer.
 
 Decisions:
-- Initial scale from points is the mean distance to the 3 nearest neighbours (Inria uses the
-  mean squared distance; using the distance keeps the scale in metres), clamped to at least
-  1e-7 m, computed exactly with `torch.cdist` in chunks sized so one chunk needs at most
-  ~2^25 distances (O(N * chunk) memory, never O(N^2)).
+- Initial scale from points is Inria's: the root mean square of the distances to the 3
+  nearest neighbours, clamped to at least 1e-7 m, computed exactly: `torch.cdist` in chunks of at most ~2^25 distances on the model's
+  device for small clouds (O(N * chunk) memory, never O(N^2)), scipy's k-d tree for large ones.
 - `from_depth` subsamples pixels with a stride (every `stride`-th row and column) and then
   optionally draws `max_points` of them with the given seed.
 """
@@ -31,6 +33,7 @@ Decisions:
 from __future__ import annotations
 
 import math
+import pathlib
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -45,7 +48,7 @@ __all__ = [
     "default_rasterizer",
     "rgb_to_sh",
     "sh_to_rgb",
-    "knn_mean_distance",
+    "knn_rms_distance",
     "backproject_depth",
     "make_optimizer",
     "PARAM_NAMES",
@@ -75,29 +78,52 @@ def default_rasterizer() -> Callable:
     return rasterize
 
 
-def knn_mean_distance(points: torch.Tensor, k: int = 3, chunk_elements: int = 1 << 25) -> torch.Tensor:
-    """Mean Euclidean distance of each point to its `k` nearest other points.
+def knn_rms_distance(
+    points: torch.Tensor,
+    k: int = 3,
+    chunk_elements: int = 1 << 25,
+    method: str = "auto",
+) -> torch.Tensor:
+    """Root mean square distance of each point to its `k` nearest other points (exact; Inria's
+    initial scale sqrt(mean of the squared 3-NN distances)).
 
     Args:
         points: [N, 3].
         k: neighbours (fewer when N <= k; a single point gets distance 0).
-        chunk_elements: bound on the number of pairwise distances held at once.
+        chunk_elements: "cdist": bound on the number of pairwise distances held at once.
+        method: "cdist" (brute force on the points' device in chunks: O(N^2) work, O(N x chunk)
+            memory), "kdtree" (scipy's cKDTree on the CPU: O(N log N)), or "auto": cdist up to
+            20k points on the CPU / 200k on a GPU, the k-d tree above.
 
     Returns:
         [N] distances on the points' device.
     """
+    if method not in ("auto", "cdist", "kdtree"):
+        raise ValueError(f"method: expected 'auto', 'cdist' or 'kdtree', got {method!r}")
     count = points.shape[0]
     if count <= 1:
         return torch.zeros(count, device=points.device, dtype=points.dtype)
     k = min(k, count - 1)
+    if method == "auto":
+        limit = 200_000 if points.device.type == "cuda" else 20_000
+        method = "cdist" if count <= limit else "kdtree"
+    if method == "kdtree":
+        from scipy.spatial import cKDTree
+
+        array = points.detach().cpu().double().numpy()
+        distances, _ = cKDTree(array).query(array, k=k + 1)
+        # Column 0 is the point itself (or an exact duplicate: distance 0 either way).
+        rms = np.sqrt((distances[:, 1:] ** 2).mean(axis=1))
+        return torch.as_tensor(rms, dtype=points.dtype).to(points.device)
     chunk = max(1, chunk_elements // count)
     out = torch.empty(count, device=points.device, dtype=points.dtype)
     for start in range(0, count, chunk):
         block = points[start : start + chunk]
-        distances = torch.cdist(block, points)
+        # Direct differences: the matmul form loses small distances far from the origin.
+        distances = torch.cdist(block, points, compute_mode="donot_use_mm_for_euclid_dist")
         # k + 1 smallest includes the point itself at distance 0.
         nearest = torch.topk(distances, k + 1, dim=1, largest=False).values[:, 1:]
-        out[start : start + chunk] = nearest.mean(dim=1)
+        out[start : start + chunk] = torch.sqrt((nearest * nearest).mean(dim=1))
     return out
 
 
@@ -241,8 +267,8 @@ class GaussianModel:
     ) -> "GaussianModel":
         """Isotropic Gaussians at `points` [N, 3] with RGB `colors` [N, 3] in [0, 1].
 
-        Scale: `scales` [N] (standard deviation, metres) when given, else the mean distance to
-        the 3 nearest neighbours. Rotation identity, opacity `opacity`, higher SH bands zero,
+        Scale: `scales` [N] (standard deviation, metres) when given, else the RMS distance to
+        the 3 nearest neighbours (Inria). Rotation identity, opacity `opacity`, higher SH bands zero,
         features zero.
         """
         _check_degree(sh_degree)
@@ -253,7 +279,7 @@ class GaussianModel:
         count = points.shape[0]
         colors = as_tensor(colors, "colors", (count, 3), device=dev)
         if scales is None:
-            sigma = knn_mean_distance(points)
+            sigma = knn_rms_distance(points)
         else:
             sigma = as_tensor(scales, "scales", (count,), device=dev)
             if count and not bool((sigma > 0).all()):
@@ -515,6 +541,118 @@ class GaussianModel:
             state["shN"], state.get("features"), device=device, rasterizer=self._rasterizer,
         )
 
+    def __repr__(self) -> str:
+        features = f", features={self.feature_dim}" if self.features is not None else ""
+        return f"GaussianModel(count={len(self)}, sh_degree={self.sh_degree}{features}, device={self.device!r})"
+
+    def save(self, path) -> None:
+        """Write `state_dict()` with torch.save (CPU tensors)."""
+        state = {key: v.cpu() if isinstance(v, torch.Tensor) else v for key, v in self.state_dict().items()}
+        torch.save(state, pathlib.Path(path))
+
+    @classmethod
+    def load(cls, path, *, device: str | None = None, rasterizer: Callable | None = None) -> "GaussianModel":
+        """Read a model written by `save`. Raises FileNotFoundError naming a missing file."""
+        path = pathlib.Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"path: no saved GaussianModel at {path}")
+        state = torch.load(path, map_location="cpu", weights_only=True)
+        model = cls.empty(sh_degree=int(state.get("sh_degree", 0)), device=device, rasterizer=rasterizer)
+        model.load_state_dict(state)
+        return model
+
+    def save_ply(self, path) -> None:
+        """Write the Inria 3DGS PLY layout (binary little-endian; x y z, nx ny nz, f_dc_0..2,
+        f_rest_* channel-major, opacity logit, log scale_0..2, rot_0..3 as w x y z), which the
+        common splat viewers read. Features are not stored."""
+        columns = _ply_columns(self.sh_degree)
+        count = len(self)
+        rest = self.shN.detach().cpu().transpose(1, 2).reshape(count, -1)  # Inria: [N, 3, K-1] flattened
+        values = torch.cat(
+            [
+                self.means.detach().cpu(),
+                torch.zeros(count, 3),
+                self.sh0.detach().cpu()[:, 0, :],
+                rest,
+                self.opacity_logits.detach().cpu()[:, None],
+                self.log_scales.detach().cpu(),
+                self.quats.detach().cpu(),
+            ],
+            dim=1,
+        ).numpy().astype("<f4")
+        header = ["ply", "format binary_little_endian 1.0", f"element vertex {count}"]
+        header += [f"property float {name}" for name in columns] + ["end_header"]
+        with open(pathlib.Path(path), "wb") as out:
+            out.write(("\n".join(header) + "\n").encode("ascii"))
+            out.write(np.ascontiguousarray(values).tobytes())
+
+    @classmethod
+    def load_ply(cls, path, *, device: str | None = None, rasterizer: Callable | None = None) -> "GaussianModel":
+        """Read an Inria-layout 3DGS PLY (as written by `save_ply` or Inria / gsplat exports).
+
+        Raises FileNotFoundError for a missing file and ValueError naming what is wrong with
+        the header (not binary little-endian float vertices, missing properties).
+        """
+        path = pathlib.Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"path: no PLY file at {path}")
+        with open(path, "rb") as handle:
+            names, count = [], None
+            first = handle.readline().strip()
+            if first != b"ply":
+                raise ValueError(f"path: {path} is not a PLY file (first line {first[:20]!r})")
+            while True:
+                line = handle.readline()
+                if not line:
+                    raise ValueError(f"path: {path}: PLY header has no end_header")
+                words = line.decode("ascii", errors="replace").split()
+                if not words:
+                    continue
+                if words[0] == "format" and words[1:2] != ["binary_little_endian"]:
+                    raise ValueError(f"path: {path}: expected format binary_little_endian, got {' '.join(words[1:])}")
+                if words[0] == "element":
+                    if words[1] != "vertex":
+                        raise ValueError(f"path: {path}: expected only a vertex element, got {words[1]!r}")
+                    count = int(words[2])
+                if words[0] == "property":
+                    if words[1] != "float":
+                        raise ValueError(f"path: {path}: expected float properties, got {words[1]} {words[-1]}")
+                    names.append(words[2])
+                if words[0] == "end_header":
+                    break
+            data = np.frombuffer(handle.read(), dtype="<f4")
+        if count is None:
+            raise ValueError(f"path: {path}: PLY header has no vertex element")
+        if data.size != count * len(names):
+            raise ValueError(f"path: {path}: expected {count} x {len(names)} floats, got {data.size}")
+        table = data.reshape(count, len(names))
+        rest_names = [name for name in names if name.startswith("f_rest_")]
+        bands = len(rest_names) // 3 + 1
+        degree = math.isqrt(bands) - 1
+        if (degree + 1) ** 2 != bands or len(rest_names) % 3 or degree > 3:
+            raise ValueError(f"path: {path}: {len(rest_names)} f_rest properties do not form an SH degree 0..3")
+        missing = [name for name in _ply_columns(degree) if name not in names and not name.startswith("n")]
+        if missing:
+            raise ValueError(f"path: {path}: missing PLY properties {missing}")
+
+        def column(*wanted: str) -> np.ndarray:
+            return np.stack([table[:, names.index(name)] for name in wanted], axis=1)
+
+        rest_order = [f"f_rest_{i}" for i in range(len(rest_names))]
+        rest = np.zeros((count, 0, 3))
+        if rest_names:
+            rest = column(*rest_order).reshape(count, 3, bands - 1).transpose(0, 2, 1)
+        return cls(
+            column("x", "y", "z"),
+            column("rot_0", "rot_1", "rot_2", "rot_3"),
+            column("scale_0", "scale_1", "scale_2"),
+            column("opacity")[:, 0],
+            column("f_dc_0", "f_dc_1", "f_dc_2")[:, None, :],
+            rest,
+            device=device,
+            rasterizer=rasterizer,
+        )
+
     # ----------------------------------------------------------------------------- editing
 
     def _replace(
@@ -588,6 +726,16 @@ class GaussianModel:
         logits = torch.log(values / (1.0 - values))
         edit = torch.zeros_like if reset_moments else (lambda moment: moment)
         self._replace("opacity_logits", logits, optimizer, edit)
+
+
+def _ply_columns(sh_degree: int) -> list[str]:
+    """Property names of the Inria 3DGS PLY layout for an SH degree."""
+    rest = 3 * ((sh_degree + 1) ** 2 - 1)
+    return (
+        ["x", "y", "z", "nx", "ny", "nz", "f_dc_0", "f_dc_1", "f_dc_2"]
+        + [f"f_rest_{i}" for i in range(rest)]
+        + ["opacity", "scale_0", "scale_1", "scale_2", "rot_0", "rot_1", "rot_2", "rot_3"]
+    )
 
 
 def _rows(value) -> int:

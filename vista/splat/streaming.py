@@ -264,7 +264,8 @@ class StreamingTrainer:
             alpha = output.alpha.detach()
             depth = torch.where(alpha > 0.5, output.depth.detach() / alpha.clamp(min=1e-6), torch.zeros_like(alpha))
             terms = self.field_trainer.step([self.trainer.views[index].frame], [depth])
-            result.update({f"field_{key}": float(value) for key, value in (terms or {}).items()})
+            numbers = {key: value for key, value in (terms or {}).items() if isinstance(value, (int, float, torch.Tensor))}
+            result.update({f"field_{key}": float(value) for key, value in numbers.items()})
         return result
 
     def _ready(self) -> bool:
