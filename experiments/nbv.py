@@ -277,8 +277,37 @@ def make_scorer(name: str, cfg: DictConfig, seed: int, device: str, bounds=None)
 
         if params.pop("scene_bounds", False) and bounds is not None:
             params["bounds"] = bounds
-        return VistaScorer(**params, device=device)
+        greedy = params.pop("greedy", False)
+        scorer = VistaScorer(**params, device=device)
+        return GreedyBatch(scorer) if greedy else scorer
     raise ValueError(f"method: unknown method {name!r}; expected one of {list(METHODS)}")
+
+
+class GreedyBatch:
+    """Batch selection for a scorer of the training cameras' coverage (VISTA): pick the best
+    candidate, treat it as a training camera (its rays carve the map like a training view's,
+    no image needed), rescore, k times. Without it top-k tends to pick near-duplicates."""
+
+    def __init__(self, scorer):
+        self.scorer = scorer
+        self.name = scorer.name
+
+    def __getattr__(self, name):
+        return getattr(self.scorer, name)
+
+    def select(self, state, candidates, k: int) -> list[int]:
+        from vista.score.base import CameraBatch, ScoringState
+
+        if k > len(candidates):
+            raise ValueError(f"k: asked for {k} views from a pool of {len(candidates)}")
+        picked: list[int] = []
+        for _ in range(k):
+            train = CameraBatch(torch.cat([state.train.c2w, candidates.c2w[picked]]), state.train.K, state.train.width, state.train.height)
+            scores = self.scorer.score(ScoringState(state.model, train, state.train_frames, state.extras), candidates).double().cpu()
+            if picked:
+                scores[picked] = -torch.inf
+            picked.append(int(torch.argmax(scores)))
+        return picked
 
 
 def _sync(device: str) -> None:
