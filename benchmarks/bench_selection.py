@@ -9,13 +9,11 @@ and selects greedily; Bayes' Rays accumulates its Hessian over the training view
 the uncertainty of every candidate. The paper claims VISTA costs "about the same or lower" than
 the best competitor; the table reports each method and the ratio to VISTA.
 
-    python -m benchmarks.bench_selection --device cuda:0 --record     # GPU: 100 candidates, 320x240
+    python -m benchmarks.bench_selection --device cuda:0 --record     # GPU: 100 + 100 cameras, 200x200
     python -m benchmarks.bench_selection --small --record             # CPU sizes
 """
 
 from __future__ import annotations
-
-import torch
 
 from benchmarks.common import parser, report, table, time_median
 from vista import device as vista_device
@@ -29,13 +27,15 @@ from vista.sim.render import intrinsics_from_fov
 from vista.sim.scene import make_scene
 from vista.splat.model import GaussianModel
 
-GPU = dict(width=320, height=240, train=20, candidates=100, k=4, points=100_000, stride=2, resolution=128, lod=7)
-CPU = dict(width=48, height=36, train=3, candidates=8, k=2, points=1500, stride=2, resolution=32, lod=4)
+# GPU sizes follow the authors' own check (ANCHORS.md: 100^3 grid, 200x200 pinhole with f = 100,
+# 100 training and 100 candidate cameras) with a 100k-Gaussian splat.
+GPU = dict(width=200, height=200, fov=90.0, train=100, candidates=100, k=4, points=100_000, stride=2, resolution=100, lod=7)
+CPU = dict(width=48, height=36, fov=70.0, train=3, candidates=8, k=2, points=1500, stride=2, resolution=32, lod=4)
 
 
 def setup(size: dict, device: str, seed: int = 0):
     scene = make_scene("default", seed=seed)
-    K = intrinsics_from_fov(70.0, size["width"], size["height"])
+    K = intrinsics_from_fov(size["fov"], size["width"], size["height"])
     c2w = candidate_poses(scene, size["train"] + size["candidates"], seed=seed)
     frames = render_frames(scene, K, c2w[: size["train"]], size["width"], size["height"], device=device)
     model = GaussianModel.from_depth(frames, stride=size["stride"], max_points=size["points"], seed=seed, sh_degree=3, device=device)

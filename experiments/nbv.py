@@ -713,8 +713,12 @@ def run(cfg: DictConfig, out_dir: str | os.PathLike) -> dict:
             return previous
 
     plain = OmegaConf.masked_copy(cfg, [k for k in cfg if k != "hydra"])
+    if previous is not None and previous.get("protocol") != key:
+        log.warning("%s was written with a different configuration: rerunning every trial", path)
     (out / "config.yaml").write_text(OmegaConf.to_yaml(plain, resolve=True))
     views = load_views(cfg, device)
+    if not views.test:
+        raise ValueError("data: no test views (data.test_size / data.max_test must be >= 1)")
     evaluator = Evaluator(cfg, views.test, device)
     initial = initial_indices(cfg, views.pool, seed)
     results = Results(path, {"scene": views.scene, "seed": seed, "device": device, "protocol": key, "methods": names})

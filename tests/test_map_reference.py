@@ -1,4 +1,4 @@
-"""Numpy twins of the voxel-map kernels (float64, written independently of kernels/voxel.py), and
+"""Numpy twins of the voxel-map kernels (float64, written independently of vista_kernels/voxel.py), and
 checks of the twins themselves.
 
 - `reference_walk`: the ordered voxels a ray crosses, by dense sampling along the ray. Where two

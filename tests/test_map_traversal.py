@@ -1,4 +1,4 @@
-"""Amanatides-Woo traversal (kernels/voxel.py) against the dense-sampling numpy twin."""
+"""Amanatides-Woo traversal (vista_kernels/voxel.py) against the dense-sampling numpy twin."""
 
 from __future__ import annotations
 

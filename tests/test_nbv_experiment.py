@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import copy
 import json
-import pathlib
 
 import pytest
 import torch
@@ -170,10 +169,10 @@ def test_grow_from_depth_adds_gaussians_only_where_the_splat_is_transparent():
     frames = render_frames(scene, K, candidate_poses(scene, 2, seed=0), 32, 24, device="cpu")
     trainer = Trainer(None, [frames[0]], {"init_stride": 4, "sh_degree": 0}, device="cpu", seed=0)
     before = len(trainer.model)
-    # The first view is covered by its own initial Gaussians: few pixels get new ones.
     alpha = trainer.model.render(frames[1].w2c, K, 32, 24).alpha
+    step = cfg.splat.train.init_stride
     stride = torch.zeros(24, 32, dtype=torch.bool)
-    stride[::4, ::4] = True
+    stride[::step, ::step] = True
     expected = int((stride & (frames[1].depth > 0) & (alpha < 0.5)).sum())
     added = nbv.grow_from_depth(trainer, frames[1], cfg)
     assert added == expected and len(trainer.model) == before + added
@@ -186,3 +185,24 @@ def test_grow_from_depth_adds_gaussians_only_where_the_splat_is_transparent():
     v = (K[1, 1] * z[:, 1] / z[:, 2] + K[1, 2] - 0.5).round().long()
     torch.testing.assert_close(z[:, 2], frames[1].depth[v, u], rtol=1e-4, atol=1e-4)
     trainer.train(2)  # the optimizer and strategy accept the grown model
+
+
+def test_greedy_batch_over_coverage_is_farthest_point_sampling():
+    # Treating each pick as a training camera and rescoring, over the uniform-coverage score, is
+    # exactly farthest-point sampling: the two implementations must agree.
+    import numpy as np
+
+    from vista.geometry import look_at
+    from vista.score.base import CameraBatch, ScoringState
+    from vista.score.simple import UniformScorer
+
+    rng = np.random.default_rng(5)
+    eyes, targets = rng.uniform(-3, 3, (14, 3)), rng.uniform(-1, 1, (14, 3))
+    c2w = torch.stack([look_at(torch.tensor(e, dtype=torch.float32), torch.tensor(t, dtype=torch.float32)) for e, t in zip(eyes, targets)])
+    K = torch.tensor([[20.0, 0, 8], [0, 20.0, 8], [0, 0, 1]])
+    state = ScoringState(None, CameraBatch(c2w[:2], K, 16, 16))
+    candidates = CameraBatch(c2w[2:], K, 16, 16)
+    scorer = UniformScorer()
+    assert nbv.GreedyBatch(scorer).select(state, candidates, 5) == scorer.select(state, candidates, 5)
+    with pytest.raises(ValueError, match="k: asked for 13"):
+        nbv.GreedyBatch(scorer).select(state, candidates, 13)

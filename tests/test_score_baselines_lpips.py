@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 import torch
 
+from tests.helpers import all_devices
 from vista.metrics.lpips import CHANNELS, LPIPS, LPIPSWeights, load_lpips, lpips
 
 
@@ -52,25 +53,28 @@ def weight_files(tmp_path):
     return tmp_path, state
 
 
-def test_lpips_matches_nn_module_twin(weight_files):
+@all_devices
+def test_lpips_matches_nn_module_twin(weight_files, device):
     folder, state = weight_files
-    model = LPIPS.from_files(folder / "alexnet.pth", folder / "alex_heads.pth", device="cpu")
+    model = LPIPS.from_files(folder / "alexnet.pth", folder / "alex_heads.pth", device=device)
     gen = torch.Generator().manual_seed(0)
     a = torch.rand(2, 40, 48, 3, generator=gen)
     b = (a + 0.2 * torch.randn(2, 40, 48, 3, generator=gen)).clamp(0, 1)
-    value = model(a, b)
+    value = model(a, b).cpu()
     assert value.shape == (2,)
     expected = _twin(state, a.permute(0, 3, 1, 2), b.permute(0, 3, 1, 2))
-    torch.testing.assert_close(value, expected, rtol=1e-4, atol=1e-6)
+    # cuDNN may run the convolutions in TF32 on a GPU: a looser tolerance there.
+    rtol = 1e-4 if device == "cpu" else 5e-3
+    torch.testing.assert_close(value, expected, rtol=rtol, atol=1e-6)
     assert bool((value > 0).all())
     # Channel-first input and a single [H, W, 3] image give the same numbers.
-    torch.testing.assert_close(model(a.permute(0, 3, 1, 2), b.permute(0, 3, 1, 2)), value)
-    single = model(a[0].numpy(), b[0].numpy())
+    torch.testing.assert_close(model(a.permute(0, 3, 1, 2), b.permute(0, 3, 1, 2)).cpu(), value)
+    single = model(a[0].numpy(), b[0].numpy()).cpu()
     assert single.dim() == 0
-    torch.testing.assert_close(single, value[0], rtol=1e-5, atol=1e-7)
+    torch.testing.assert_close(single, value[0], rtol=max(rtol, 1e-5), atol=1e-7)
     # One merged file (with a `net.` prefix) loads the same network.
-    merged = LPIPS.from_files(folder / "merged.pth", device="cpu")
-    torch.testing.assert_close(merged(a, b), value)
+    merged = LPIPS.from_files(folder / "merged.pth", device=device)
+    torch.testing.assert_close(merged(a, b).cpu(), value)
 
 
 def test_lpips_identical_images_is_zero_and_symmetric(weight_files):

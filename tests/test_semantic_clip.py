@@ -6,7 +6,7 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from vista.semantic.encoders import _disable_hub_kernels, image_encoder, set_offline_environment, text_encoder
+from vista.semantic.encoders import image_encoder, set_offline_environment, text_encoder
 
 
 def _byte_alphabet() -> list[str]:
@@ -27,7 +27,6 @@ MERGES = [("s", "o"), ("so", "f"), ("sof", "a</w>"), ("c", "h"), ("ch", "a")]
 @pytest.fixture(scope="module")
 def clip_dir(tmp_path_factory):
     set_offline_environment()
-    _disable_hub_kernels()
     from transformers import CLIPConfig, CLIPModel, CLIPTokenizer
 
     vocab = {"<|startoftext|>": 0, "<|endoftext|>": 1}

@@ -8,7 +8,7 @@ field:                  # vista.semantic.field.FieldConfig
   max_resolution: 1024  # N_max cells per axis (finest level), over the field's bounds
   hidden_dim: 64        # MLP width
   hidden_layers: 2      # ReLU hidden layers
-  backend: warp         # warp (kernels/hashgrid.py) | torch (twin, for checks)
+  backend: warp         # warp (vista_kernels/hashgrid.py) | torch (twin, for checks)
 trainer:                # vista.semantic.field.TrainerConfig
   rays_per_frame: 4096  # pixels lifted with the rendered depth per frame per splat step
   iterations: 1         # field Adam steps per splat step

@@ -1,4 +1,4 @@
-"""Bounded per-voxel view-direction storage: the equi-angular cube-map bins of kernels/voxel.py.
+"""Bounded per-voxel view-direction storage: the equi-angular cube-map bins of vista_kernels/voxel.py.
 
 A voxel keeps one bit per bin, so at most K = 6 n^2 distinct directions (n cells per cube-face
 edge); a training ray that ends in the voxel sets the bit of its own direction's bin (atomic OR,

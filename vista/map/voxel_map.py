@@ -43,8 +43,8 @@ import numpy as np
 import torch
 import warp as wp
 
-from kernels import voxel as kv
-from kernels.camera import Pinhole
+from vista_kernels import voxel as kv
+from vista_kernels.camera import Pinhole
 from vista import device as vista_device
 from vista.checks import as_tensor, check_positive
 from vista.map import directions as dirs

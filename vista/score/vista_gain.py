@@ -23,7 +23,7 @@ import numpy as np
 import torch
 import warp as wp
 
-from kernels import score as ks
+from vista_kernels import score as ks
 from vista.checks import as_tensor, check_positive
 from vista.geometry import pose6_to_c2w
 from vista.map.voxel_map import VoxelMap, _stream

@@ -41,7 +41,6 @@ from vista.checks import check_positive
 from vista.semantic.encoders import (
     ImageEncoder,
     TextEncoder,
-    _disable_hub_kernels,
     check_rgb,
     set_offline_environment,
 )
@@ -87,7 +86,6 @@ class _Loaded:
 def _load(path: str, device: str, backend: str, model_name: str | None) -> _Loaded:
     set_offline_environment()
     if backend == "transformers":
-        _disable_hub_kernels()
         from transformers import CLIPModel
 
         model = CLIPModel.from_pretrained(path, local_files_only=True).to(device).eval()

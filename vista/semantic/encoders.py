@@ -55,34 +55,9 @@ def set_offline_environment() -> None:
         os.environ.setdefault(key, value)
 
 
-def _disable_hub_kernels() -> None:
-    """Tell transformers the hub `kernels` package is unavailable when ours shadows it.
-
-    transformers imports `kernels` (the PyPI hub-kernels package) if it finds a module of that
-    name; inside this repository it finds the project's Warp `kernels` package instead and fails.
-    """
-    import importlib.util
-
-    spec = importlib.util.find_spec("kernels")
-    origin = getattr(spec, "origin", None) or ""
-    repository = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    project_kernels = os.path.join(repository, "kernels")
-    if not origin.startswith(project_kernels):
-        return
-    import transformers.utils as transformers_utils
-    import transformers.utils.import_utils as import_utils
-
-    def unavailable(*args, **kwargs) -> bool:
-        return False
-
-    import_utils.is_kernels_available = unavailable
-    transformers_utils.is_kernels_available = unavailable
-
-
 @functools.cache
 def _import_sentence_transformers():
     set_offline_environment()
-    _disable_hub_kernels()
     from sentence_transformers import SentenceTransformer
 
     return SentenceTransformer

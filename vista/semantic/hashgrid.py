@@ -2,11 +2,11 @@
 
 Three layers, as in gsplat: `HashGridLayout` (the per-level resolutions and table blocks),
 `encode_hashgrid(positions, table, layout)` (a `torch.autograd.Function` over the Warp kernels in
-kernels/hashgrid.py, differentiable in the table and in the positions) and
+vista_kernels/hashgrid.py, differentiable in the table and in the positions) and
 `encode_hashgrid_torch` (the same numbers with torch ops, for the tests and as a fallback
 backend). `HashGridEncoding` is the nn.Module holding the table.
 
-Decisions where Instant-NGP leaves a choice (see kernels/hashgrid.py for the index layout):
+Decisions where Instant-NGP leaves a choice (see vista_kernels/hashgrid.py for the index layout):
 - Level resolutions R_l = floor(N_min * b^l) with b = exp((ln N_max - ln N_min) / (L - 1)).
 - A level is dense when (R_l + 1)^3 <= T and then owns exactly (R_l + 1)^3 rows; hashed levels
   own T rows. The table is one [E, F] float32 parameter (Instant-NGP stores fp16).
@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import torch
 import warp as wp
 
-from kernels import hashgrid as hashgrid_kernels
+from vista_kernels import hashgrid as hashgrid_kernels
 from vista import device as vista_device
 from vista.checks import check_positive, check_shape
 
@@ -261,7 +261,7 @@ class HashGridEncoding(torch.nn.Module):
         layout: the grid's `HashGridLayout`.
         device: where the table lives (default vista.device.default()).
         seed: seeds the table's initialisation.
-        backend: "warp" (kernels/hashgrid.py) or "torch" (the twin; slow, for checks).
+        backend: "warp" (vista_kernels/hashgrid.py) or "torch" (the twin; slow, for checks).
         init_scale: table entries start uniform in [-init_scale, init_scale].
     """
 

@@ -1,7 +1,7 @@
 """The simulator's ray-cast RGB / depth / label renderer and an optional depth-sensor model.
 
 `Renderer(scene, device=)` uploads the scene once (a wp.Mesh BVH plus per-face labels and
-materials) and renders any batch of poses in one kernel launch (kernels/raycast.py,
+materials) and renders any batch of poses in one kernel launch (vista_kernels/raycast.py,
 dim = B * H * W). Outputs are torch tensors on the renderer's device, written in place by the
 kernel through wp.from_torch (no copies, no host synchronisation), on torch's current CUDA
 stream so that torch code reading the outputs is ordered after the kernel.
@@ -26,8 +26,8 @@ import numpy as np
 import torch
 import warp as wp
 
-from kernels.camera import Pinhole
-from kernels.raycast import SceneArrays, Shading, Texture, cast_rays, render_views
+from vista_kernels.camera import Pinhole
+from vista_kernels.raycast import SceneArrays, Shading, Texture, cast_rays, render_views
 from vista import device as vista_device
 from vista.checks import as_tensor, check_positive
 from vista.sim.shapes import TEXTURE_KINDS

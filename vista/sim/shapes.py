@@ -199,11 +199,11 @@ class Footprints:
         """Distance [N] from points xy [N, 2] to the nearest shape overlapping `z_range` (negative inside).
 
         +inf where no shape overlaps the height band. One Warp launch over the points on the CPU
-        (kernels/raycast.py: compute_clearance), float32 arithmetic.
+        (vista_kernels/raycast.py: compute_clearance), float32 arithmetic.
         """
         import warp as wp
 
-        from kernels.raycast import compute_clearance
+        from vista_kernels.raycast import compute_clearance
         from vista import device as vista_device
 
         vista_device.default()  # initialises Warp quietly

@@ -4,17 +4,17 @@
 camera; it is differentiable w.r.t. means, quats, scales, opacities, colours / SH coefficients,
 features and background through three thin torch.autograd.Functions over the kernels:
 
-    _ProjectGaussians  (means, quats, scales)          -> means2d, conics, depths   kernels/splat_project.py
-    _ShadeGaussians    (means, sh)                     -> colours                   kernels/splat_sh.py
+    _ProjectGaussians  (means, quats, scales)          -> means2d, conics, depths   vista_kernels/splat_project.py
+    _ShadeGaussians    (means, sh)                     -> colours                   vista_kernels/splat_sh.py
     _RasterizeTiles    (means2d, conics, colours, opacities, depths, features, background)
-                                                       -> rgb, depth, alpha, features  kernels/splat_raster.py,
-                                                                                       kernels/splat_backward.py
-with the (non-differentiable) tile binning in between (kernels/splat_tiles.py). Each stage has
+                                                       -> rgb, depth, alpha, features  vista_kernels/splat_raster.py,
+                                                                                       vista_kernels/splat_backward.py
+with the (non-differentiable) tile binning in between (vista_kernels/splat_tiles.py). Each stage has
 a dense torch twin in vista/splat/reference.py, and the rules (constants, culling, termination)
 are documented there once.
 
 `fisher_diagonal` is the FisherRF diagonal H_j = sum_p (d sum_c rgb[p, c] / d theta_j)^2 for
-one camera, in one pass (kernels/splat_fisher.py).
+one camera, in one pass (vista_kernels/splat_fisher.py).
 
 Decisions:
 - The device is that of `means` (or `device=`); every tensor input is moved there as
@@ -39,7 +39,7 @@ from dataclasses import dataclass
 import torch
 import warp as wp
 
-from kernels import splat_backward, splat_fisher, splat_project, splat_raster, splat_sh, splat_tiles
+from vista_kernels import splat_backward, splat_fisher, splat_project, splat_raster, splat_sh, splat_tiles
 from vista import device as vista_device
 from vista.splat.reference import TILE_SIZE, RenderOutput, SplatInputs, prepare_inputs
 
@@ -47,7 +47,7 @@ __all__ = ["RenderOutput", "fisher_diagonal", "rasterize"]
 
 _CHUNK = splat_raster.FEATURE_CHUNK
 
-# Backward kernels with a 32-lane block sum before each atomic (kernels/splat_backward.py);
+# Backward kernels with a 32-lane block sum before each atomic (vista_kernels/splat_backward.py);
 # False selects the plain one-atomic-per-pixel kernels (same results up to float rounding).
 REDUCED_BACKWARD = True
 

@@ -1,6 +1,6 @@
 """Real spherical harmonics up to degree 3 (Inria 3DGS convention), in torch.
 
-The Warp kernels (kernels/splat_sh.py) use the same constants and basis order; this module is
+The Warp kernels (vista_kernels/splat_sh.py) use the same constants and basis order; this module is
 the reference they are tested against and the helper the trainer uses to convert colours.
 
 Convention (Inria 3DGS / gsplat): colour = sum_k basis_k(d) * sh[k] + 0.5, clamped at 0 from

@@ -1,7 +1,7 @@
 """wp.Mesh ray casting for the simulator: colour from procedural textures, depth, label id.
 
 Conventions: camera frame OpenCV; c2w camera-to-world; pixel (i, j) is sampled at
-(j + 0.5, i + 0.5) (kernels/camera.py). Images are flattened: element b * H * W + i * W + j is
+(j + 0.5, i + 0.5) (vista_kernels/camera.py). Images are flattened: element b * H * W + i * W + j is
 pixel (i, j) of view b.
 
 Shading: colour = texture(p) * (ambient + (1 - ambient) * max(n . l, 0)) with l the unit
@@ -14,7 +14,7 @@ checker boundary (the floor at z = 0) does not flicker between the two colours.
 
 import warp as wp
 
-from kernels.camera import Pinhole, pixel_ray_world
+from vista_kernels.camera import Pinhole, pixel_ray_world
 
 TEXTURE_CHECKER = wp.constant(0)
 TEXTURE_STRIPES = wp.constant(1)

@@ -1,4 +1,4 @@
-"""Hand-written backward of the tile compositing (kernels/splat_raster.py).
+"""Hand-written backward of the tile compositing (vista_kernels/splat_raster.py).
 
 Each pixel walks its composited list back to front from the final transmittance, recovering
 T_i = T_{i+1} / (1 - alpha_i) (alpha <= 0.99, so the division is safe), and keeps the colour /
@@ -24,7 +24,7 @@ opacity, colour r, g, b, depth) so one add carries all of them. Two variants of 
 
 import warp as wp
 
-from kernels.splat_raster import ALPHA_MAX, FeatureChunk, RasterData, gaussian_alpha, thread_pixel
+from vista_kernels.splat_raster import ALPHA_MAX, FeatureChunk, RasterData, gaussian_alpha, thread_pixel
 
 REDUCE_LANES = 32
 

@@ -8,7 +8,7 @@ the Gaussian index order) and then finds each tile's range [start, end) in the s
 
 import warp as wp
 
-from kernels.splat_project import SplatCamera, tile_rect
+from vista_kernels.splat_project import SplatCamera, tile_rect
 
 
 @wp.kernel

@@ -3,13 +3,13 @@
 Squaring must happen after chaining each pixel's gradient to the parameter (the 3D mean's
 per-pixel gradient is J^T times that pixel's 2D gradient), so the pass is:
 1. compute_fisher_jacobians (per Gaussian): the projection's Jacobians, obtained by applying the
-   hand-written VJP (kernels/splat_project.project_vjp, linear in its cotangents) to unit
+   hand-written VJP (vista_kernels/splat_project.project_vjp, linear in its cotangents) to unit
    cotangents: d(mean2d, conic, colour) / d mean (8 x 3), d conic / d quat (3 x 4), d conic /
    d scale (3 x 3).
 2. accumulate_fisher (per pixel): back to front as in the backward with v_rgb = (1, 1, 1),
    each pixel's screen-space gradient of each Gaussian is multiplied by these Jacobians and
    squared; the squares of a 32-pixel block are summed (wp.tile_sum) and added with one
-   atomic, as in kernels/splat_backward.rasterize_pixels_backward_reduced.
+   atomic, as in vista_kernels/splat_backward.rasterize_pixels_backward_reduced.
 3. expand_fisher_sh (per Gaussian): SH coefficient k of channel c has per-pixel gradient
    basis_k(d) * mask_c * v_colour_c, and basis_k and the clamp mask are per-Gaussian
    constants, so sum_p of its square is basis_k^2 mask_c sum_p v_colour_c^2 (exact).
@@ -17,10 +17,10 @@ per-pixel gradient is J^T times that pixel's 2D gradient), so the pass is:
 
 import warp as wp
 
-from kernels.splat_backward import alpha_vjp
-from kernels.splat_project import SplatCamera, project_vjp
-from kernels.splat_raster import RasterData, gaussian_alpha, thread_pixel
-from kernels.splat_sh import sh_basis_value, sh_clamp_mask, sh_color_vjp_mean, sh_raw_color, sh_view_direction
+from vista_kernels.splat_backward import alpha_vjp
+from vista_kernels.splat_project import SplatCamera, project_vjp
+from vista_kernels.splat_raster import RasterData, gaussian_alpha, thread_pixel
+from vista_kernels.splat_sh import sh_basis_value, sh_clamp_mask, sh_color_vjp_mean, sh_raw_color, sh_view_direction
 
 Mat83 = wp.types.matrix(shape=(8, 3), dtype=wp.float32)
 Mat34 = wp.types.matrix(shape=(3, 4), dtype=wp.float32)
@@ -147,7 +147,7 @@ def accumulate_fisher(
 ):
     """Add each pixel's squared parameter gradients of sum_c rgb[p, c].
 
-    Launch dim: tiles * 256 with block_dim = kernels.splat_backward.REDUCE_LANES (any block size
+    Launch dim: tiles * 256 with block_dim = vista_kernels.splat_backward.REDUCE_LANES (any block size
     that divides 256 is correct: the squares of a block's pixels are summed with wp.tile_sum
     before one atomic add, as in rasterize_pixels_backward_reduced). Inputs: data, t_final /
     last [H, W] from rasterize_pixels, jac from compute_fisher_jacobians. Output: sums [N]

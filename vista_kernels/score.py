@@ -1,7 +1,7 @@
 """Batched trajectory scoring for VISTA-Score (paper eq. 5).
 
 A batch of T trajectories of P waypoints is scored as T * P cameras: `accumulate_camera_gains`
-(kernels/voxel.py) casts every ray of every camera in one launch and leaves per-camera partial
+(vista_kernels/voxel.py) casts every ray of every camera in one launch and leaves per-camera partial
 sums of (gain, relevance); `score_trajectories` turns them into per-camera means and the
 discounted sum G = sum_k gamma^(P-k) (c G_I(x_k) + G_S(x_k)), k = 1..P, in a fixed summation order
 (deterministic on every device).

@@ -24,7 +24,7 @@ bound this implies.
 
 import warp as wp
 
-from kernels.camera import Pinhole, camera_position, pixel_ray_world
+from vista_kernels.camera import Pinhole, camera_position, pixel_ray_world
 
 # Nothing here is differentiated: skip generating adjoints (halves compile time).
 wp.set_module_options({"enable_backward": False})
