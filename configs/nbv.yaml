@@ -25,12 +25,12 @@ data:
   width: 64             # sim: image size of the simulated captures
   height: 48
   fov_deg: 70.0
-  pool_size: 32         # sim: candidate poses in the pool
+  pool_size: 40         # sim: candidate poses in the pool
   test_size: 6          # sim: held-out test poses (disjoint from the pool)
   use_depth: true       # sim: give the trainer the rendered depth (RGB-only datasets have none)
 
 protocol:
-  initial_views: 3
+  initial_views: 6
   initial: random       # random (seeded) | spread (farthest-point over the pool) | first
   iterations: 100       # T: training iterations before the first selection and after each
   rounds: 3             # R: selection rounds

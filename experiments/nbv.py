@@ -702,6 +702,7 @@ def run(cfg: DictConfig, out_dir: str | os.PathLike) -> dict:
     device = vista_device.resolve(cfg.device)
     seed = int(cfg.seed)
     key = protocol_key(cfg)
+    key["device"] = device  # numbers are reproducible per device only
     names = method_names(cfg)
     path = out / "results.json"
     previous = Results.load(path)
