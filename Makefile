@@ -19,7 +19,7 @@ $(VENV)/.installed: pyproject.toml
 install: $(VENV)/.installed
 
 demo: $(VENV)/.installed
-	$(PY) -m experiments.capture
+	$(PY) -m experiments.nbv
 
 test: $(VENV)/.installed
 	$(PY) -m pytest -q tests
