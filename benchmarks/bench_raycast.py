@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import time
 
-from benchmarks.common import parser, report, table, time_median
+from benchmarks.common import memo, parser, report, table, time_median
 from vista import device as vista_device
 from vista.sim import candidate_poses, capture_frames, intrinsics_from_fov, make_scene
 
@@ -21,7 +21,7 @@ def main() -> None:
     args = parser(__doc__.splitlines()[0]).parse_args()
     device = vista_device.resolve(args.device)
     began = time.perf_counter()
-    scene = make_scene("hard", seed=0)
+    scene = memo(args.memo, ("raycast-scene", "hard", 0), lambda: make_scene("hard", seed=0))
     generate_s = time.perf_counter() - began
     renderer = scene.renderer(device)
     sizes = [(1, 160, 120), (4, 160, 120)] if args.small else [(1, 640, 480), (16, 640, 480), (64, 640, 480),
@@ -31,13 +31,16 @@ def main() -> None:
     rows = []
     for batch, width, height in sizes:
         K = intrinsics_from_fov(70.0, width, height)
-        c2w = candidate_poses(scene, batch, seed=0, device=device)
+        c2w = memo(args.memo, ("raycast-poses", batch), lambda: candidate_poses(scene, batch, seed=0)).to(device)
         seconds = time_median(lambda: renderer.render(K, c2w, width, height), device, repeats, warmup)
         rays = batch * width * height
         rows.append([batch, f"{width}x{height}", rays, seconds * 1e3, rays / seconds / 1e6])
     frames = 30
-    capture_s = time_median(lambda: capture_frames(scene, num_frames=frames, width=160, height=120, seed=0,
-                                                   device=device), device, 1 if args.small else 3, 1)
+    if args.memo is not None:  # the capture plans its tour with CPU kernels: not replayable from the memo
+        capture_s = float("nan")
+    else:
+        capture_s = time_median(lambda: capture_frames(scene, num_frames=frames, width=160, height=120, seed=0,
+                                                       device=device), device, 1 if args.small else 3, 1)
     text = table(["views B", "image", "rays", "render ms", "Mrays / s"], rows)
     notes = (f"Scene `hard` seed 0: {scene.faces.shape[0]} triangles, generated in {generate_s:.2f} s (CPU); "
              f"30-frame 160x120 capture (poses + render + copy to PosedFrames) {capture_s:.3f} s. "

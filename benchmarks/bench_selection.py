@@ -15,7 +15,7 @@ the best competitor; the table reports each method and the ratio to VISTA.
 
 from __future__ import annotations
 
-from benchmarks.common import parser, report, table, time_median
+from benchmarks.common import memo, parser, report, table, time_median
 from vista import device as vista_device
 from vista.score.base import CameraBatch, ScoringState
 from vista.score.bayesrays import BayesRaysScorer
@@ -33,10 +33,13 @@ GPU = dict(width=200, height=200, fov=90.0, train=100, candidates=100, k=4, poin
 CPU = dict(width=48, height=36, fov=70.0, train=3, candidates=8, k=2, points=1500, stride=2, resolution=32, lod=4)
 
 
-def setup(size: dict, device: str, seed: int = 0):
-    scene = make_scene("default", seed=seed)
+def setup(size: dict, device: str, seed: int = 0, memo_path: str | None = None):
+    def scene_and_poses():
+        scene = make_scene("default", seed=seed)
+        return scene, candidate_poses(scene, size["train"] + size["candidates"], seed=seed)
+
+    scene, c2w = memo(memo_path, ("selection", seed, tuple(sorted(size.items()))), scene_and_poses)
     K = intrinsics_from_fov(size["fov"], size["width"], size["height"])
-    c2w = candidate_poses(scene, size["train"] + size["candidates"], seed=seed)
     frames = render_frames(scene, K, c2w[: size["train"]], size["width"], size["height"], device=device)
     model = GaussianModel.from_depth(frames, stride=size["stride"], max_points=size["points"], seed=seed, sh_degree=3, device=device)
     train = CameraBatch(c2w[: size["train"]].to(device), K.to(device), size["width"], size["height"])
@@ -48,7 +51,7 @@ def main() -> None:
     args = parser(__doc__.splitlines()[0]).parse_args()
     device = vista_device.resolve(args.device)
     size = CPU if args.small else GPU
-    model, frames, train, candidates = setup(size, device)
+    model, frames, train, candidates = setup(size, device, memo_path=args.memo)
     scorers = {
         "vista": lambda: VistaScorer(resolution=size["resolution"], device=device),
         "fisherrf": FisherRFScorer,

@@ -11,6 +11,7 @@ import argparse
 import datetime
 import os
 import pathlib
+import pickle
 import platform
 import statistics
 import time
@@ -31,7 +32,24 @@ def parser(description: str) -> argparse.ArgumentParser:
     args.add_argument("--warmup", type=int, default=2, help="untimed repetitions first")
     args.add_argument("--record", action="store_true", help="append the table to benchmarks/RESULTS.md")
     args.add_argument("--small", action="store_true", help="CPU-sized problems")
+    args.add_argument("--memo", default=None, help="pickle file memoising CPU-side set-up (scene generation, pose pools)")
     return args
+
+
+def memo(path: str | None, key: tuple, compute: Callable[[], object]):
+    """`compute()`, memoised under `key` in the pickle file `path` (None: no memo).
+
+    Scene generation and pose pools run Warp CPU kernels; a GPU machine whose Warp build has no
+    CPU compiler can replay them from a file made on another machine with the same code.
+    """
+    if path is None:
+        return compute()
+    file = pathlib.Path(path)
+    store = pickle.loads(file.read_bytes()) if file.exists() else {}
+    if key not in store:
+        store[key] = compute()
+        file.write_bytes(pickle.dumps(store))
+    return store[key]
 
 
 def device_name(device: str) -> str:

@@ -25,7 +25,7 @@ def _model(device, count=5, seed=0, sh_degree=1):
     model = GaussianModel.from_points(points, colors, scales=np.full(count, 0.18, np.float32), sh_degree=sh_degree, opacity=0.6, device=device)
     with torch.no_grad():  # non-trivial higher SH bands and anisotropy so every group matters
         model.shN.copy_(torch.as_tensor(rng.normal(0, 0.2, size=model.shN.shape), dtype=torch.float32))
-        model.log_scales.add_(torch.as_tensor(rng.normal(0, 0.2, size=(count, 3)), dtype=torch.float32))
+        model.log_scales.add_(torch.as_tensor(rng.normal(0, 0.2, size=(count, 3)), dtype=torch.float32, device=device))
     return model
 
 
