@@ -86,18 +86,28 @@ def run_timings(args) -> None:
             renderer.REDUCED_BACKWARD = False  # the plain one-atomic-per-pixel kernels, for comparison
             t_fb_atomic = time_median(forward_backward, device, args.repeats, args.warmup)
             renderer.REDUCED_BACKWARD = True
+            tiled = renderer.TILED_FORWARD
+            renderer.TILED_FORWARD = not tiled  # the other forward kernels, for comparison
+            t_fwd_other = time_median(forward, device, args.repeats, args.warmup)
+            t_fb_other = time_median(forward_backward, device, args.repeats, args.warmup)
+            renderer.TILED_FORWARD = tiled
+            if not tiled:  # the columns read (tiled, pixel) whatever the default
+                t_fwd, t_fwd_other, t_fb, t_fb_other = t_fwd_other, t_fwd, t_fb_other, t_fb
             t_fisher = f"{1e3 * time_median(fisher, device, args.repeats, args.warmup):.4g}" if n_features is None else "-"
             hits = int((forward().radii > 0).sum())
             rows.append([
                 n, f"{width}x{height}", "rgb" if n_features is None else f"rgb+{n_features}", hits,
-                1e3 * t_fwd, 1e3 * t_fb, 1e3 * t_fb_atomic, t_fisher,
+                1e3 * t_fwd, 1e3 * t_fwd_other, 1e3 * t_fb, 1e3 * t_fb_other, 1e3 * t_fb_atomic, t_fisher,
             ])
-    headers = ["gaussians", "image", "channels", "visible", "forward ms", "fwd+bwd ms", "fwd+bwd (atomic bwd) ms",
-               "fisher ms"]
+    headers = ["gaussians", "image", "channels", "visible", "forward (tiled fwd) ms", "forward (pixel fwd) ms",
+               "fwd+bwd (tiled fwd) ms", "fwd+bwd (pixel fwd) ms", "fwd+bwd (atomic bwd) ms", "fisher ms"]
     notes = (
         f"Random small Gaussians in view (see bench_splat.py); median of {args.repeats} after {args.warmup} warm-up; "
         "fwd+bwd includes the loss and autograd; 'atomic bwd' uses the one-atomic-per-pixel backward kernels "
-        "instead of the 32-lane block sums."
+        "instead of the 32-lane block sums; 'tiled fwd' uses the 256-thread tile blocks with shared-memory batches "
+        "(renderer.TILED_FORWARD = True), 'pixel fwd' uses the one-thread-per-pixel forward kernels "
+        "(renderer.TILED_FORWARD = False); atomic bwd and fisher use the "
+        f"{'tiled' if renderer.TILED_FORWARD else 'pixel'} forward."
     )
     report("bench_splat: Warp rasterizer", device, table(headers, rows), args.record, notes=notes)
 

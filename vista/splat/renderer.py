@@ -39,7 +39,9 @@ from dataclasses import dataclass
 import torch
 import warp as wp
 
-from vista_kernels import splat_backward, splat_fisher, splat_project, splat_raster, splat_sh, splat_tiles
+from vista_kernels import (
+    splat_backward, splat_fisher, splat_project, splat_raster, splat_raster_tiled, splat_sh, splat_tiles,
+)
 from vista import device as vista_device
 from vista.splat.reference import TILE_SIZE, RenderOutput, SplatInputs, prepare_inputs
 
@@ -50,6 +52,12 @@ _CHUNK = splat_raster.FEATURE_CHUNK
 # Backward kernels with a 32-lane block sum before each atomic (vista_kernels/splat_backward.py);
 # False selects the plain one-atomic-per-pixel kernels (same results up to float rounding).
 REDUCED_BACKWARD = True
+
+# Forward kernels with one 256-thread block per image tile, Gaussians batched through shared
+# memory and a per-block early stop (vista_kernels/splat_raster_tiled.py); False selects the
+# one-thread-per-pixel kernels of splat_raster.py. Same outputs up to float rounding, and the
+# same t_final / last that the backward consumes.
+TILED_FORWARD = True
 
 
 def _stream(device: str):
@@ -242,6 +250,36 @@ def _raster_data(means2d, conics, colors, opacities, depths, background, bins: _
     return data
 
 
+def _launch_forward(data, rgb, depth, t_final, last, n_tiles, device):
+    """rgb / depth / t_final / last of every pixel, with the kernel TILED_FORWARD selects."""
+    outputs = [_arr(rgb, wp.vec3), _arr(depth), _arr(t_final), _arr(last)]
+    if TILED_FORWARD:
+        wp.launch(
+            splat_raster_tiled.rasterize_pixels_tiled, dim=(n_tiles, splat_raster.TILE_PIXELS), inputs=[data],
+            outputs=outputs, device=device, block_dim=splat_raster_tiled.BLOCK_DIM,
+        )
+    else:
+        wp.launch(
+            splat_raster.rasterize_pixels, dim=n_tiles * splat_raster.TILE_PIXELS, inputs=[data], outputs=outputs,
+            device=device,
+        )
+
+
+def _launch_features(data, features, last, feats, n_tiles, device):
+    """The [H, W, F] feature image (F a multiple of 16) over the lists `last` bounds."""
+    chunks = features.shape[1] // _CHUNK
+    args = dict(inputs=[data, _chunks(features), _arr(last)], outputs=[_chunks(feats)], device=device)
+    if TILED_FORWARD:
+        wp.launch(
+            splat_raster_tiled.rasterize_features_tiled, dim=(chunks, n_tiles, splat_raster.TILE_PIXELS),
+            block_dim=splat_raster_tiled.BLOCK_DIM, **args,
+        )
+    else:
+        wp.launch(
+            splat_raster.rasterize_features, dim=(n_tiles * splat_raster.TILE_PIXELS, chunks), **args
+        )
+
+
 def _chunks(tensor: torch.Tensor):
     """Warp view of a [..., F] tensor (F a multiple of 16) as [..., F / 16] FeatureChunk."""
     return _arr(tensor.view(*tensor.shape[:-1], tensor.shape[-1] // _CHUNK, _CHUNK), splat_raster.FeatureChunk)
@@ -256,25 +294,12 @@ class _RasterizeTiles(torch.autograd.Function):
         depth = torch.empty(h, w, device=device)
         t_final = torch.empty(h, w, device=device)
         last = torch.empty(h, w, dtype=torch.int32, device=device)
-        threads = bins.n_tiles * splat_raster.TILE_PIXELS
         feats = None
         with _stream(device):
-            wp.launch(
-                splat_raster.rasterize_pixels,
-                dim=threads,
-                inputs=[data],
-                outputs=[_arr(rgb, wp.vec3), _arr(depth), _arr(t_final), _arr(last)],
-                device=device,
-            )
+            _launch_forward(data, rgb, depth, t_final, last, bins.n_tiles, device)
             if features is not None:
                 feats = torch.empty(h, w, features.shape[1], device=device)
-                wp.launch(
-                    splat_raster.rasterize_features,
-                    dim=(threads, features.shape[1] // _CHUNK),
-                    inputs=[data, _chunks(features), _arr(last)],
-                    outputs=[_chunks(feats)],
-                    device=device,
-                )
+                _launch_features(data, features, last, feats, bins.n_tiles, device)
         ctx.save_for_backward(means2d, conics, colors, opacities, depths, features, background, t_final, last)
         ctx.bins, ctx.cam, ctx.device, ctx.data = bins, cam, device, data  # data's tensors are saved
         return rgb, depth, 1.0 - t_final, feats
@@ -499,13 +524,7 @@ def _fisher(inp: SplatInputs, device: str, wrt: str) -> dict[str, torch.Tensor]:
     jac.scale = _arr(jac_tensors[2], wp.mat33)
     sums = torch.zeros(n, 14, device=device)
     with _stream(device):
-        wp.launch(
-            splat_raster.rasterize_pixels,
-            dim=threads,
-            inputs=[data],
-            outputs=[_arr(rgb, wp.vec3), _arr(depth), _arr(t_final), _arr(last)],
-            device=device,
-        )
+        _launch_forward(data, rgb, depth, t_final, last, bins.n_tiles, device)
         wp.launch(
             splat_fisher.compute_fisher_jacobians,
             dim=n,

@@ -1,0 +1,166 @@
+"""Tiled forward kernels (vista_kernels/splat_raster_tiled.py) against the thread-per-pixel
+kernels (vista_kernels/splat_raster.py) and the dense torch twin (vista.splat.reference).
+
+cpu_lanes=256 sets wp.config.enable_cpu_blocks, so on CPU a block runs as 256 cooperative
+fibers with 256-Gaussian shared batches and the block-wide early stop, as on a GPU; with
+cpu_lanes=1 Warp runs every block as one thread (batches of one Gaussian).
+"""
+
+from __future__ import annotations
+
+import pytest
+import torch
+import warp as wp
+
+from tests.helpers import all_devices
+from tests.test_splat_render import OUTPUTS, assert_outputs_close, random_scene, relative_error, render_both
+from vista import device as vista_device
+from vista.splat import renderer
+from vista.splat.reference import prepare_inputs
+from vista.splat.renderer import fisher_diagonal
+
+LANES = [1, 256]
+
+
+def use_lanes(device, cpu_lanes, monkeypatch):
+    if cpu_lanes > 1:
+        if device != "cpu":
+            pytest.skip("CPU fibers only")
+        monkeypatch.setattr(wp.config, "enable_cpu_blocks", True)
+
+
+def raw_forward(scene, tiled, monkeypatch):
+    """Kernel outputs of one scene: rgb, depth, t_final, last and (if any) the padded features."""
+    tensors, viewmat, K, width, height = scene
+    monkeypatch.setattr(renderer, "TILED_FORWARD", tiled)
+    inp = prepare_inputs(
+        tensors["means"], tensors["quats"], tensors["scales"], tensors["opacities"], tensors["colors"], viewmat, K,
+        width, height, features=tensors["features"], background=tensors["background"],
+    )
+    device = vista_device.resolve(inp.device)
+    cam = renderer._camera(inp)
+    with torch.no_grad():
+        means2d, conics, depths, radii, counts = renderer._ProjectGaussians.apply(
+            inp.means, inp.quats, inp.scales, cam, device
+        )
+        bins = renderer._bin_tiles(means2d, radii, depths, counts, cam, device)
+        colors = inp.colors  # raw RGB scenes only: the colour stage is not under test here
+        data = renderer._raster_data(
+            means2d, conics, colors, inp.opacities, depths, inp.background, bins, width, height, cam.tiles_x
+        )
+        out = {
+            "rgb": torch.empty(height, width, 3, device=device),
+            "depth": torch.empty(height, width, device=device),
+            "t_final": torch.empty(height, width, device=device),
+            "last": torch.empty(height, width, dtype=torch.int32, device=device),
+        }
+        with renderer._stream(device):
+            renderer._launch_forward(data, out["rgb"], out["depth"], out["t_final"], out["last"], bins.n_tiles, device)
+            if inp.features is not None and inp.features.shape[1]:
+                feats = inp.features
+                if feats.shape[1] % renderer._CHUNK:
+                    feats = torch.nn.functional.pad(feats, (0, renderer._CHUNK - feats.shape[1] % renderer._CHUNK))
+                out["features"] = torch.empty(height, width, feats.shape[1], device=device)
+                renderer._launch_features(data, feats, out["last"], out["features"], bins.n_tiles, device)
+    return out, bins
+
+
+def assert_same_kernel_outputs(old, new):
+    assert set(old) == set(new)
+    assert torch.equal(old["last"].cpu(), new["last"].cpu()), "last contributor differs"
+    for name, a in old.items():
+        if name == "last":
+            continue
+        err = float((a - new[name]).abs().max())
+        assert err < 1e-5, f"{name}: max abs difference {err}"
+
+
+@all_devices
+@pytest.mark.parametrize("cpu_lanes", LANES)
+@pytest.mark.parametrize("n_features", [None, 0, 20, 384])
+def test_tiled_kernels_match_pixel_kernels(device, cpu_lanes, n_features, monkeypatch):
+    use_lanes(device, cpu_lanes, monkeypatch)
+    tensors, viewmat, K, width, height = random_scene(n=200, width=64 + 5, height=48 - 3, n_features=n_features,
+                                                      seed=4, device=device)
+    tensors["opacities"] = torch.where(torch.arange(200, device=device) % 2 == 0, 0.97, tensors["opacities"])
+    scene = (tensors, viewmat, K, width, height)
+    old, bins = raw_forward(scene, False, monkeypatch)
+    new, _ = raw_forward(scene, True, monkeypatch)
+    assert float(old["t_final"].min()) < 1e-3  # some pixels saturate: the stop rule is exercised
+    assert_same_kernel_outputs(old, new)
+
+
+@all_devices
+@pytest.mark.parametrize("cpu_lanes", LANES)
+def test_tiled_kernels_long_lists_and_block_stop(device, cpu_lanes, monkeypatch):
+    """Tile lists longer than one 256-Gaussian batch, and tiles whose pixels all saturate early
+    (the block-wide stop), on an image of 3 x 3 partial tiles."""
+    use_lanes(device, cpu_lanes, monkeypatch)
+    tensors, viewmat, K, width, height = random_scene(n=1500, width=37, height=35, n_features=16, seed=6,
+                                                      device=device)
+    tensors["opacities"] = torch.where(torch.arange(1500, device=device) % 3 == 0, 0.98, tensors["opacities"])
+    scene = (tensors, viewmat, K, width, height)
+    old, bins = raw_forward(scene, False, monkeypatch)
+    new, _ = raw_forward(scene, True, monkeypatch)
+    lengths = (bins.ranges[:, 1] - bins.ranges[:, 0]).cpu()
+    assert int(lengths.max()) > 2 * 256
+    stopped_at = (old["last"].cpu() - bins.ranges[:, 0].cpu().max()).max()
+    assert int(stopped_at) < int(lengths.max())  # pixels stop long before the end of their lists
+    assert_same_kernel_outputs(old, new)
+
+
+@all_devices
+@pytest.mark.parametrize("cpu_lanes", LANES)
+@pytest.mark.parametrize("sh_degree", [None, 0, 1, 3])
+@pytest.mark.parametrize("n_features", [0, 20, 384])
+def test_tiled_forward_matches_reference_and_old_path(device, cpu_lanes, sh_degree, n_features, monkeypatch):
+    use_lanes(device, cpu_lanes, monkeypatch)
+    scene = random_scene(n=200, width=64 + 3, height=48 + 7, sh_degree=sh_degree, n_features=n_features, seed=2,
+                         device=device)
+    monkeypatch.setattr(renderer, "TILED_FORWARD", True)
+    _, new, ref = render_both(*scene)
+    assert float(ref.alpha.max()) > 0.9
+    assert_outputs_close(new, ref)
+    monkeypatch.setattr(renderer, "TILED_FORWARD", False)
+    _, old, _ = render_both(*scene)
+    for name in OUTPUTS:
+        a, b = getattr(old, name), getattr(new, name)
+        assert a.shape == b.shape, name
+        err = float((a - b).abs().max()) if a.numel() else 0.0
+        assert err < 1e-5, f"{name}: max abs difference {err}"
+
+
+@all_devices
+@pytest.mark.parametrize("cpu_lanes", LANES)
+@pytest.mark.parametrize("reduced", [False, True])
+def test_backward_after_tiled_forward_matches_reference(device, cpu_lanes, reduced, monkeypatch):
+    use_lanes(device, cpu_lanes, monkeypatch)
+    monkeypatch.setattr(renderer, "TILED_FORWARD", True)
+    monkeypatch.setattr(renderer, "REDUCED_BACKWARD", reduced)
+    scene = random_scene(n=120, width=40, height=30, sh_degree=2, n_features=20, seed=9, device=device)
+    tensors, ours, ref = render_both(*scene, grad=True)
+    gen = torch.Generator().manual_seed(3)
+    cots = [torch.randn(getattr(ref, k).shape, generator=gen).to(device) for k in OUTPUTS]
+    params = list(tensors.values())
+    grads_a = torch.autograd.grad(sum((getattr(ours, k) * c).sum() for k, c in zip(OUTPUTS, cots)), params)
+    grads_b = torch.autograd.grad(sum((getattr(ref, k) * c).sum() for k, c in zip(OUTPUTS, cots)), params)
+    for name, a, b in zip(tensors, grads_a, grads_b):
+        assert relative_error(a, b) < 1e-3, f"{name}: relative error {relative_error(a, b)}"
+
+
+@all_devices
+@pytest.mark.parametrize("cpu_lanes", LANES)
+def test_fisher_same_with_either_forward(device, cpu_lanes, monkeypatch):
+    use_lanes(device, cpu_lanes, monkeypatch)
+    tensors, viewmat, K, width, height = random_scene(n=150, width=45, height=33, sh_degree=1, n_features=None,
+                                                      seed=5, device=device)
+    args = (tensors["means"], tensors["quats"], tensors["scales"], tensors["opacities"], tensors["colors"], viewmat,
+            K, width, height)
+    results = {}
+    for tiled in (False, True):
+        monkeypatch.setattr(renderer, "TILED_FORWARD", tiled)
+        results[tiled] = fisher_diagonal(*args, background=tensors["background"])
+    for name, a in results[False].items():
+        b = results[True][name]
+        assert float(a.abs().max()) > 0, name
+        assert relative_error(b, a) < 1e-5, f"{name}: relative difference {relative_error(b, a)}"
