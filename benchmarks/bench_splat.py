@@ -12,6 +12,8 @@ log-uniform in [3, 15] mm, i.e. a few pixels on screen, random rotations, opacit
 
 from __future__ import annotations
 
+import pathlib
+
 import math
 
 import torch
@@ -114,11 +116,16 @@ def run_timings(args) -> None:
 
 def run_compare(args) -> None:
     """Same random inputs on cpu and cuda:0: max abs difference of outputs and gradients."""
-    if "cuda:0" not in vista_device.available():
-        raise SystemExit("--compare needs a CUDA device")
+    has_cuda = "cuda:0" in vista_device.available()
+    if not has_cuda and args.compare_file is None:
+        raise SystemExit("--compare needs a CUDA device (or --compare-file to save the CPU side)")
     width, height, n, n_features = 160, 120, 5_000, 32
     results = {}
-    for device in ("cpu", "cuda:0"):
+    saved = pathlib.Path(args.compare_file) if args.compare_file else None
+    # A GPU machine whose Warp has no CPU compiler compares against CPU results saved elsewhere.
+    if has_cuda and saved is not None and saved.exists():
+        results["cpu"] = torch.load(saved)
+    for device in [d for d in ("cpu", "cuda:0") if d not in results and (d == "cpu" or has_cuda)]:
         (means, quats, scales, opacities, colors), viewmat, K, features = random_scene(
             n, width, height, n_features, 3, device
         )
@@ -137,6 +144,10 @@ def run_compare(args) -> None:
             **{f"grad {k}": g for k, g in zip(["means", "quats", "scales", "opacities", "sh", "features"], grads)},
             **{f"fisher {k}": v for k, v in fisher.items()},
         }
+    if not has_cuda:
+        torch.save({k: v.detach() for k, v in results["cpu"].items()}, saved)
+        print(f"saved the CPU side to {saved}; rerun with --compare --compare-file {saved} on a CUDA machine")
+        return
     rows = []
     for key, value in results["cpu"].items():
         other = results["cuda:0"][key].cpu()
@@ -150,6 +161,7 @@ def run_compare(args) -> None:
 def main() -> None:
     options = parser("Warp Gaussian splatting rasterizer: forward, backward, Fisher")
     options.add_argument("--compare", action="store_true", help="cpu vs cuda:0 differences on the same inputs")
+    options.add_argument("--compare-file", default=None, help="with --compare: save (no CUDA) or load (CUDA) the CPU side")
     args = options.parse_args()
     if args.compare:
         run_compare(args)
