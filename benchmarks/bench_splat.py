@@ -107,7 +107,8 @@ def run_timings(args) -> None:
         f"Random small Gaussians in view (see bench_splat.py); median of {args.repeats} after {args.warmup} warm-up; "
         "fwd+bwd includes the loss and autograd; 'atomic bwd' uses the one-atomic-per-pixel backward kernels "
         "instead of the 32-lane block sums; 'tiled fwd' uses the 256-thread tile blocks with shared-memory batches "
-        "(renderer.TILED_FORWARD = True), 'pixel fwd' uses the one-thread-per-pixel forward kernels "
+        "(renderer.TILED_FORWARD = True; on CPU only with wp.config.enable_cpu_blocks, else both columns time the "
+        "pixel kernels), 'pixel fwd' uses the one-thread-per-pixel forward kernels "
         "(renderer.TILED_FORWARD = False); atomic bwd and fisher use the "
         f"{'tiled' if renderer.TILED_FORWARD else 'pixel'} forward."
     )

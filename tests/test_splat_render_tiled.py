@@ -23,16 +23,18 @@ LANES = [1, 256]
 
 
 def use_lanes(device, cpu_lanes, monkeypatch):
+    """CPU block width for the test; the tiled kernels run on CPU even with one-lane blocks
+    (where the renderer would pick the pixel kernels), so that path is checked too."""
     if cpu_lanes > 1:
         if device != "cpu":
             pytest.skip("CPU fibers only")
         monkeypatch.setattr(wp.config, "enable_cpu_blocks", True)
+    monkeypatch.setattr(renderer, "_tiled", lambda _device: renderer.TILED_FORWARD)
 
 
-def raw_forward(scene, tiled, monkeypatch):
+def raw_forward(scene, tiled):
     """Kernel outputs of one scene: rgb, depth, t_final, last and (if any) the padded features."""
     tensors, viewmat, K, width, height = scene
-    monkeypatch.setattr(renderer, "TILED_FORWARD", tiled)
     inp = prepare_inputs(
         tensors["means"], tensors["quats"], tensors["scales"], tensors["opacities"], tensors["colors"], viewmat, K,
         width, height, features=tensors["features"], background=tensors["background"],
@@ -55,13 +57,15 @@ def raw_forward(scene, tiled, monkeypatch):
             "last": torch.empty(height, width, dtype=torch.int32, device=device),
         }
         with renderer._stream(device):
-            renderer._launch_forward(data, out["rgb"], out["depth"], out["t_final"], out["last"], bins.n_tiles, device)
+            renderer._launch_forward(
+                data, out["rgb"], out["depth"], out["t_final"], out["last"], bins.n_tiles, device, tiled=tiled
+            )
             if inp.features is not None and inp.features.shape[1]:
                 feats = inp.features
                 if feats.shape[1] % renderer._CHUNK:
                     feats = torch.nn.functional.pad(feats, (0, renderer._CHUNK - feats.shape[1] % renderer._CHUNK))
                 out["features"] = torch.empty(height, width, feats.shape[1], device=device)
-                renderer._launch_features(data, feats, out["last"], out["features"], bins.n_tiles, device)
+                renderer._launch_features(data, feats, out["last"], out["features"], bins.n_tiles, device, tiled=tiled)
     return out, bins
 
 
@@ -77,15 +81,15 @@ def assert_same_kernel_outputs(old, new):
 
 @all_devices
 @pytest.mark.parametrize("cpu_lanes", LANES)
-@pytest.mark.parametrize("n_features", [None, 0, 20, 384])
+@pytest.mark.parametrize("n_features", [None, 0, 20, 40, 384])
 def test_tiled_kernels_match_pixel_kernels(device, cpu_lanes, n_features, monkeypatch):
     use_lanes(device, cpu_lanes, monkeypatch)
     tensors, viewmat, K, width, height = random_scene(n=200, width=64 + 5, height=48 - 3, n_features=n_features,
                                                       seed=4, device=device)
     tensors["opacities"] = torch.where(torch.arange(200, device=device) % 2 == 0, 0.97, tensors["opacities"])
     scene = (tensors, viewmat, K, width, height)
-    old, bins = raw_forward(scene, False, monkeypatch)
-    new, _ = raw_forward(scene, True, monkeypatch)
+    old, _ = raw_forward(scene, False)
+    new, _ = raw_forward(scene, True)
     assert float(old["t_final"].min()) < 1e-3  # some pixels saturate: the stop rule is exercised
     assert_same_kernel_outputs(old, new)
 
@@ -98,14 +102,26 @@ def test_tiled_kernels_long_lists_and_block_stop(device, cpu_lanes, monkeypatch)
     use_lanes(device, cpu_lanes, monkeypatch)
     tensors, viewmat, K, width, height = random_scene(n=1500, width=37, height=35, n_features=16, seed=6,
                                                       device=device)
-    tensors["opacities"] = torch.where(torch.arange(1500, device=device) % 3 == 0, 0.98, tensors["opacities"])
+    # An opaque wall of 7 x 7 wide Gaussians in front of the cloud saturates every pixel early.
+    grid = torch.linspace(-1.5, 1.5, 7, device=device)
+    wall = torch.stack([*torch.meshgrid(grid, grid, indexing="ij"), torch.full((7, 7), 1.5, device=device)], -1)
+    extra = {"means": wall.reshape(-1, 3), "quats": torch.tensor([[1.0, 0, 0, 0]], device=device).expand(49, 4),
+             "scales": torch.full((49, 3), 0.6, device=device), "opacities": torch.full((49,), 0.98, device=device),
+             "colors": torch.rand(49, 3, device=device), "features": torch.randn(49, 16, device=device)}
+    for name, value in extra.items():
+        tensors[name] = torch.cat([tensors[name], value])
     scene = (tensors, viewmat, K, width, height)
-    old, bins = raw_forward(scene, False, monkeypatch)
-    new, _ = raw_forward(scene, True, monkeypatch)
-    lengths = (bins.ranges[:, 1] - bins.ranges[:, 0]).cpu()
-    assert int(lengths.max()) > 2 * 256
-    stopped_at = (old["last"].cpu() - bins.ranges[:, 0].cpu().max()).max()
-    assert int(stopped_at) < int(lengths.max())  # pixels stop long before the end of their lists
+    old, bins = raw_forward(scene, False)
+    new, _ = raw_forward(scene, True)
+    ranges = bins.ranges.cpu().long()
+    assert int((ranges[:, 1] - ranges[:, 0]).max()) > 2 * 256
+    rows, cols = torch.meshgrid(torch.arange(height), torch.arange(width), indexing="ij")
+    pixel_tile = (rows // 16) * ((width + 15) // 16) + cols // 16
+    block_last = torch.zeros(bins.n_tiles, dtype=torch.long).scatter_reduce(
+        0, pixel_tile.reshape(-1), old["last"].cpu().reshape(-1).long(), "amax", include_self=False
+    )
+    # Some tile's pixels all stop more than a batch before its list ends: the block vote skips work.
+    assert bool(((ranges[:, 1] - block_last) > 256).any())
     assert_same_kernel_outputs(old, new)
 
 
@@ -164,3 +180,14 @@ def test_fisher_same_with_either_forward(device, cpu_lanes, monkeypatch):
         b = results[True][name]
         assert float(a.abs().max()) > 0, name
         assert relative_error(b, a) < 1e-5, f"{name}: relative difference {relative_error(b, a)}"
+
+
+def test_default_kernel_choice(monkeypatch):
+    """Tiled on CUDA; on CPU only with cooperative CPU blocks; never with TILED_FORWARD off."""
+    monkeypatch.setattr(renderer, "TILED_FORWARD", True)
+    monkeypatch.setattr(wp.config, "enable_cpu_blocks", False)
+    assert renderer._tiled("cuda:0") and not renderer._tiled("cpu")
+    monkeypatch.setattr(wp.config, "enable_cpu_blocks", True)
+    assert renderer._tiled("cpu")
+    monkeypatch.setattr(renderer, "TILED_FORWARD", False)
+    assert not renderer._tiled("cuda:0") and not renderer._tiled("cpu")

@@ -11,6 +11,10 @@ pass and the backward pass reuse (they walk [start, last) and never re-test term
 Features of any width F are composited by a second kernel over the same lists, in chunks of
 FEATURE_CHUNK channels held in registers (launch dim pixels x chunks); F is padded to a
 multiple of the chunk by the caller.
+
+vista_kernels/splat_raster_tiled.py holds block-per-tile twins of both kernels (shared-memory
+batches, early stop per block) with the same outputs; vista/splat/renderer.TILED_FORWARD
+selects between them.
 """
 
 import warp as wp

@@ -16,7 +16,15 @@ lane l is its pixel l (row l // 16, column l % 16). Every thread reaches every t
 operation; pixels outside the image take part in the loads and votes as already saturated.
 On CPU Warp runs these kernels with block_dim 1 (a block is one pixel, a batch one
 Gaussian) unless wp.config.enable_cpu_blocks is set, in which case 256 cooperative fibers
-run one block as on the GPU; both are correct since the batch size is wp.block_dim().
+run one block as on the GPU; both are correct since the batch size is wp.block_dim()
+(vista/splat/renderer.py picks the thread-per-pixel kernels on CPU with one-lane blocks,
+where batching buys nothing).
+
+Features: one block per (channel group, tile), the group two 16-channel chunks wide when the
+chunk count is even, so each Gaussian's alpha, recomputed per group from the same rules, is
+evaluated once per 32 channels instead of once per 16. The batch's channel slices are
+gathered into shared memory row by row with consecutive threads on consecutive channels
+(coalesced, and no per-thread channel vector to hold in registers).
 """
 
 import warp as wp
@@ -24,9 +32,9 @@ import warp as wp
 from vista_kernels.splat_raster import (
     ALPHA_MAX,
     ALPHA_MIN,
+    FEATURE_CHUNK,
     TILE_PIXELS,
     TRANSMITTANCE_MIN,
-    FeatureChunk,
     RasterData,
     thread_pixel,
 )
@@ -102,14 +110,12 @@ def rasterize_pixels_tiled(
         # that slower threads are still compositing.
         if wp.tile_min(wp.tile(done))[0] > 0:
             break
-        geo = GaussianGeometry()
-        cz = wp.vec4()
-        k = b + block_lane
-        if k < end:
-            g = data.gaussian_ids[k]
-            geo = load_geometry(data, g)
-            cl = data.colors[g]
-            cz = wp.vec4(cl[0], cl[1], cl[2], data.depths[g])
+        # Lanes past the end load the last entry again (never read): no branch and no
+        # vector selects, which keeps the kernel at fewer registers.
+        g = data.gaussian_ids[wp.min(b + block_lane, end - 1)]
+        geo = load_geometry(data, g)
+        cl = data.colors[g]
+        cz = wp.vec4(cl[0], cl[1], cl[2], data.depths[g])
         wp.tile_assign(geo_s, wp.tile(geo, preserve_type=True), offset=(0,))
         wp.tile_assign(color_s, wp.tile(cz, preserve_type=True), offset=(0,))
         if done == 0:
@@ -134,56 +140,79 @@ def rasterize_pixels_tiled(
         last[row, col] = stop
 
 
-@wp.kernel
-def rasterize_features_tiled(
-    data: RasterData,
-    features: wp.array2d(dtype=FeatureChunk),
-    last: wp.array2d(dtype=wp.int32),
-    out: wp.array3d(dtype=FeatureChunk),
-):
-    """Composite one FEATURE_CHUNK of channels per block (tiled twin of rasterize_features).
+def make_features_kernel(width: int):
+    """rasterize_features_tiled for groups of `width` channels (a multiple of FEATURE_CHUNK)."""
+    Group = wp.types.vector(length=width, dtype=wp.float32)
+    feat_len = BATCH * width
 
-    Launch dim: (C, tiles, 256) with block_dim = BLOCK_DIM (or any block_dim <= BATCH), C = F /
-    FEATURE_CHUNK: block (chunk, tile) composites that chunk for the tile's 256 pixels, each
-    batch's geometry and feature chunk gathered once into shared memory. The block walks up
-    to the largest `last` of its pixels (from rasterize_pixels[_tiled]); each pixel stops at
-    its own. Inputs: data, features [N, C] FeatureChunk, last [H, W]. Output: out [H, W, C]
-    FeatureChunk.
-    """
-    chunk, tile, lane = wp.tid()
-    _tile, row, col = thread_pixel(data, tile * TILE_PIXELS + lane)
-    inside = row < data.height and col < data.width
-    px = float(col) + 0.5
-    py = float(row) + 0.5
-    start = data.ranges[tile, 0]
-    stop = start
-    if inside:
-        stop = last[row, col]
-    lanes = wp.block_dim()
-    block_lane = lane % lanes
-    block_stop = wp.tile_max(wp.tile(stop))[0]
-    geo_s = wp.tile_empty(shape=BATCH, dtype=GaussianGeometry, storage="shared")
-    feat_s = wp.tile_empty(shape=BATCH, dtype=FeatureChunk, storage="shared")
-    trans = float(1.0)
-    acc = FeatureChunk()
-    for b in range(start, block_stop, lanes):
-        geo = GaussianGeometry()
-        f = FeatureChunk()
-        k = b + block_lane
-        if k < block_stop:
-            g = data.gaussian_ids[k]
+    @wp.kernel
+    def rasterize_features_tiled(
+        data: RasterData,
+        features: wp.array2d(dtype=float),
+        last: wp.array2d(dtype=wp.int32),
+        out: wp.array3d(dtype=Group),
+    ):
+        """Composite one group of `width` channels per block (tiled twin of rasterize_features).
+
+        Launch dim: (G, tiles, 256) with block_dim = BLOCK_DIM (or any block_dim <= BATCH),
+        G = F / width: block (group, tile) composites that group for the tile's 256 pixels.
+        Per batch the block gathers the geometry and ids (one Gaussian per thread), then the
+        batch's width-channel slices row by row (consecutive threads read consecutive
+        channels of one Gaussian: coalesced, and no per-thread vector in registers), into
+        shared memory. The block walks up to the largest `last` of its pixels (from
+        rasterize_pixels[_tiled]); each pixel stops at its own. Inputs: data, features
+        [N, F] float, last [H, W]. Output: out [H, W, G] Group (the [H, W, F] image).
+        """
+        group, tile, lane = wp.tid()
+        _tile, row, col = thread_pixel(data, tile * TILE_PIXELS + lane)
+        inside = row < data.height and col < data.width
+        px = float(col) + 0.5
+        py = float(row) + 0.5
+        start = data.ranges[tile, 0]
+        stop = start
+        if inside:
+            stop = last[row, col]
+        lanes = wp.block_dim()
+        block_lane = lane % lanes
+        block_stop = wp.tile_max(wp.tile(stop))[0]
+        geo_s = wp.tile_empty(shape=BATCH, dtype=GaussianGeometry, storage="shared")
+        ids_s = wp.tile_empty(shape=BATCH, dtype=int, storage="shared")
+        feat_s = wp.tile_empty(shape=feat_len, dtype=float, storage="shared")  # [batch entry, channel]
+        trans = float(1.0)
+        acc = Group()
+        channel0 = group * width
+        for b in range(start, block_stop, lanes):
+            g = data.gaussian_ids[wp.min(b + block_lane, block_stop - 1)]  # as in rasterize_pixels_tiled
             geo = load_geometry(data, g)
-            f = features[g, chunk]
-        # tile_assign syncs only after its writes: this barrier keeps them from overwriting
-        # the previous batch while slower threads still read it.
-        _barrier = wp.tile_sum(wp.tile(int(0)))[0]
-        wp.tile_assign(geo_s, wp.tile(geo, preserve_type=True), offset=(0,))
-        wp.tile_assign(feat_s, wp.tile(f, preserve_type=True), offset=(0,))
-        count = wp.min(lanes, stop - b)
-        for j in range(count):
-            alpha, used = geometry_alpha(geo_s[j], px, py)
-            if used:
-                acc += (alpha * trans) * feat_s[j]
-                trans = trans * (1.0 - alpha)
-    if inside:
-        out[row, col, chunk] = acc
+            # tile_assign syncs only after its writes: this barrier keeps them from
+            # overwriting the previous batch while slower threads still read it.
+            _barrier = wp.tile_sum(wp.tile(int(0)))[0]
+            wp.tile_assign(geo_s, wp.tile(geo, preserve_type=True), offset=(0,))
+            wp.tile_assign(ids_s, wp.tile(g), offset=(0,))
+            count = wp.min(lanes, block_stop - b)
+            for step in range(0, count * width, lanes):
+                flat = step + block_lane
+                v = float(0.0)
+                if flat < count * width:
+                    v = features[ids_s[flat // width], channel0 + flat % width]
+                wp.tile_assign(feat_s, wp.tile(v), offset=(step,))
+            for j in range(wp.min(lanes, stop - b)):
+                alpha, used = geometry_alpha(geo_s[j], px, py)
+                if used:
+                    w = alpha * trans
+                    for i in range(width):
+                        acc[i] += w * feat_s[j * width + i]
+                    trans = trans * (1.0 - alpha)
+        if inside:
+            out[row, col, group] = acc
+
+    return rasterize_features_tiled, Group
+
+
+# Unroll the per-channel loops of the 32-wide groups (Warp's default limit is 16).
+wp.set_module_options({"max_unroll": 32})
+
+# (chunks per group, kernel, group vector type), widest first: 32 channels (32 KiB of shared
+# features per batch, 40 KiB in all, under the 48 KiB static limit) when the chunk count is
+# even, else 16; the wider group evaluates each alpha once for twice the channels.
+FEATURE_GROUPS = tuple((n, *make_features_kernel(n * FEATURE_CHUNK)) for n in (2, 1))

@@ -7,7 +7,8 @@ features and background through three thin torch.autograd.Functions over the ker
     _ProjectGaussians  (means, quats, scales)          -> means2d, conics, depths   vista_kernels/splat_project.py
     _ShadeGaussians    (means, sh)                     -> colours                   vista_kernels/splat_sh.py
     _RasterizeTiles    (means2d, conics, colours, opacities, depths, features, background)
-                                                       -> rgb, depth, alpha, features  vista_kernels/splat_raster.py,
+                                                       -> rgb, depth, alpha, features  vista_kernels/splat_raster.py
+                                                                                       (or splat_raster_tiled.py),
                                                                                        vista_kernels/splat_backward.py
 with the (non-differentiable) tile binning in between (vista_kernels/splat_tiles.py). Each stage has
 a dense torch twin in vista/splat/reference.py, and the rules (constants, culling, termination)
@@ -56,8 +57,12 @@ REDUCED_BACKWARD = True
 # Forward kernels with one 256-thread block per image tile, Gaussians batched through shared
 # memory and a per-block early stop (vista_kernels/splat_raster_tiled.py); False selects the
 # one-thread-per-pixel kernels of splat_raster.py. Same outputs up to float rounding, and the
-# same t_final / last that the backward consumes.
-TILED_FORWARD = True
+# same t_final / last that the backward consumes. On CPU the tiled kernels run only with
+# wp.config.enable_cpu_blocks (256 fibers, as on a GPU): with Warp's default one-lane CPU
+# blocks they gain nothing and cost about 2x in per-Gaussian tile overhead.
+# Off by default until it has been verified and timed on a GPU: it is tested on the CPU with
+# 256-lane fiber blocks only, while the per-pixel path has passed the CUDA tests on an H200.
+TILED_FORWARD = False
 
 
 def _stream(device: str):
@@ -250,10 +255,14 @@ def _raster_data(means2d, conics, colors, opacities, depths, background, bins: _
     return data
 
 
-def _launch_forward(data, rgb, depth, t_final, last, n_tiles, device):
-    """rgb / depth / t_final / last of every pixel, with the kernel TILED_FORWARD selects."""
+def _tiled(device: str) -> bool:
+    return TILED_FORWARD and (device.startswith("cuda") or wp.config.enable_cpu_blocks)
+
+
+def _launch_forward(data, rgb, depth, t_final, last, n_tiles, device, tiled=None):
+    """rgb / depth / t_final / last of every pixel; tiled=None: the kernel _tiled(device) selects."""
     outputs = [_arr(rgb, wp.vec3), _arr(depth), _arr(t_final), _arr(last)]
-    if TILED_FORWARD:
+    if _tiled(device) if tiled is None else tiled:
         wp.launch(
             splat_raster_tiled.rasterize_pixels_tiled, dim=(n_tiles, splat_raster.TILE_PIXELS), inputs=[data],
             outputs=outputs, device=device, block_dim=splat_raster_tiled.BLOCK_DIM,
@@ -265,18 +274,22 @@ def _launch_forward(data, rgb, depth, t_final, last, n_tiles, device):
         )
 
 
-def _launch_features(data, features, last, feats, n_tiles, device):
+def _launch_features(data, features, last, feats, n_tiles, device, tiled=None):
     """The [H, W, F] feature image (F a multiple of 16) over the lists `last` bounds."""
     chunks = features.shape[1] // _CHUNK
-    args = dict(inputs=[data, _chunks(features), _arr(last)], outputs=[_chunks(feats)], device=device)
-    if TILED_FORWARD:
+    if _tiled(device) if tiled is None else tiled:
+        per_group, kernel, group = next(g for g in splat_raster_tiled.FEATURE_GROUPS if chunks % g[0] == 0)
+        width = per_group * _CHUNK
+        out = _arr(feats.view(*feats.shape[:-1], feats.shape[-1] // width, width), group)
         wp.launch(
-            splat_raster_tiled.rasterize_features_tiled, dim=(chunks, n_tiles, splat_raster.TILE_PIXELS),
-            block_dim=splat_raster_tiled.BLOCK_DIM, **args,
+            kernel, dim=(chunks // per_group, n_tiles, splat_raster.TILE_PIXELS),
+            inputs=[data, _arr(features), _arr(last)], outputs=[out], device=device,
+            block_dim=splat_raster_tiled.BLOCK_DIM,
         )
     else:
         wp.launch(
-            splat_raster.rasterize_features, dim=(n_tiles * splat_raster.TILE_PIXELS, chunks), **args
+            splat_raster.rasterize_features, dim=(n_tiles * splat_raster.TILE_PIXELS, chunks),
+            inputs=[data, _chunks(features), _arr(last)], outputs=[_chunks(feats)], device=device,
         )
 
 
