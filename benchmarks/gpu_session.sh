@@ -1,28 +1,43 @@
 #!/usr/bin/env bash
 # One GPU session: CUDA variants of the kernel tests, then every benchmark on cuda:0.
-# Usage (on a CUDA machine with warp-lang importable): OUT=dir bash benchmarks/gpu_session.sh [tests|bench|nbv]...
+# Usage (on a CUDA machine with warp-lang importable): OUT=dir bash benchmarks/gpu_session.sh [tests|bench|compare]...
 # Each step has a time limit so that one slow step cannot eat the others; logs go to $OUT.
+# A GPU machine whose Warp build has no CPU compiler cannot generate scenes or run the CPU side
+# of --compare: run `OUT=/tmp bash benchmarks/gpu_session.sh prepare` first on a CPU machine with
+# the same code, and carry bench-out/ along (memoised scene set-up, CPU results).
 set -u
 out=${OUT:?set OUT to a folder for logs}
 export PYTHONPATH=$PWD${PYTHONPATH:+:$PYTHONPATH} PYTHONUNBUFFERED=1 VISTA_BENCH_RESULTS=$out/results.md
 export WARP_CACHE_PATH=${WARP_CACHE_PATH:-/tmp/warp-cache} HF_HUB_OFFLINE=1 TRANSFORMERS_OFFLINE=1
 step() { local name=$1 limit=$2; shift 2; echo "== $name"; timeout "$limit" "$@" > "$out/$name.log" 2>&1; echo "rc=$? ($name)"; tail -n 25 "$out/$name.log"; }
-nvidia-smi --query-gpu=name,driver_version --format=csv,noheader
+nvidia-smi --query-gpu=name,driver_version --format=csv,noheader 2>/dev/null
+memo=$([ -f bench-out/memo.pkl ] && echo bench-out/memo.pkl)
+compare=$([ -f bench-out/splat_cpu.pt ] && echo bench-out/splat_cpu.pt)
 for part in "${@:-tests bench}"; do
   case $part in
     tests)
       step tests 200 python -m pytest -q -k cuda -p no:cacheprovider \
         tests/test_map_traversal.py tests/test_map_voxel_map.py tests/test_map_directions.py \
         tests/test_score_vista.py tests/test_splat_render.py tests/test_splat_fisher.py \
-        tests/test_sim_render.py tests/test_semantic_hashgrid.py tests/test_score_baselines_info.py ;;
+        tests/test_sim_render.py tests/test_semantic_hashgrid.py tests/test_score_baselines_info.py \
+        tests/test_splat_render_tiled.py ;;
+    prepare)
+      mkdir -p bench-out
+      step prepare_memo 300 python -c "from benchmarks.common import memo; from benchmarks import bench_selection as bs
+from vista.sim import candidate_poses, make_scene
+size, path = bs.GPU, 'bench-out/memo.pkl'
+memo(path, ('selection', 0, tuple(sorted(size.items()))), lambda: (lambda s: (s, candidate_poses(s, size['train'] + size['candidates'], seed=0)))(make_scene('default', seed=0)))
+scene = memo(path, ('raycast-scene', 'hard', 0), lambda: make_scene('hard', seed=0))
+[memo(path, ('raycast-poses', b), lambda: candidate_poses(scene, b, seed=0)) for b in (1, 16, 64, 256)]"
+      step prepare_compare 300 python -m benchmarks.bench_splat --compare --compare-file bench-out/splat_cpu.pt ;;
     bench)
       step bench_voxel 70 python -m benchmarks.bench_voxel --device cuda:0 --record
       step bench_splat 150 python -m benchmarks.bench_splat --device cuda:0 --record
-      step bench_raycast 40 python -m benchmarks.bench_raycast --device cuda:0 --record
+      step bench_raycast 40 python -m benchmarks.bench_raycast --device cuda:0 --record ${memo:+--memo $memo}
       step bench_train 80 python -m benchmarks.bench_train --device cuda:0 --record
       step bench_semantic 60 python -m benchmarks.bench_semantic --device cuda:0 --record
-      step bench_selection 90 python -m benchmarks.bench_selection --device cuda:0 --record --repeats 5 ;;
+      step bench_selection 90 python -m benchmarks.bench_selection --device cuda:0 --record --repeats 5 ${memo:+--memo $memo} ;;
     compare)
-      step bench_splat_compare 120 python -m benchmarks.bench_splat --compare --record ;;
+      step bench_splat_compare 120 python -m benchmarks.bench_splat --compare --record ${compare:+--compare-file $compare} ;;
   esac
 done
