@@ -1,6 +1,12 @@
 #!/usr/bin/env bash
 # One GPU session: CUDA variants of the kernel tests, then every benchmark on cuda:0.
-# Usage (on a CUDA machine with warp-lang importable): OUT=dir bash benchmarks/gpu_session.sh [tests|bench|compare]...
+# Usage (on a CUDA machine with warp-lang importable):
+#   OUT=dir bash benchmarks/gpu_session.sh [tests|bench|bench-new|compare|nbv-start|nbv-wait|prepare]...
+# bench-new: only the benchmarks without CUDA figures so far (rasterizer with both forward paths,
+# renderer, selection). nbv-start launches experiments/paper_sweep.sh in the background (it
+# outlives this shell; DATA: folder with lego/ and fox/, default /tmp/data; NBV: its output,
+# default /tmp/nbv); nbv-wait waits up to NBV_WAIT seconds (default 500) for it and copies the
+# results without the .rrd files to $OUT/nbv.
 # Each step has a time limit so that one slow step cannot eat the others; logs go to $OUT.
 # A GPU machine whose Warp build has no CPU compiler cannot generate scenes or run the CPU side
 # of --compare: run `OUT=/tmp bash benchmarks/gpu_session.sh prepare` first on a CPU machine with
@@ -37,6 +43,21 @@ scene = memo(path, ('raycast-scene', 'hard', 0), lambda: make_scene('hard', seed
       step bench_train 80 python -m benchmarks.bench_train --device cuda:0 --record
       step bench_semantic 60 python -m benchmarks.bench_semantic --device cuda:0 --record
       step bench_selection 90 python -m benchmarks.bench_selection --device cuda:0 --record --repeats 5 ${memo:+--memo $memo} ;;
+    bench-new)
+      step bench_splat 150 python -m benchmarks.bench_splat --device cuda:0 --record
+      step bench_raycast 40 python -m benchmarks.bench_raycast --device cuda:0 --record ${memo:+--memo $memo}
+      step bench_selection 90 python -m benchmarks.bench_selection --device cuda:0 --record --repeats 5 ${memo:+--memo $memo} ;;
+    nbv-start)
+      mkdir -p "${NBV:-/tmp/nbv}"
+      DATA=${DATA:-/tmp/data} setsid nohup bash experiments/paper_sweep.sh "${NBV:-/tmp/nbv}" log.rerun=false device=cuda:0 ${NBV_OVERRIDES:-} \
+        > "${NBV:-/tmp/nbv}/sweep.log" 2>&1 < /dev/null &
+      echo "== nbv-start: sweep pid $!" ;;
+    nbv-wait)
+      nbv=${NBV:-/tmp/nbv} waited=0
+      while pgrep -f experiments/paper_sweep.sh > /dev/null && [ "$waited" -lt "${NBV_WAIT:-500}" ]; do sleep 5; waited=$((waited + 5)); done
+      echo "== nbv-wait: ${waited} s; running: $(pgrep -fc 'experiments.nbv' || true) jobs"
+      cat "$nbv/logs/jobs.txt" 2>/dev/null; tail -n 3 "$nbv"/logs/*.log 2>/dev/null | tail -n 60
+      mkdir -p "$out/nbv" && tar -C "$nbv" -cf - --exclude='*.rrd' . | tar -C "$out/nbv" -xf - ;;
     compare)
       step bench_splat_compare 120 python -m benchmarks.bench_splat --compare --record ${compare:+--compare-file $compare} ;;
   esac
