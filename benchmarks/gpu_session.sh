@@ -10,7 +10,9 @@
 # Each step has a time limit so that one slow step cannot eat the others; logs go to $OUT.
 # A GPU machine whose Warp build has no CPU compiler cannot generate scenes or run the CPU side
 # of --compare: run `OUT=/tmp bash benchmarks/gpu_session.sh prepare` first on a CPU machine with
-# the same code, and carry bench-out/ along (memoised scene set-up, CPU results).
+# the same code, and carry bench-out/ along (memoised scene set-up, CPU results). Or give that
+# machine the CPU compiler: carry warp-clang.so from a local warp-lang 1.19.0 wheel (19 MB as
+# .xz) and unpack it beside the installed warp/bin/warp.so; then every step runs there as is.
 set -u
 out=${OUT:?set OUT to a folder for logs}
 export PYTHONPATH=$PWD${PYTHONPATH:+:$PYTHONPATH} PYTHONUNBUFFERED=1 VISTA_BENCH_RESULTS=$out/results.md
