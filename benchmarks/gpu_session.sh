@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # One GPU session: CUDA variants of the kernel tests, then every benchmark on cuda:0.
 # Usage (on a CUDA machine with warp-lang importable):
-#   OUT=dir bash benchmarks/gpu_session.sh [tests|bench|bench-new|compare|nbv-start|nbv-wait|prepare]...
+#   OUT=dir bash benchmarks/gpu_session.sh [tests|tests-tiled|bench|bench-new|compare|nbv-start|nbv-wait|prepare]...
 # bench-new: only the benchmarks without CUDA figures so far (rasterizer with both forward paths,
 # renderer, selection). nbv-start launches experiments/paper_sweep.sh in the background (it
 # outlives this shell; DATA: folder with lego/ and fox/, default /tmp/data; NBV: its output,
@@ -29,6 +29,8 @@ for part in "${@:-tests bench}"; do
         tests/test_score_vista.py tests/test_splat_render.py tests/test_splat_fisher.py \
         tests/test_sim_render.py tests/test_semantic_hashgrid.py tests/test_score_baselines_info.py \
         tests/test_splat_render_tiled.py ;;
+    tests-tiled)
+      step tests_tiled 150 python -m pytest -q -k cuda -p no:cacheprovider tests/test_splat_render_tiled.py ;;
     prepare)
       mkdir -p bench-out
       step prepare_memo 300 python -c "from benchmarks.common import memo; from benchmarks import bench_selection as bs
