@@ -60,9 +60,10 @@ REDUCED_BACKWARD = True
 # same t_final / last that the backward consumes. On CPU the tiled kernels run only with
 # wp.config.enable_cpu_blocks (256 fibers, as on a GPU): with Warp's default one-lane CPU
 # blocks they gain nothing and cost about 2x in per-Gaussian tile overhead.
-# Off by default until it has been verified and timed on a GPU: it is tested on the CPU with
-# 256-lane fiber blocks only, while the per-pixel path has passed the CUDA tests on an H200.
-TILED_FORWARD = False
+# On by default: it passed the CUDA tests (H100) and its forward is 1.1-2.7x faster than the
+# per-pixel kernels at 640x480 with 100k-1M Gaussians (more with feature channels), forward +
+# backward equal within 8 % for RGB and up to 1.2x faster with features (benchmarks/RESULTS.md).
+TILED_FORWARD = True
 
 
 def _stream(device: str):
