@@ -55,6 +55,7 @@ scorers:                # parameters of every method (the `method` group picks w
   vista:
     resolution: 32
     scene_bounds: true  # sim: the VoxelMap spans the scene's box (else the splat's bounding box)
+    min_opacity: 0.3    # the map's point cloud: Gaussians at least this opaque (see experiments/nbv.py)
     greedy: false       # true: greedy batches (each pick integrated as a training camera, rescore)
   fisherrf:
     params: [means, sh_dc, sh_rest, log_scales, opacity_logits]

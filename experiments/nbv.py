@@ -46,6 +46,14 @@ Decisions:
   robot's map does; rays that leave the grid gain 0, so a grid fitted to the splat's bounding
   box would score looking at never-seen parts of a room as worthless. Real datasets have no
   known box and use the splat's bounding box (padded), as the authors' object-centric setting.
+- VISTA's point cloud keeps the Gaussians with opacity >= `scorers.vista.min_opacity` (0.3).
+  With every Gaussian, an RGB-only splat's random initialisation (points in a box around the
+  cameras, opacity 0.1, untouched wherever no training view looks) fills the grid with
+  occupied voxels that no training ray reached: on lego after 4 views, 77 of 100 candidates
+  gained exactly 1 and top-k fell back to pool order. The authors' splats start from SfM points
+  and have no such junk. On the simulated default scene (depth initialisation) the threshold
+  changes little (3 seeds: PSNR 23.75 +- 1.14 against 23.48 +- 1.10 with every point); at 0.5
+  the short CPU default can be left with no point at the first selection.
 - Images logged to run.rrd: the selected cameras with their images, test renders at the end of
   every phase, and the gain image (VISTA) / uncertainty image (Bayes' Rays) of a few candidates
   per round, for the methods that define an image.

@@ -13,6 +13,7 @@ from vista.geometry import c2w_to_pose6, look_at
 from vista.map.voxel_map import VoxelMap
 from vista.score.base import CameraBatch, ScoringState
 from vista.score.vista_gain import VistaScorer, trajectory_scores
+from vista.splat.model import GaussianModel
 from vista.splat.snapshot import MapSnapshot
 
 K = np.array([[8.0, 0.0, 8.0], [0.0, 8.0, 6.0], [0.0, 0.0, 1.0]])  # 16 x 12
@@ -108,6 +109,27 @@ def test_vista_scorer_matches_manual_map_and_updates_recursively(device):
     # A scorer with other parameters never reuses another scorer's cached map.
     coarse = VistaScorer(0.2, None, 1, bounds=([-1.6] * 3, [1.6] * 3), min_opacity=0.5, device=device)
     assert coarse.voxel_map(state).dims == (16, 16, 16)
+
+
+def test_vista_scorer_min_opacity_with_a_gaussian_model():
+    """A real GaussianModel (opacities() is a method): low-opacity Gaussians leave the map, and
+    the gains equal a map built from the kept points only."""
+    points = _points(n=600)
+    model = GaussianModel.from_points(points, np.full((600, 3), 0.5, dtype=np.float32), sh_degree=0, device="cpu")
+    opacity = torch.linspace(0.02, 0.98, 600)
+    with torch.no_grad():
+        model.opacity_logits.copy_(torch.logit(opacity))
+    train = _ring(6, 8)
+    state = ScoringState(model=model, train=CameraBatch(train, torch.as_tensor(K, dtype=torch.float32), 16, 12))
+    cands = CameraBatch(_ring(5, 9, radius=2.5), torch.as_tensor(K, dtype=torch.float32), 16, 12)
+    box = ([-1.6] * 3, [1.6] * 3)
+    gains = VistaScorer(0.1, None, 1, bounds=box, min_opacity=0.5, device="cpu").score(state, cands)
+    kept = VoxelMap(*box, 0.1, device="cpu")
+    kept.integrate_points(points[opacity.numpy() >= 0.5])
+    kept.integrate_cameras(K, train, 16, 12)
+    assert torch.equal(gains, kept.image_gains(K, cands.c2w, 16, 12)[0])
+    every = VistaScorer(0.1, None, 1, bounds=box, device="cpu").score(ScoringState(model=model, train=state.train), cands)
+    assert not torch.equal(gains, every)
 
 
 @all_devices

@@ -149,7 +149,9 @@ class VistaScorer(Scorer):
         if means is None:
             raise ValueError("state: expected state.model.means or a MapSnapshot in state.extras['snapshot']")
         means = means.detach()
-        opacities = getattr(state.model, "opacities", None)  # GaussianModel: [N] in (0, 1)
+        opacities = getattr(state.model, "opacities", None)  # GaussianModel.opacities(): [N] in (0, 1)
+        if callable(opacities):
+            opacities = opacities()
         if self.min_opacity > 0 and opacities is not None:
             means = means[opacities.detach().to(means.device) >= self.min_opacity]
         train = state.train
@@ -162,7 +164,8 @@ class VistaScorer(Scorer):
         source_device = str(means.device) if isinstance(means, torch.Tensor) else "cpu"
         means = as_tensor(means, "means", (None, 3), device=source_device)
         if means.shape[0] == 0:
-            raise ValueError("state: the model has no points (empty point cloud)")
+            kept = f" with opacity >= min_opacity={self.min_opacity}" if self.min_opacity > 0 else ""
+            raise ValueError(f"state: the model has no points{kept} (empty point cloud)")
         m64 = means.double()
         fingerprint = (int(means.shape[0]), float(m64.sum()), float((m64 * m64).sum()))
         K = as_tensor(K, "K", (3, 3))
