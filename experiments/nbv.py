@@ -52,8 +52,8 @@ Decisions:
   occupied voxels that no training ray reached: on lego after 4 views, 77 of 100 candidates
   gained exactly 1 and top-k fell back to pool order. The authors' splats start from SfM points
   and have no such junk. On the simulated default scene (depth initialisation) the threshold
-  changes little (3 seeds: PSNR 23.75 +- 1.14 against 23.48 +- 1.10 with every point); at 0.5
-  the short CPU default can be left with no point at the first selection.
+  changes little (3 seeds: PSNR 23.75 +- 1.14 against 23.48 +- 1.10 with every point). While
+  no Gaussian passes (very short runs), the map holds only free and unobserved space.
 - Images logged to run.rrd: the selected cameras with their images, test renders at the end of
   every phase, and the gain image (VISTA) / uncertainty image (Bayes' Rays) of a few candidates
   per round, for the methods that define an image.

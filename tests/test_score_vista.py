@@ -130,6 +130,14 @@ def test_vista_scorer_min_opacity_with_a_gaussian_model():
     assert torch.equal(gains, kept.image_gains(K, cands.c2w, 16, 12)[0])
     every = VistaScorer(0.1, None, 1, bounds=box, device="cpu").score(ScoringState(model=model, train=state.train), cands)
     assert not torch.equal(gains, every)
+    # Nothing opaque enough: a map of free and unobserved space only, in the box of every point.
+    none = VistaScorer(None, None, 1, resolution=16, padding=0.0, min_opacity=0.99, device="cpu")
+    got = none.score(ScoringState(model=model, train=state.train), cands)
+    lo, hi = points.min(0), points.max(0)
+    empty = VoxelMap(lo, hi, float((hi - lo).max()) / 16, device="cpu")
+    empty.integrate_cameras(K, train, 16, 12)
+    assert torch.equal(got, empty.image_gains(K, cands.c2w, 16, 12)[0])
+    assert none.voxel_map(ScoringState(model=model, train=state.train)).point_counts.numel() == 0
 
 
 @all_devices

@@ -17,6 +17,7 @@ Decisions where the spec is silent:
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,6 +31,7 @@ from vista.map.voxel_map import VoxelMap, _stream
 from vista.score.base import CameraBatch, Scorer, ScoringState
 
 _CACHE_KEY = "vista_map"
+log = logging.getLogger(__name__)
 
 
 def _poses_to_c2w(poses, device: str) -> torch.Tensor:
@@ -143,31 +145,35 @@ class VistaScorer(Scorer):
         if snapshot is not None:
             keep = torch.as_tensor(snapshot.opacities) >= self.min_opacity
             features = None if snapshot.features is None else snapshot.features[keep]
-            return (snapshot.means[keep], snapshot.colors[keep], features, snapshot.K, snapshot.c2w,
+            return (snapshot.means[keep], snapshot.means, snapshot.colors[keep], features, snapshot.K, snapshot.c2w,
                     (int(snapshot.width), int(snapshot.height)))
         means = getattr(state.model, "means", None)
         if means is None:
             raise ValueError("state: expected state.model.means or a MapSnapshot in state.extras['snapshot']")
-        means = means.detach()
+        every = means = means.detach()
         opacities = getattr(state.model, "opacities", None)  # GaussianModel.opacities(): [N] in (0, 1)
         if callable(opacities):
             opacities = opacities()
         if self.min_opacity > 0 and opacities is not None:
             means = means[opacities.detach().to(means.device) >= self.min_opacity]
         train = state.train
-        return means, None, None, train.K, train.c2w, (int(train.width), int(train.height))
+        return means, every, None, None, train.K, train.c2w, (int(train.width), int(train.height))
 
     def voxel_map(self, state: ScoringState) -> VoxelMap:
         """The VoxelMap of `state` (built, updated with new training cameras, or rebuilt; cached)."""
-        means, colors, features, K, c2w, size = self._sources(state)
+        means, every, colors, features, K, c2w, size = self._sources(state)
         device = self.device
         source_device = str(means.device) if isinstance(means, torch.Tensor) else "cpu"
         means = as_tensor(means, "means", (None, 3), device=source_device)
-        if means.shape[0] == 0:
-            kept = f" with opacity >= min_opacity={self.min_opacity}" if self.min_opacity > 0 else ""
-            raise ValueError(f"state: the model has no points{kept} (empty point cloud)")
-        m64 = means.double()
-        fingerprint = (int(means.shape[0]), float(m64.sum()), float((m64 * m64).sum()))
+        every = as_tensor(every, "means", (None, 3), device=source_device)
+        if every.shape[0] == 0:
+            raise ValueError("state: the model has no points (empty point cloud)")
+        # No Gaussian opaque enough yet: a map of free and unobserved space only, in the box of
+        # every Gaussian (a legal map; the short runs of the tests and the CPU demo meet it).
+        boxed = means if means.shape[0] else every
+        m64, b64 = means.double(), boxed.double()
+        fingerprint = (int(means.shape[0]), float(m64.sum()), float((m64 * m64).sum()),
+                       int(boxed.shape[0]), float(b64.sum()), float((b64 * b64).sum()))
         K = as_tensor(K, "K", (3, 3))
         c2w = as_tensor(c2w, "c2w", (None, 4, 4))
         cached: _Cached | None = state.extras.get(_CACHE_KEY)
@@ -183,13 +189,17 @@ class VistaScorer(Scorer):
         if self.bounds is not None:
             lower, upper = (np.asarray(b, dtype=np.float64) for b in self.bounds)
         else:
-            lo, hi = m64.min(0).values.cpu().numpy(), m64.max(0).values.cpu().numpy()
+            lo, hi = b64.min(0).values.cpu().numpy(), b64.max(0).values.cpu().numpy()
             margin = self.padding * np.maximum(hi - lo, 1e-3).max()
             lower, upper = lo - margin, hi + margin
         step = self.voxel_size or float(np.max(upper - lower)) / self.resolution
         vmap = VoxelMap(lower, upper, step, device=device, max_directions=self.max_directions)
-        vmap.integrate_points(means, colors, features)
-        if self.query is not None:
+        if means.shape[0]:
+            vmap.integrate_points(means, colors, features)
+        else:
+            log.warning("VistaScorer: none of the %d Gaussians has opacity >= min_opacity=%g; the map has no "
+                        "occupied voxels", every.shape[0], self.min_opacity)
+        if self.query is not None and means.shape[0]:
             vmap.set_query(self.query)
         vmap.integrate_cameras(K, c2w, *size, pixel_stride=self.train_pixel_stride)
         state.extras[_CACHE_KEY] = _Cached(vmap, fingerprint, c2w.clone(), K.clone(), size, config)

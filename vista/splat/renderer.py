@@ -76,13 +76,21 @@ def _stream(device: str):
 _SCALARS = {torch.float32: wp.float32, torch.int32: wp.int32, torch.int64: wp.int64}
 
 
+# Warp views by (data pointer, shape, dtype, device). A view is nothing but those four values, so
+# a cached one is interchangeable with a new one; building a wp.array costs ~25 us of Python, and
+# a training step makes ~50 of them, mostly for parameters (stable pointers) and for buffers that
+# torch's caching allocator hands out at the same addresses step after step.
+_VIEWS: dict = {}
+_VIEWS_MAX = 4096
+
+
 def _arr(tensor: torch.Tensor, dtype=None):
     """Zero-copy Warp view of a contiguous tensor (no Warp-side gradient buffer).
 
-    Built from the data pointer (about 2x cheaper than wp.from_torch, which matters at ~50
-    views per training step). The view does not own the memory: callers keep the tensor
-    referenced until the launch is enqueued, and since the kernels run on torch's current
-    stream, memory that torch frees afterwards is reused only by work ordered after them.
+    Built from the data pointer (about 2x cheaper than wp.from_torch) and cached (above). The
+    view does not own the memory: callers keep the tensor referenced until the launch is
+    enqueued, and since the kernels run on torch's current stream, memory that torch frees
+    afterwards is reused only by work ordered after them.
     """
     if not tensor.is_contiguous():
         raise ValueError("internal: Warp views need contiguous tensors")
@@ -90,7 +98,13 @@ def _arr(tensor: torch.Tensor, dtype=None):
         dtype = _SCALARS[tensor.dtype]
     inner = getattr(dtype, "_shape_", ())
     shape = tuple(tensor.shape[: tensor.ndim - len(inner)])
-    return wp.array(ptr=tensor.data_ptr(), dtype=dtype, shape=shape, device=_wp_device(tensor.device))
+    key = (tensor.data_ptr(), shape, dtype, tensor.device)
+    view = _VIEWS.get(key)
+    if view is None:
+        if len(_VIEWS) >= _VIEWS_MAX:
+            _VIEWS.clear()
+        view = _VIEWS[key] = wp.array(ptr=key[0], dtype=dtype, shape=shape, device=_wp_device(tensor.device))
+    return view
 
 
 @functools.cache
