@@ -36,15 +36,17 @@ def main() -> None:
         rays = batch * width * height
         rows.append([batch, f"{width}x{height}", rays, seconds * 1e3, rays / seconds / 1e6])
     frames = 30
-    if args.memo is not None:  # the capture plans its tour with CPU kernels: not replayable from the memo
-        capture_s = float("nan")
-    else:
+    capture_s = None
+    if args.memo is None:  # the capture plans its tour with CPU kernels: not replayable from the memo
         capture_s = time_median(lambda: capture_frames(scene, num_frames=frames, width=160, height=120, seed=0,
                                                        device=device), device, 1 if args.small else 3, 1)
     text = table(["views B", "image", "rays", "render ms", "Mrays / s"], rows)
-    notes = (f"Scene `hard` seed 0: {scene.faces.shape[0]} triangles, generated in {generate_s:.2f} s (CPU); "
-             f"30-frame 160x120 capture (poses + render + copy to PosedFrames) {capture_s:.3f} s. "
-             f"Median of {repeats} after {warmup} warm-up.")
+    if args.memo is not None:
+        setup = "scene and poses replayed from the --memo file (generation and the 30-frame capture not timed here)"
+    else:
+        setup = (f"generated in {generate_s:.2f} s (CPU); 30-frame 160x120 capture (poses + render + copy to "
+                 f"PosedFrames) {capture_s:.3f} s")
+    notes = f"Scene `hard` seed 0: {scene.faces.shape[0]} triangles, {setup}. Median of {repeats} after {warmup} warm-up."
     report("bench_raycast: simulator ray-cast renderer", device, text, args.record, notes=notes)
 
 
