@@ -103,7 +103,8 @@ class VistaScorer(Scorer):
             and `query`); default False scores G_I alone, as in the paper's NBV study.
         query: optional [l] query embedding for the built-in cosine relevance.
         min_opacity: drop splat points below this opacity (MapSnapshot.opacities or the model's
-            `opacities`); 0 keeps every point.
+            `opacities()`); 0 keeps every point. When none passes, the map has no occupied voxel
+            (free and unobserved space only, in the box of every point) and a warning says so.
         bounds: optional ([3], [3]) grid box instead of the points' bounding box.
     """
 
