@@ -185,6 +185,22 @@ def test_training_is_deterministic_per_seed():
     assert sorted(order_a[:4]) == [0, 1, 2, 3] and sorted(order_a[4:8]) == [0, 1, 2, 3]
 
 
+def test_train_equals_steps_one_at_a_time():
+    """train(n) batches the host copies of the loss terms; results equal n separate step() calls."""
+    truth = _ground_truth(60)
+    frames = _frames_of(truth, count=3)
+    for frame in frames[1:]:  # a frame without depth: its results lack the depth term
+        frame.depth = None
+    config = TrainConfig(init="random", init_random_count=50, sh_degree=1, scene_box=((-1, -1, -1), (1, 1, 1)),
+                         depth_weight=0.1, strategy=StrategyConfig(refine_start=3, refine_every=3, grad_threshold=1e-6))
+    batched = Trainer(None, frames, config, device="cpu", seed=4).train(7)
+    single_trainer = Trainer(None, frames, config, device="cpu", seed=4)
+    single = [single_trainer.step() for _ in range(7)]
+    assert batched == single
+    assert {"depth_l1" in r for r in batched} == {True, False}
+    assert all(isinstance(r["loss"], float) for r in batched)
+
+
 def test_random_background_and_sh_schedule():
     frames = _frames_of(_ground_truth(40), count=3)
     config = TrainConfig(

@@ -324,6 +324,10 @@ class Trainer:
         Returns the loss terms (floats), the frame index, the model size and what the strategy
         did (cloned / split / pruned counts).
         """
+        return self._to_host([self._step(view_index)])[0]
+
+    def _step(self, view_index: int | None) -> tuple[dict, dict]:
+        """One step; the loss terms stay on the device (see _to_host)."""
         index = self.next_view_index() if view_index is None else int(view_index)
         if not 0 <= index < len(self.views):
             raise ValueError(f"view_index: expected 0..{len(self.views) - 1}, got {view_index}")
@@ -331,12 +335,23 @@ class Trainer:
         self._update_learning_rate()
         stats, terms, output = self._optimise(view)
         self.step_count += 1
-        # One host sync for all loss terms.
-        values = torch.stack([value.float() for value in terms.values()]).tolist()
-        result = dict(zip(terms, values))
-        result.update(view=index, num_gaussians=len(self.model), cloned=stats.cloned, split=stats.split, pruned=stats.pruned)
         self.last_output = output
-        return result
+        return terms, dict(view=index, num_gaussians=len(self.model), cloned=stats.cloned, split=stats.split,
+                           pruned=stats.pruned)
+
+    @staticmethod
+    def _to_host(pending: list[tuple[dict, dict]]) -> list[dict[str, float]]:
+        """The results of several steps with one device-to-host copy for all their loss terms."""
+        if not pending:
+            return []
+        values = torch.stack([value.float() for terms, _ in pending for value in terms.values()]).tolist()
+        results, at = [], 0
+        for terms, meta in pending:
+            result = dict(zip(terms, values[at:at + len(terms)]))
+            at += len(terms)
+            result.update(meta)
+            results.append(result)
+        return results
 
     def _optimise(self, view: TrainView) -> tuple[RefineStats, dict, object]:
         if len(self.model) == 0:
@@ -359,7 +374,8 @@ class Trainer:
         """Run `iterations` steps; returns each step's result."""
         if iterations < 0:
             raise ValueError(f"iterations: expected >= 0, got {iterations}")
-        return [self.step() for _ in range(iterations)]
+        # One host sync for the whole run instead of one per step (GPU launches queue ahead).
+        return self._to_host([self._step(None) for _ in range(iterations)])
 
     # ----------------------------------------------------------------------------- evaluation
 
