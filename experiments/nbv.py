@@ -47,10 +47,10 @@ Decisions:
   box would score looking at never-seen parts of a room as worthless. Real datasets have no
   known box and use the splat's bounding box (padded), as the authors' object-centric setting.
 - VISTA's point cloud keeps the Gaussians with opacity >= `scorers.vista.min_opacity` (0.3).
-  With every Gaussian, an RGB-only splat's random initialisation (points in a box around the
-  cameras, opacity 0.1, untouched wherever no training view looks) fills the grid with
-  occupied voxels that no training ray reached: on lego after 4 views, 77 of 100 candidates
-  gained exactly 1 and top-k fell back to pool order. The authors' splats start from SfM points
+  With every Gaussian, an RGB-only splat's random initialisation (points in a box, opacity 0.1,
+  untouched wherever no training view looks) fills the grid with occupied voxels that no
+  training ray reached: on lego after 4 views, 77 of 100 candidates gained exactly 1 and top-k
+  fell back to pool order. The authors' splats start from SfM points
   and have no such junk. On the simulated default scene (depth initialisation) the threshold
   changes little (3 seeds: PSNR 23.75 +- 1.14 against 23.48 +- 1.10 with every point). While
   no Gaussian passes (very short runs), the map holds only free and unobserved space.

@@ -15,7 +15,7 @@ from vista.geometry import look_at
 from vista.metrics.image import psnr, ssim
 from vista.splat.model import GaussianModel
 from vista.splat.strategy import StrategyConfig
-from vista.splat.trainer import TrainConfig, Trainer, scene_extent_of
+from vista.splat.trainer import TrainConfig, Trainer, look_at_box, scene_extent_of
 
 
 @pytest.fixture(autouse=True)
@@ -199,6 +199,28 @@ def test_train_equals_steps_one_at_a_time():
     assert batched == single
     assert {"depth_l1" in r for r in batched} == {True, False}
     assert all(isinstance(r["loss"], float) for r in batched)
+
+
+def test_look_at_box_closed_form_and_forward_facing_fallback():
+    target = torch.tensor([0.3, -0.2, 0.5])
+    K = torch.tensor([[40.0, 0.0, 30.0], [0.0, 40.0, 20.0], [0.0, 0.0, 1.0]])  # 60 x 40
+    rng = np.random.default_rng(3)
+    frames = []
+    for distance in (2.0, 3.0, 4.0):  # median 3 m
+        direction = rng.normal(size=3)
+        eye = target + distance * torch.as_tensor(direction / np.linalg.norm(direction), dtype=torch.float32)
+        frames.append(PosedFrame(rgb=torch.zeros(40, 60, 3), K=K, c2w=look_at(eye, target)))
+    lower, upper = look_at_box(frames)
+    half = 3.0 * 20.0 / 40.0  # median distance x tan(half the smaller field of view) = 3 x 20 / 40
+    np.testing.assert_allclose(np.add(lower, upper) / 2, target.numpy(), atol=1e-5)
+    np.testing.assert_allclose(np.subtract(upper, lower) / 2, [half] * 3, rtol=1e-5)
+    # Forward-facing: parallel axes have no common point; the cube of the cameras' own extent.
+    parallel = [PosedFrame(rgb=torch.zeros(40, 60, 3), K=K, c2w=look_at([x, 0.0, 0.0], [x, 5.0, 0.0]))
+                for x in (-1.0, 0.0, 1.0, 2.0)]
+    lower, upper = look_at_box(parallel)
+    extent = scene_extent_of(torch.stack([f.c2w for f in parallel]))
+    np.testing.assert_allclose(lower, [0.5 - extent, -extent, -extent], atol=1e-6)
+    np.testing.assert_allclose(upper, [0.5 + extent, extent, extent], atol=1e-6)
 
 
 def test_random_background_and_sh_schedule():

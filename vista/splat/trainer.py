@@ -22,8 +22,9 @@ Decisions where the spec is silent:
   0 renders the full degree from the first step (fine-tuning a loaded model).
 - Initialisation (`init`): "depth" back-projects every `init_stride`-th pixel of the RGB-D
   frames (at most `init_max_points`); "random" draws `init_random_count` points in `scene_box`
-  (default: the cube of half-size extent around the camera centroid); "auto" picks "depth" when
-  every frame has depth.
+  (default: `look_at_box`, the region the cameras look at; Inria uses a known [-1.3, 1.3]^3 for
+  the NeRF-synthetic scenes, which this rule reproduces to 10 % on lego); "auto" picks "depth"
+  when every frame has depth.
 """
 
 from __future__ import annotations
@@ -128,6 +129,33 @@ def scene_extent_of(c2w: torch.Tensor, fallback: float = 1.0) -> float:
     return radius if radius > 1e-6 else float(fallback)
 
 
+def look_at_box(frames: Sequence[PosedFrame]) -> tuple[list[float], list[float]]:
+    """The cube the cameras look at: for a random initialisation without SfM points.
+
+    Centre: the point closest (least squares) to every camera's optical axis. Half-size: the
+    median camera distance to it times the tangent of the half field of view (the smaller of the
+    horizontal and vertical), i.e. what fills a median camera's image; for lego (cameras at
+    4.03 m, 40 degree field of view) 1.45 m against Inria's known 1.3 m. When the axes are close
+    to parallel (forward-facing captures) the centre is ill-defined and the cube is the camera
+    centroid +- `scene_extent_of` (the extent of the cameras themselves).
+    """
+    c2w = torch.stack([frame.c2w for frame in frames]).double()
+    origins, axes = c2w[:, :3, 3], c2w[:, :3, 2]  # OpenCV: the camera looks along +z
+    projector = torch.eye(3, dtype=torch.float64) - axes[:, :, None] * axes[:, None, :]
+    normal = projector.sum(dim=0)
+    # The smallest eigenvalue is ~ sum of sin^2 of the axes' angles to their common direction.
+    if float(torch.linalg.eigvalsh(normal)[0]) < 0.05 * len(frames):
+        centre = origins.mean(dim=0)
+        half = scene_extent_of(c2w)
+    else:
+        centre = torch.linalg.solve(normal, (projector @ origins[:, :, None]).sum(dim=0))[:, 0]
+        fov = [math.atan2(min(f.K[0, 2], f.width - f.K[0, 2]), f.K[0, 0]) for f in frames]
+        fov += [math.atan2(min(f.K[1, 2], f.height - f.K[1, 2]), f.K[1, 1]) for f in frames]
+        distance = float((origins - centre).norm(dim=1).median())
+        half = distance * math.tan(min(float(a) for a in fov))
+    return (centre - half).tolist(), (centre + half).tolist()
+
+
 @dataclass
 class TrainView:
     """A training frame moved to the trainer's device once.
@@ -224,11 +252,7 @@ class Trainer:
                 frames, stride=cfg.init_stride, max_points=cfg.init_max_points, seed=self.rng,
                 sh_degree=cfg.sh_degree, opacity=cfg.init_opacity, device=self.device,
             )
-        if cfg.scene_box is not None:
-            lower, upper = cfg.scene_box
-        else:
-            centre = torch.stack([frame.c2w[:3, 3] for frame in frames]).mean(dim=0)
-            lower, upper = (centre - self.extent).tolist(), (centre + self.extent).tolist()
+        lower, upper = cfg.scene_box if cfg.scene_box is not None else look_at_box(frames)
         return GaussianModel.random_in_box(
             lower, upper, cfg.init_random_count, seed=self.rng, sh_degree=cfg.sh_degree,
             opacity=cfg.init_opacity, device=self.device,
