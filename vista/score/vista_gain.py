@@ -171,10 +171,11 @@ class VistaScorer(Scorer):
             raise ValueError("state: the model has no points (empty point cloud)")
         # No Gaussian opaque enough yet: a map of free and unobserved space only, in the box of
         # every Gaussian (a legal map; the short runs of the tests and the CPU demo meet it).
+        # The fingerprint covers the points that set the box, which are the mapped ones unless
+        # none is mapped; the mapped count tells the two cases apart.
         boxed = means if means.shape[0] else every
-        m64, b64 = means.double(), boxed.double()
-        fingerprint = (int(means.shape[0]), float(m64.sum()), float((m64 * m64).sum()),
-                       int(boxed.shape[0]), float(b64.sum()), float((b64 * b64).sum()))
+        b64 = boxed.double()
+        fingerprint = (int(means.shape[0]), int(boxed.shape[0]), float(b64.sum()), float((b64 * b64).sum()))
         K = as_tensor(K, "K", (3, 3))
         c2w = as_tensor(c2w, "c2w", (None, 4, 4))
         cached: _Cached | None = state.extras.get(_CACHE_KEY)
