@@ -6,7 +6,8 @@
 # renderer, selection). nbv-start launches experiments/paper_sweep.sh in the background (it
 # outlives this shell; DATA: folder with lego/ and fox/, default /tmp/data; NBV: its output,
 # default /tmp/nbv); nbv-wait waits up to NBV_WAIT seconds (default 500) for it and copies the
-# results without the .rrd files to $OUT/nbv.
+# results without the .rrd files to $OUT/nbv.tar.gz. NBV_JOBS: jobs side by side (default 15); NBV_MPS=1
+# starts the CUDA MPS daemon first (checked with one CUDA call; off again if that fails).
 # Each step has a time limit so that one slow step cannot eat the others; logs go to $OUT.
 # A GPU machine whose Warp build has no CPU compiler cannot generate scenes or run the CPU side
 # of --compare: run `OUT=/tmp bash benchmarks/gpu_session.sh prepare` first on a CPU machine with
@@ -53,7 +54,13 @@ scene = memo(path, ('raycast-scene', 'hard', 0), lambda: make_scene('hard', seed
       step bench_selection 90 python -m benchmarks.bench_selection --device cuda:0 --record --repeats 5 ${memo:+--memo $memo} ;;
     nbv-start)
       mkdir -p "${NBV:-/tmp/nbv}"
-      DATA=${DATA:-/tmp/data} setsid nohup bash experiments/paper_sweep.sh "${NBV:-/tmp/nbv}" log.rerun=false device=cuda:0 ${NBV_OVERRIDES:-} \
+      if [ "${NBV_MPS:-0}" = 1 ] && command -v nvidia-cuda-mps-control > /dev/null; then
+        # MPS lets the side-by-side jobs' small kernels share the GPU instead of time-slicing it.
+        nvidia-cuda-mps-control -d && sleep 2
+        if timeout 120 python -c "import torch; torch.zeros(1, device='cuda').sum().item()"; then echo "== nbv-start: MPS on"
+        else echo quit | nvidia-cuda-mps-control; echo "== nbv-start: MPS failed, off"; fi
+      fi
+      JOBS=${NBV_JOBS:-15} DATA=${DATA:-/tmp/data} setsid nohup bash experiments/paper_sweep.sh "${NBV:-/tmp/nbv}" log.rerun=false device=cuda:0 ${NBV_OVERRIDES:-} \
         > "${NBV:-/tmp/nbv}/sweep.log" 2>&1 < /dev/null &
       echo "== nbv-start: sweep pid $!" ;;
     nbv-wait)
@@ -61,7 +68,8 @@ scene = memo(path, ('raycast-scene', 'hard', 0), lambda: make_scene('hard', seed
       while pgrep -f experiments/paper_sweep.sh > /dev/null && [ "$waited" -lt "${NBV_WAIT:-500}" ]; do sleep 5; waited=$((waited + 5)); done
       echo "== nbv-wait: ${waited} s; running: $(pgrep -fc 'experiments.nbv' || true) jobs"
       cat "$nbv/logs/jobs.txt" 2>/dev/null; tail -n 3 "$nbv"/logs/*.log 2>/dev/null | tail -n 60
-      mkdir -p "$out/nbv" && tar -C "$nbv" -cf - --exclude='*.rrd' . | tar -C "$out/nbv" -xf - ;;
+      # One archive: the device returns at most 8 files.
+      tar -C "$nbv" -czf "$out/nbv.tar.gz" --exclude='*.rrd' . ;;
     compare)
       step bench_splat_compare 120 python -m benchmarks.bench_splat --compare --record ${compare:+--compare-file $compare} ;;
   esac

@@ -16,7 +16,10 @@ Protocol (configs/nbv.yaml `protocol`): the same seed gives every method the sam
 the same initial splat and the same training noise (frame order, initialisation): methods differ
 only by the views they choose. Initial views -> T iterations -> each method selects k views from
 the remaining pool -> T more iterations -> ... for R rounds; PSNR / SSIM / LPIPS on fixed test
-views every E iterations and at the end of every phase; the wall time of each selection.
+views every E iterations and at the end of every phase; the wall time of each selection. Each
+evaluation also records the trial's training wall time so far (`train_seconds`, device
+synchronised; a trial continuing from the shared initial phase counts that phase once) and the
+number of Gaussians.
 
 Outputs in the Hydra run directory: config.yaml, results.json, results.md, psnr.png, run.rrd.
 
@@ -428,7 +431,8 @@ def validate_results(data: dict) -> None:
             w = f"{where}.evaluations[{e}]"
             for key in ("round", "num_views", "iteration"):
                 need(ev, key, int, w)
-            for key in ("psnr", "ssim", "selection_seconds"):
+            need(ev, "num_gaussians", int, w)
+            for key in ("psnr", "ssim", "selection_seconds", "train_seconds"):
                 value = need(ev, key, (int, float), w)
                 if not math.isfinite(value):
                     raise ValueError(f"{w}.{key}: not finite")
@@ -586,8 +590,11 @@ class Trial:
         self.evaluator, self.results, self.logger = evaluator, results, logger
         self.device, self.seed = device, seed
         self.record = None
+        self.train_seconds = 0.0
 
     def start(self, evaluations: list[dict] | None = None) -> None:
+        # A trial that starts from the shared initial phase inherits its training time.
+        self.train_seconds = float(evaluations[-1]["train_seconds"]) if evaluations else 0.0
         self.record = self.results.trial(
             {
                 "scene": self.views.scene,
@@ -609,6 +616,8 @@ class Trial:
             "iteration": int(self.trainer.step_count),
             **metrics,
             "selection_seconds": float(seconds),
+            "train_seconds": self.train_seconds,
+            "num_gaussians": len(self.trainer.model),
             "selected": list(selected),
         }
         if self.record is not None:
@@ -629,7 +638,11 @@ class Trial:
         done, out = 0, []
         while done < total:
             chunk = min(every - self.trainer.step_count % every, total - done)
+            _sync(self.device)
+            start = time.perf_counter()
             self.trainer.train(chunk)
+            _sync(self.device)
+            self.train_seconds += time.perf_counter() - start
             done += chunk
             if self.trainer.step_count % every == 0 or done == total:
                 out.append(self.evaluate(rnd, seconds, selected, log_images=done == total))

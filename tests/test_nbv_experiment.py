@@ -26,6 +26,7 @@ def _numbers(trial: dict) -> dict:
     out = copy.deepcopy(trial)
     for ev in out["evaluations"]:
         ev.pop("selection_seconds")
+        ev.pop("train_seconds")
     for rnd in out["rounds"]:
         rnd.pop("selection_seconds")
     return out

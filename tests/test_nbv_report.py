@@ -14,8 +14,8 @@ def _doc(seed: int, scene: str, finals: dict[str, tuple[float, float, float | No
     trials = []
     for method, (psnr, ssim, lpips, seconds) in finals.items():
         evs = [
-            {"round": 0, "num_views": 2, "iteration": 10, "psnr": psnr - 1.0, "ssim": ssim / 2, "lpips": lpips, "lpips_reason": None if lpips is not None else "no weights", "selection_seconds": 0.0, "selected": []},
-            {"round": 1, "num_views": 4, "iteration": 20, "psnr": psnr, "ssim": ssim, "lpips": lpips, "lpips_reason": None if lpips is not None else "no weights", "selection_seconds": seconds, "selected": [5, 6]},
+            {"round": 0, "num_views": 2, "iteration": 10, "psnr": psnr - 1.0, "ssim": ssim / 2, "lpips": lpips, "lpips_reason": None if lpips is not None else "no weights", "selection_seconds": 0.0, "train_seconds": 1.0, "num_gaussians": 10, "selected": []},
+            {"round": 1, "num_views": 4, "iteration": 20, "psnr": psnr, "ssim": ssim, "lpips": lpips, "lpips_reason": None if lpips is not None else "no weights", "selection_seconds": seconds, "train_seconds": 2.0, "num_gaussians": 12, "selected": [5, 6]},
         ]
         trials.append({"scene": scene, "method": method, "seed": seed, "initial_views": [0, 1], "initial_names": ["a", "b"],
                        "rounds": [{"round": 1, "selected": [5, 6], "selected_names": ["f", "g"], "selection_seconds": seconds}],
