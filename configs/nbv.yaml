@@ -57,6 +57,7 @@ scorers:                # parameters of every method (the `method` group picks w
     scene_bounds: true  # sim: the VoxelMap spans the scene's box (else the splat's bounding box)
     min_opacity: 0.3    # the map's point cloud: Gaussians at least this opaque (see experiments/nbv.py)
     greedy: false       # true: greedy batches (each pick integrated as a training camera, rescore)
+    tie_break: random   # equal gains: seeded random order (index: lowest pool index; see experiments/nbv.py)
   fisherrf:
     params: [means, sh_dc, sh_rest, log_scales, opacity_logits]
     damping: 1.0e-6

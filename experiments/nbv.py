@@ -24,12 +24,15 @@ number of Gaussians.
 Outputs in the Hydra run directory: config.yaml, results.json, results.md, psnr.png, run.rrd.
 
 Decisions:
-- One results.json per run directory holds one trial per method ({scene, method, seed,
+- One results.json per run directory holds one trial per method ({scene, method, seed, scorer,
   initial_views, evaluations[], rounds[], complete}); it is rewritten atomically (temp file +
   os.replace) after every evaluation, so an interrupted run keeps what it finished. A rerun in
-  the same directory skips when the file is complete and its protocol matches (`force=true`
-  reruns); trials that were not complete are rerun from the start (the run is deterministic for
-  a seed, so a resumed trial reproduces the numbers it lost).
+  the same directory keeps every complete trial whose shared protocol (`protocol`: data,
+  protocol, splat, ...) and own parameters (`scorer`: cfg.scorers.<method>) match, and runs the
+  others from the start (`force=true` reruns all): changing one method's parameters reruns that
+  method alone. On the CPU the run is deterministic for a seed, so a resumed trial reproduces the
+  numbers it lost; on CUDA the backward's float atomics make a retrained initial phase agree
+  with the first one only to rounding, which grows over training.
 - With several methods in one process (`method=all`, the default) the initial training phase,
   identical for all of them, runs once and each method continues from a deep copy of that
   trainer (`protocol.share_initial`); a sweep (one method per job) trains it in every job.
@@ -57,6 +60,15 @@ Decisions:
   and have no such junk. On the simulated default scene (depth initialisation) the threshold
   changes little (3 seeds: PSNR 23.75 +- 1.14 against 23.48 +- 1.10 with every point). While
   no Gaussian passes (very short runs), the map holds only free and unobserved space.
+- VISTA's equal gains break in a seeded random order (`scorers.vista.tie_break: random`). G_I
+  is 1 for every ray that meets an unobserved voxel first, so a candidate whose camera sits in
+  unobserved space (any simulated candidate in a part of the room no training ray crossed) or
+  sees nothing but unobserved space scores exactly 1. In the paper-sized H100 sweep with the
+  lowest-index rule, 4 initial views and a 128^3 grid, most candidates tied at 1 in the first
+  rounds and top-k returned pool order: neighbouring frames (sim easy, seed 0: [0, 1, 2, 3],
+  then [5, 7, 8, 11]). The paper does not say how ties break; a neutral order is the honest
+  reading. Each round's results record how many candidates shared the best score
+  (`rounds[].top_score_ties`, of the first pick; null for a scorer that keeps no scores).
 - Images logged to run.rrd: the selected cameras with their images, test renders at the end of
   every phase, and the gain image (VISTA) / uncertainty image (Bayes' Rays) of a few candidates
   per round, for the methods that define an image.
@@ -105,11 +117,18 @@ def config_dir() -> pathlib.Path:
 
 
 def protocol_key(cfg: DictConfig) -> dict:
-    """The parts of the config that determine the numbers (compared when resuming)."""
-    keys = ("seed", "path", "scene", "data", "protocol", "splat", "scorers", "dataset", "lpips")
+    """The parts of the config that every method's numbers depend on (compared when resuming);
+    each method's own parameters are its trial's `scorer_key`."""
+    keys = ("seed", "path", "scene", "data", "protocol", "splat", "dataset", "lpips")
     out = {k: OmegaConf.to_container(cfg[k], resolve=True) if OmegaConf.is_config(cfg[k]) else cfg[k] for k in keys if k in cfg}
     out["dataset_kind"] = dataset_kind(cfg)
     return json.loads(json.dumps(out))
+
+
+def scorer_key(cfg: DictConfig, name: str) -> dict:
+    """Method `name`'s parameters (cfg.scorers.<name>) as stored in its trial."""
+    node = cfg.scorers.get(name)
+    return json.loads(json.dumps(OmegaConf.to_container(node, resolve=True) if node is not None else {}))
 
 
 def dataset_kind(cfg: DictConfig) -> str:
@@ -289,7 +308,12 @@ def make_scorer(name: str, cfg: DictConfig, seed: int, device: str, bounds=None)
         if params.pop("scene_bounds", False) and bounds is not None:
             params["bounds"] = bounds
         greedy = params.pop("greedy", False)
+        tie_break = params.pop("tie_break", "index")
+        if tie_break not in ("index", "random"):
+            raise ValueError(f"scorers.vista.tie_break: expected 'index' or 'random', got {tie_break!r}")
         scorer = VistaScorer(**params, device=device)
+        if tie_break == "random":
+            scorer.tie_break = np.random.default_rng([seed, 104729])  # apart from training and `random`'s stream
         return GreedyBatch(scorer) if greedy else scorer
     raise ValueError(f"method: unknown method {name!r}; expected one of {list(METHODS)}")
 
@@ -307,7 +331,7 @@ class GreedyBatch:
         return getattr(self.scorer, name)
 
     def select(self, state, candidates, k: int) -> list[int]:
-        from vista.score.base import CameraBatch, ScoringState
+        from vista.score.base import CameraBatch, ScoringState, top_k
 
         if k > len(candidates):
             raise ValueError(f"k: asked for {k} views from a pool of {len(candidates)}")
@@ -315,9 +339,11 @@ class GreedyBatch:
         for _ in range(k):
             train = CameraBatch(torch.cat([state.train.c2w, candidates.c2w[picked]]), state.train.K, state.train.width, state.train.height)
             scores = self.scorer.score(ScoringState(state.model, train, state.train_frames, state.extras), candidates).double().cpu()
+            if not picked:
+                self.scorer.last_scores = scores
             if picked:
                 scores[picked] = -torch.inf
-            picked.append(int(torch.argmax(scores)))
+            picked.append(top_k(scores, 1, self.scorer.tie_break)[0])
         return picked
 
 
@@ -381,10 +407,16 @@ class Results:
         if not path.is_file():
             return None
         try:
-            return json.loads(path.read_text())
+            data = json.loads(path.read_text())
         except (OSError, json.JSONDecodeError):
             log.warning("%s is unreadable; rerunning", path)
             return None
+        # Files written before per-method keys held every method's parameters in the protocol.
+        scorers = data.get("protocol", {}).pop("scorers", None)
+        if scorers is not None:
+            for t in data.get("trials", []):
+                t.setdefault("scorer", scorers.get(t.get("method"), {}))
+        return data
 
     def trial(self, record: dict) -> dict:
         self.data["trials"].append(record)
@@ -600,6 +632,7 @@ class Trial:
                 "scene": self.views.scene,
                 "method": self.method,
                 "seed": self.seed,
+                "scorer": scorer_key(self.cfg, self.method),
                 "initial_views": list(self.train_ids),
                 "initial_names": [self.views.pool[i].name for i in self.train_ids],
                 "rounds": [],
@@ -662,6 +695,9 @@ class Trial:
         _sync(self.device)
         seconds = time.perf_counter() - start
         chosen = [remaining[i] for i in local]
+        # How many candidates share the best score (of the first pick): a saturated gain shows here.
+        scores = getattr(scorer, "last_scores", None)
+        ties = None if scores is None or len(scores) == 0 else int((scores == scores.max()).sum())
         step = int(self.trainer.step_count)
         # Fixed entity names per slot (the STEP timeline tells the rounds apart) keep the
         # recording's blueprint to a handful of views.
@@ -682,7 +718,8 @@ class Trial:
             self.trainer.add_view(self.views.pool[i])
         self.train_ids += chosen
         self.record["rounds"].append(
-            {"round": rnd, "selected": chosen, "selected_names": [self.views.pool[i].name for i in chosen], "selection_seconds": float(seconds)}
+            {"round": rnd, "selected": chosen, "selected_names": [self.views.pool[i].name for i in chosen], "selection_seconds": float(seconds),
+             "top_score_ties": ties}
         )
         self.results.save()
         return chosen, seconds
@@ -727,16 +764,22 @@ def run(cfg: DictConfig, out_dir: str | os.PathLike) -> dict:
     names = method_names(cfg)
     path = out / "results.json"
     previous = Results.load(path)
-    if previous is not None and previous.get("complete") and previous.get("protocol") == key and not cfg.force:
-        done = sorted(t["method"] for t in previous.get("trials", []) if t.get("complete"))
-        if done == sorted(names):
-            log.info("%s is complete: skipping (force=true reruns)", path)
-            print(results_table(previous))
-            return previous
+    same = previous is not None and previous.get("protocol") == key and not cfg.force
+    # A finished trial is kept when the shared protocol and its own method's parameters match.
+    keep = [t for t in (previous or {}).get("trials", []) if same and t.get("complete") and t["method"] in names
+            and t.get("scorer") == scorer_key(cfg, t["method"])]
+    if same and previous.get("complete") and sorted(t["method"] for t in keep) == sorted(names):
+        log.info("%s is complete: skipping (force=true reruns)", path)
+        print(results_table(previous))
+        return previous
 
     plain = OmegaConf.masked_copy(cfg, [k for k in cfg if k != "hydra"])
     if previous is not None and previous.get("protocol") != key:
         log.warning("%s was written with a different configuration: rerunning every trial", path)
+    elif previous is not None:
+        redo = sorted({t["method"] for t in previous.get("trials", []) if t.get("complete")} - {t["method"] for t in keep})
+        if redo:
+            log.warning("%s: rerunning %s (their parameters changed, or force=true)", path, redo)
     (out / "config.yaml").write_text(OmegaConf.to_yaml(plain, resolve=True))
     views = load_views(cfg, device)
     if not views.test:
@@ -744,7 +787,6 @@ def run(cfg: DictConfig, out_dir: str | os.PathLike) -> dict:
     evaluator = Evaluator(cfg, views.test, device)
     initial = initial_indices(cfg, views.pool, seed)
     results = Results(path, {"scene": views.scene, "seed": seed, "device": device, "protocol": key, "methods": names})
-    keep = [t for t in (previous or {}).get("trials", []) if t.get("complete") and (previous or {}).get("protocol") == key and t["method"] in names and not cfg.force]
     for t in keep:
         results.data["trials"].append(t)
     results.save()

@@ -115,6 +115,40 @@ def test_complete_results_are_skipped_and_incomplete_trials_rerun(all_run, tmp_p
             assert old["rounds"] == new["rounds"]  # kept as they were, timings included
 
 
+def test_changing_one_methods_parameters_reruns_that_method_alone(all_run, tmp_path, caplog):
+    cfg, out, data = all_run
+    for trial in data["trials"]:
+        assert trial["scorer"] == nbv.scorer_key(cfg, trial["method"])
+        ties = [r["top_score_ties"] for r in trial["rounds"]]
+        assert all(isinstance(t, int) and 1 <= t <= cfg.data.pool_size for t in ties), (trial["method"], ties)
+    again = tmp_path / "again"
+    again.mkdir()
+    (again / "results.json").write_text((out / "results.json").read_text())
+    changed = _compose(["method=all", f"lpips.backbone={cfg.lpips.backbone}", "scorers.vista.tie_break=index"])
+    with caplog.at_level("WARNING"):
+        redone = nbv.run(changed, again)
+    assert "rerunning ['vista']" in caplog.text
+    for old, new in zip(data["trials"], redone["trials"]):
+        if old["method"] == "vista":
+            assert new["scorer"]["tie_break"] == "index" and old["scorer"]["tie_break"] == "random"
+            assert new["rounds"] != old["rounds"] or _numbers(new) != _numbers(old)  # rerun, not copied
+        else:
+            assert new == old  # kept as it was, timings included
+
+
+def test_results_written_with_every_scorer_in_the_protocol_still_resume(all_run, tmp_path):
+    # The earlier layout (before per-method keys): cfg.scorers inside `protocol`, no trial `scorer`.
+    cfg, out, data = all_run
+    old = copy.deepcopy(data)
+    old["protocol"]["scorers"] = {t["method"]: t.pop("scorer") for t in old["trials"]}
+    legacy = tmp_path / "legacy"
+    legacy.mkdir()
+    (legacy / "results.json").write_text(json.dumps(old))
+    stamp = (legacy / "results.json").stat().st_mtime_ns
+    assert nbv.run(cfg, legacy) == data  # every trial kept: nothing reran, nothing rewritten
+    assert (legacy / "results.json").stat().st_mtime_ns == stamp
+
+
 def test_bad_inputs_raise_clear_errors(tmp_path):
     with pytest.raises(ValueError, match="unknown method"):
         nbv.run(_compose(["method.names=[vista,foo]"]), tmp_path / "a")

@@ -158,3 +158,36 @@ def test_vista_scorer_from_snapshot_with_semantics(device):
     g_i, g_s = vmap.image_gains(K, cands.c2w, 16, 12, far=4.0, pixel_stride=2)
     torch.testing.assert_close(score, 3.0 * g_i + g_s)
     assert float(g_s.max()) > 0.0
+
+
+def test_candidates_in_unobserved_space_tie_at_gain_one_and_ties_break_by_the_seed():
+    """G_I saturates: a camera whose voxel no training ray crossed stops every ray there (gain 1).
+    Equal scores then break by index, or by one seeded permutation (the brute-force order)."""
+    from vista.score.base import top_k
+
+    model = SimpleNamespace(means=torch.as_tensor(_points(n=800)))
+    train = CameraBatch(_ring(2, 3), torch.as_tensor(K, dtype=torch.float32), 16, 12)
+    # Cameras inside the box, in the corner behind the sphere from the training cameras: unobserved.
+    eyes = np.array([[1.4, 1.4, 1.4], [1.45, 1.35, 1.4], [1.35, 1.45, 1.45], [1.4, 1.4, 1.3]])
+    inside = look_at(eyes, np.zeros((4, 3)))
+    outside = _ring(4, 11)
+    cands = CameraBatch(torch.cat([torch.as_tensor(outside), torch.as_tensor(inside)]).float(), train.K, 16, 12)
+    scorer = VistaScorer(0.1, None, 1, bounds=([-1.6] * 3, [1.6] * 3), device="cpu")
+    state = ScoringState(model=model, train=train)
+    gains = scorer.score(state, cands).double()
+    classes = scorer.voxel_map(state).classes
+    cells = np.floor((eyes + 1.6) / 0.1).astype(int)
+    assert (classes[tuple(cells.T)] == 0).all()  # the constructed cameras do sit in unobserved voxels
+    assert torch.equal(gains[4:], torch.ones(4, dtype=torch.float64)) and (gains[:4] < 1).all()
+    # Lowest index rule: pool order among the tied.
+    assert scorer.select(state, cands, 3) == [4, 5, 6]
+    assert scorer.last_scores.tolist() == gains.tolist()
+    for seed in (0, 1, 2):
+        scorer.tie_break = np.random.default_rng(seed)
+        rank = np.random.default_rng(seed).permutation(8)
+        expected = sorted(range(8), key=lambda i: (-float(gains[i]), rank[i]))[:5]
+        assert scorer.select(state, cands, 5) == expected
+    # -inf (already picked) never beats a finite score, whatever the permutation.
+    scores = torch.tensor([1.0, -torch.inf, 1.0, 0.5, -torch.inf])
+    assert top_k(scores, 3) == [0, 2, 3]
+    assert sorted(top_k(scores, 2, np.random.default_rng(4))) == [0, 2] and top_k(scores, 3, np.random.default_rng(4))[2] == 3

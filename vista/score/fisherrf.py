@@ -153,6 +153,8 @@ class FisherRFScorer(Scorer):
         for _ in range(k):
             views = cached if cached is not None else self._candidate_fishers(inputs, candidates)
             gains = self._gains(views, h_train).double()
+            if not picked:
+                self.last_scores = gains.cpu()
             if picked:
                 gains[picked] = -torch.inf
             best = int(torch.argmax(gains))  # first maximum: ties go to the lower index

@@ -110,6 +110,7 @@ class UniformScorer(Scorer):
         cand_p, cand_f = _centres_axes(candidates.c2w)
         scale = scene_scale(ref_p, cand_p)
         nearest = self._coverage(ref_p, ref_f, cand_p, cand_f, scale)
+        self.last_scores = nearest.clone()
         picked: list[int] = []
         for _ in range(k):
             masked = nearest.clone()
