@@ -463,11 +463,15 @@ def validate_results(data: dict) -> None:
             w = f"{where}.evaluations[{e}]"
             for key in ("round", "num_views", "iteration"):
                 need(ev, key, int, w)
-            need(ev, "num_gaussians", int, w)
-            for key in ("psnr", "ssim", "selection_seconds", "train_seconds"):
+            for key in ("psnr", "ssim", "selection_seconds"):
                 value = need(ev, key, (int, float), w)
                 if not math.isfinite(value):
                     raise ValueError(f"{w}.{key}: not finite")
+            # Added later: files from earlier runs lack them.
+            if "num_gaussians" in ev:
+                need(ev, "num_gaussians", int, w)
+            if "train_seconds" in ev and not (isinstance(ev["train_seconds"], (int, float)) and ev["train_seconds"] >= 0):
+                raise ValueError(f"{w}.train_seconds: expected a non-negative number")
             need(ev, "selected", list, w)
             if ev.get("lpips") is None:
                 if not isinstance(ev.get("lpips_reason"), str) or not ev["lpips_reason"]:

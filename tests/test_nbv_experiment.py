@@ -190,6 +190,14 @@ def test_schema_check_rejects_broken_documents(all_run):
     bad["trials"][0]["method"] = "oracle"
     with pytest.raises(ValueError, match="unknown method 'oracle'"):
         nbv.validate_results(bad)
+    bad = copy.deepcopy(good)
+    bad["trials"][0]["evaluations"][1]["train_seconds"] = -1.0
+    with pytest.raises(ValueError, match=r"evaluations\[1\].train_seconds: expected a non-negative"):
+        nbv.validate_results(bad)
+    # Files from before these fields existed still pass.
+    for ev in good["trials"][0]["evaluations"]:
+        del ev["train_seconds"], ev["num_gaussians"]
+    nbv.validate_results(good)
 
 
 def test_grow_from_depth_adds_gaussians_only_where_the_splat_is_transparent():

@@ -15,8 +15,8 @@ Decisions:
   degree, on a black background (the background adds no parameter dependence beyond T_final,
   which is there either way).
 - Candidate diagonals are cached for the greedy loop when B * P * 4 bytes fit in `cache_bytes`
-  (default 4 GiB); otherwise each greedy step re-renders the candidates (same numbers, k times
-  the work). Either way the per-view work is one forward + one Fisher backward in the kernels.
+  (default 4 GiB); otherwise each greedy step re-renders the candidates one at a time, keeping
+  one diagonal in memory (same numbers, k times the work). Either way the per-view work is one forward + one Fisher backward in the kernels.
 - The product path is `vista.splat.renderer.fisher_diagonal` (Warp kernels); when the Warp
   renderer is not importable the dense torch twin `fisher_diagonal_reference` stands in, which
   is exact but only for tiny images.
@@ -123,11 +123,20 @@ class FisherRFScorer(Scorer):
         sizes = {"means": 3, "sh_dc": 3, "sh_rest": 3 * (k - 1), "log_scales": 3, "opacity_logits": 1, "quats": 4}
         return n * sum(sizes[name] for name in self.params)
 
+    def _candidate_fisher(self, inputs: dict, candidates: CameraBatch, b: int) -> torch.Tensor:
+        return self.view_fisher(inputs, candidates.c2w[b], candidates.K, candidates.width, candidates.height)
+
     def _candidate_fishers(self, inputs: dict, candidates: CameraBatch) -> torch.Tensor:
         # The rasterizer renders one camera per call, so candidates are a loop over views; each
-        # view is kernel launches over pixels and Gaussians.
-        views = [self.view_fisher(inputs, candidates.c2w[b], candidates.K, candidates.width, candidates.height) for b in range(len(candidates))]
-        return torch.stack(views)
+        # view is kernel launches over pixels and Gaussians. Rows are filled in place: the peak
+        # is the [B, P] result plus one view, not twice the result.
+        out = None
+        for b in range(len(candidates)):
+            h = self._candidate_fisher(inputs, candidates, b)
+            if out is None:
+                out = torch.empty((len(candidates), h.numel()), dtype=h.dtype, device=h.device)
+            out[b] = h
+        return out
 
     def _gains(self, h_views: torch.Tensor, h_train: torch.Tensor) -> torch.Tensor:
         """[B] sum_j H_v[j] / (H_train[j] + damping) for stacked diagonals [B, P]."""
@@ -151,13 +160,16 @@ class FisherRFScorer(Scorer):
         cached = self._candidate_fishers(inputs, candidates) if size <= self.cache_bytes else None
         picked: list[int] = []
         for _ in range(k):
-            views = cached if cached is not None else self._candidate_fishers(inputs, candidates)
-            gains = self._gains(views, h_train).double()
+            if cached is not None:
+                gains = self._gains(cached, h_train).double()
+            else:  # stream: one candidate's diagonal in memory at a time
+                gains = torch.cat([self._gains(self._candidate_fisher(inputs, candidates, b)[None], h_train)
+                                   for b in range(len(candidates))]).double()
             if not picked:
                 self.last_scores = gains.cpu()
             if picked:
                 gains[picked] = -torch.inf
             best = int(torch.argmax(gains))  # first maximum: ties go to the lower index
             picked.append(best)
-            h_train += views[best]
+            h_train += cached[best] if cached is not None else self._candidate_fisher(inputs, candidates, best)
         return picked
