@@ -6,7 +6,8 @@
 # renderer, selection). nbv-start launches experiments/paper_sweep.sh in the background (it
 # outlives this shell; DATA: folder with lego/ and fox/, default /tmp/data; NBV: its output,
 # default /tmp/nbv); nbv-wait waits up to NBV_WAIT seconds (default 500) for it and copies the
-# results without the .rrd files to $OUT/nbv.tar.gz. NBV_JOBS: jobs side by side (default 15); NBV_MPS=1
+# results without the .rrd files to $OUT/nbv.tar.gz. NBV_FROM: resume from the results.json files
+# of an earlier sweep (docs/nbv_paper_h100). NBV_JOBS: jobs side by side (default 15); NBV_MPS=1
 # starts the CUDA MPS daemon first (checked with one CUDA call; off again if that fails).
 # Each step has a time limit so that one slow step cannot eat the others; logs go to $OUT.
 # A GPU machine whose Warp build has no CPU compiler cannot generate scenes or run the CPU side
@@ -54,6 +55,11 @@ scene = memo(path, ('raycast-scene', 'hard', 0), lambda: make_scene('hard', seed
       step bench_selection 90 python -m benchmarks.bench_selection --device cuda:0 --record --repeats 5 ${memo:+--memo $memo} ;;
     nbv-start)
       mkdir -p "${NBV:-/tmp/nbv}"
+      # NBV_FROM: a folder of finished jobs (e.g. docs/nbv_paper_h100) to resume from.
+      if [ -n "${NBV_FROM:-}" ]; then
+        for job in "$NBV_FROM"/*/; do [ -f "$job/results.json" ] && mkdir -p "${NBV:-/tmp/nbv}/$(basename "$job")" && cp "$job/results.json" "${NBV:-/tmp/nbv}/$(basename "$job")/"; done
+        echo "== nbv-start: resuming from $NBV_FROM"
+      fi
       if [ "${NBV_MPS:-0}" = 1 ] && command -v nvidia-cuda-mps-control > /dev/null; then
         # MPS lets the side-by-side jobs' small kernels share the GPU instead of time-slicing it.
         nvidia-cuda-mps-control -d && sleep 2
