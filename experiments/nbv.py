@@ -698,6 +698,10 @@ class Trial:
         local = scorer.select(state, candidates, k)
         _sync(self.device)
         seconds = time.perf_counter() - start
+        if self.device.startswith("cuda"):
+            # Hand the selection's buffers (FisherRF's candidate diagonals: GiBs) back to the
+            # driver, so that sweep jobs sharing the GPU can use them.
+            torch.cuda.empty_cache()
         chosen = [remaining[i] for i in local]
         # How many candidates share the best score (of the first pick): a saturated gain shows here.
         scores = getattr(scorer, "last_scores", None)
