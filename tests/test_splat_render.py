@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 import torch
 
@@ -369,3 +370,45 @@ def test_validation_accepts_large_finite_values():
     with pytest.raises(ValueError, match="features"):
         rasterize(tensors["means"], tensors["quats"], tensors["scales"], tensors["opacities"], tensors["colors"],
                   viewmat, K, w, h, features=features)
+
+
+@all_devices
+@pytest.mark.parametrize("sh_degree, n_features", [(None, None), (2, 7), (None, 16)])
+def test_value_report_kernel_matches_torch(device, sh_degree, n_features):
+    """The one-launch validation kernel (used on CUDA) flags exactly what the torch report flags."""
+    from vista.splat.reference import NUM_FLAGS, value_report_torch
+    from vista.splat.renderer import _value_report_warp
+
+    tensors, viewmat, K, _, _ = random_scene(n=23, sh_degree=sh_degree, n_features=n_features, device=device)
+    order = ("means", "quats", "scales", "opacities", "colors", "features", "background")
+    clean = [tensors[name] for name in order] + [viewmat, K]
+
+    def reports(inputs):
+        ours, ref = _value_report_warp(*inputs), value_report_torch(*inputs)
+        assert np.array_equal(ours, ref, equal_nan=True), (ours[:NUM_FLAGS], ref[:NUM_FLAGS])
+        return ours
+
+    base = reports(clean)
+    assert not base[:NUM_FLAGS].any()
+    assert (base[NUM_FLAGS:NUM_FLAGS + 16] == viewmat.cpu().double().flatten().numpy()).all()
+    assert (base[NUM_FLAGS + 16:] == K.cpu().double().flatten().numpy()).all()
+    gen = torch.Generator().manual_seed(1)
+    for slot, tensor in enumerate(clean):
+        if tensor is None:
+            continue
+        for bad in (float("nan"), float("inf"), -float("inf")):
+            broken = tensor.clone().view(-1)
+            broken[int(torch.randint(broken.numel(), (1,), generator=gen))] = bad  # any element, last included
+            inputs = list(clean)
+            inputs[slot] = broken.view(tensor.shape)
+            report = reports(inputs)
+            assert report[slot] == 1.0 and report[:NUM_FLAGS].sum() == 1.0, (slot, bad)
+    # Range rules on the last row, so the end of each segment of the flat layout is covered too.
+    for slot, flag, value in ((2, NUM_FLAGS - 3, 0.0), (3, NUM_FLAGS - 2, 1.5), (1, NUM_FLAGS - 1, 0.0)):
+        inputs = list(clean)
+        inputs[slot] = clean[slot].clone()
+        inputs[slot][-1] = value  # quats: the whole last quaternion zero
+        report = reports(inputs)
+        assert report[flag] == 1.0 and report[:NUM_FLAGS].sum() == 1.0, (slot, value)
+    empty = [torch.zeros(0, *t.shape[1:], device=device) if t is not None and i < 6 else t for i, t in enumerate(clean)]
+    assert not reports(empty)[:NUM_FLAGS].any()

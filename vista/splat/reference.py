@@ -121,6 +121,39 @@ class SplatInputs:
         return self.viewmat_host, self.K_host
 
 
+# The value checks' report (one host array): one NaN / inf flag per input in INPUT_NAMES order,
+# the three range flags of RANGE_MESSAGES, then viewmat [16] and K [9] row-major. The Warp
+# kernel (vista_kernels/splat_checks.py) writes the same layout.
+INPUT_NAMES = ("means", "quats", "scales", "opacities", "colors", "features", "background", "viewmat", "K")
+RANGE_MESSAGES = (
+    "scales: expected positive values (scales, not log-scales)",
+    "opacities: expected values in [0, 1] (opacities, not logits)",
+    "quats: expected non-zero quaternions (w, x, y, z)",
+)
+NUM_FLAGS = len(INPUT_NAMES) + len(RANGE_MESSAGES)
+
+
+def value_report_torch(means, quats, scales, opacities, colors, features, background, viewmat, K) -> np.ndarray:
+    """[NUM_FLAGS + 25] float64 report of the value checks (layout above), in torch.
+
+    Rules: a NaN / inf element flags its input (features may be None); among the finite values,
+    scales must be > 0 and opacities in [0, 1]; quaternions must not be all zero.
+    """
+    inputs = (means, quats, scales, opacities, colors, features, background, viewmat, K)  # INPUT_NAMES order
+    # A sum is non-finite iff an element is or the sum overflows (re-checked exactly below): one
+    # read of each tensor and no [N, F]-sized temporary.
+    flags = [torch.zeros((), dtype=torch.bool, device=means.device) if t is None else ~torch.isfinite(t.sum())
+             for t in inputs]
+    flags += [((scales <= 0) & torch.isfinite(scales)).any(),
+              (((opacities < 0) | (opacities > 1)) & torch.isfinite(opacities)).any(),
+              (quats == 0).all(dim=-1).any()]
+    report = torch.cat([torch.stack(flags).float(), viewmat.flatten(), K.flatten()]).cpu().double().numpy()
+    for slot, t in enumerate(inputs):
+        if report[slot] and bool(torch.isfinite(t).all()):
+            report[slot] = 0.0
+    return report
+
+
 def _positive_int(value, name: str) -> int:
     if isinstance(value, bool) or not isinstance(value, int) and not (
         hasattr(value, "__index__") and not isinstance(value, float)
@@ -149,6 +182,7 @@ def prepare_inputs(
     near=0.01,
     far=1e10,
     device=None,
+    value_report=None,
 ) -> SplatInputs:
     """Validate and convert the arguments of rasterize / fisher_diagonal.
 
@@ -156,6 +190,10 @@ def prepare_inputs(
     vista.device.default(). Tensors that require grad keep their autograd graph. All value
     checks (NaN / inf, ranges) and the host copy of viewmat and K share one device-to-host
     transfer, so validation costs one sync on a GPU.
+
+    value_report: the function that computes the report of the value checks (layout and rules:
+        `value_report_torch`); the Warp renderer passes its one-kernel version, the default is
+        the torch one.
 
     Raises:
         ValueError naming the argument: wrong shape, NaN / inf, non-positive scales, opacities
@@ -207,30 +245,15 @@ def prepare_inputs(
     else:
         background = checks.as_tensor(background, "background", (3,), device=device, finite=False)
 
-    named = [("means", means), ("quats", quats), ("scales", scales), ("opacities", opacities), ("colors", colors),
-             ("features", features), ("background", background), ("viewmat", viewmat), ("K", K)]
-    named = [(name, t) for name, t in named if t is not None]
     with torch.no_grad():
-        # A sum is non-finite iff an element is (or the sum overflows, re-checked exactly below):
-        # one read of each tensor, no [N, F]-sized temporary.
-        flags = [~torch.isfinite(t.sum()) for _, t in named]
-        flags += [(scales <= 0).any(), ((opacities < 0) | (opacities > 1)).any(), (quats.norm(dim=-1) == 0).any()]
-        host = torch.cat([torch.stack(flags).float(), viewmat.flatten(), K.flatten()]).cpu().double().numpy()
-    problems = [
-        f"{name}: contains NaN or infinite values"
-        for (name, t), bad in zip(named, host)
-        if bad and not bool(torch.isfinite(t.detach()).all())
-    ]
-    problems += [
-        message for message, bad in zip(
-            ["scales: expected positive values (scales, not log-scales)",
-             "opacities: expected values in [0, 1] (opacities, not logits)",
-             "quats: expected non-zero quaternions (w, x, y, z)"], host[len(named):len(named) + 3]) if bad
-    ]
+        report = (value_report or value_report_torch)(means, quats, scales, opacities, colors, features, background,
+                                                      viewmat, K)
+    problems = [f"{name}: contains NaN or infinite values" for name, bad in zip(INPUT_NAMES, report) if bad]
+    problems += [message for message, bad in zip(RANGE_MESSAGES, report[len(INPUT_NAMES):NUM_FLAGS]) if bad]
     if problems:
         raise ValueError(problems[0])
-    viewmat_host = host[len(named) + 3:len(named) + 19].reshape(4, 4)
-    K_host = host[len(named) + 19:].reshape(3, 3)
+    viewmat_host = report[NUM_FLAGS:NUM_FLAGS + 16].reshape(4, 4)
+    K_host = report[NUM_FLAGS + 16:].reshape(3, 3)
     if K_host[0, 0] <= 0 or K_host[1, 1] <= 0:
         raise ValueError("K: expected positive focal lengths K[0, 0] and K[1, 1]")
     return SplatInputs(

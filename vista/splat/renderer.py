@@ -21,8 +21,9 @@ Decisions:
 - The device is that of `means` (or `device=`); every tensor input is moved there as
   contiguous float32. On CUDA the kernels run on torch's current stream, so no extra syncs.
 - Two host syncs per call on a GPU: input validation (NaN / range flags and the viewmat / K
-  values for the camera struct, one transfer) and the number of tile intersections, which
-  sizes the sort buffers.
+  values for the camera struct: one kernel, vista_kernels/splat_checks.py, and one transfer;
+  on CPU the same report from torch reductions, which are multi-threaded there) and the number
+  of tile intersections, which sizes the sort buffers.
 - Feature channels are padded with zeros to a multiple of 16 (the per-thread register chunk)
   when F is not one already; F = 16, 64, 384, 512 need no copy.
 - The background gradient sum_p T_final(p) v_rgb(p) is a torch reduction (one atomic target
@@ -41,10 +42,11 @@ import torch
 import warp as wp
 
 from vista_kernels import (
-    splat_backward, splat_fisher, splat_project, splat_raster, splat_raster_tiled, splat_sh, splat_tiles,
+    splat_backward, splat_checks, splat_fisher, splat_project, splat_raster, splat_raster_tiled, splat_sh, splat_tiles,
 )
 from vista import device as vista_device
-from vista.splat.reference import TILE_SIZE, RenderOutput, SplatInputs, prepare_inputs
+from vista.splat import reference
+from vista.splat.reference import TILE_SIZE, RenderOutput, SplatInputs
 
 __all__ = ["RenderOutput", "fisher_diagonal", "rasterize"]
 
@@ -133,6 +135,44 @@ def _camera_position(inp: SplatInputs) -> wp.vec3:
     view, _ = inp.host_camera()
     centre = -(view[:3, :3].T @ view[:3, 3])
     return wp.vec3(*centre.tolist())
+
+
+def _value_report(*inputs):
+    """reference.value_report_torch's report; on a GPU from one kernel launch (see below)."""
+    if inputs[0].device.type == "cuda":
+        return _value_report_warp(*inputs)
+    return reference.value_report_torch(*inputs)
+
+
+def _value_report_warp(means, quats, scales, opacities, colors, features, background, viewmat, K):
+    """reference.value_report_torch's report from one kernel launch and one device-to-host copy.
+
+    Used on CUDA, where it replaces a dozen small reductions. Warp runs CPU kernels on one thread,
+    and torch's reductions are 5-10x faster there from 1000 Gaussians up, so the CPU keeps the
+    torch report (tests compare the two on CPU).
+    """
+    n = means.shape[0]
+    arrays = splat_checks.SplatInputArrays()
+    arrays.means, arrays.quats, arrays.scales = _arr(means.view(-1)), _arr(quats.view(-1)), _arr(scales.view(-1))
+    arrays.opacities, arrays.colors, arrays.background = _arr(opacities), _arr(colors.view(-1)), _arr(background)
+    arrays.viewmat, arrays.K = _arr(viewmat.view(-1)), _arr(K.view(-1))
+    if features is None:
+        features = torch.empty(0, device=means.device)
+    arrays.features = _arr(features.view(-1))
+    arrays.n = n
+    arrays.color_width = colors[0].numel() if n else 0
+    arrays.feature_width = features.shape[1] if features.ndim == 2 else 0
+    report = torch.zeros(splat_checks.REPORT_SIZE, device=means.device)
+    threads = 28 + n * (10 + arrays.color_width + arrays.feature_width)
+    with _stream(str(means.device)):
+        wp.launch(splat_checks.flag_invalid_inputs, dim=threads, inputs=[arrays], outputs=[_arr(report)],
+                  device=_wp_device(means.device))
+    return report.cpu().double().numpy()
+
+
+def prepare_inputs(*args, **kwargs) -> SplatInputs:
+    """reference.prepare_inputs with the value checks in one Warp kernel."""
+    return reference.prepare_inputs(*args, **kwargs, value_report=_value_report)
 
 
 class _ProjectGaussians(torch.autograd.Function):
