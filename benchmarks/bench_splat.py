@@ -8,20 +8,41 @@ log-uniform in [3, 15] mm, i.e. a few pixels on screen, random rotations, opacit
     python -m benchmarks.bench_splat --device cuda:0 --record          # GPU sizes (100k, 500k, 1M)
     python -m benchmarks.bench_splat --small --record                  # CPU sizes
     python -m benchmarks.bench_splat --compare                         # cpu vs cuda:0, same inputs
+    python -m benchmarks.bench_splat --stages --device cuda:0 --record # where the time goes
+
+--stages answers "host-bound or kernel-bound?" for the parity work: per call, the wall time, the
+host time until the call returns (it includes the two syncs' waits), the GPU busy time (sum of
+the device activities torch.profiler records, Warp's kernels included; CUDA only), then the
+host time per renderer stage (cProfile, cumulative) and the GPU time of the heaviest kernels.
 """
 
 from __future__ import annotations
 
-import pathlib
-
+import cProfile
 import math
+import pathlib
+import pstats
+import statistics
+import time
+from collections import defaultdict
 
 import torch
+import warp as wp
 
 from benchmarks.common import parser, report, table, time_median
 from vista import device as vista_device
-from vista.splat import renderer
+from vista.splat import reference, renderer
 from vista.splat.renderer import fisher_diagonal, rasterize
+
+# Renderer stages whose host time --stages reports (cumulative: callees and sync waits included).
+STAGES = {
+    "prepare_inputs (validation)": reference.prepare_inputs,
+    "project": renderer._ProjectGaussians.forward,
+    "bin_tiles (scan, sync, sort)": renderer._bin_tiles,
+    "rasterize": renderer._RasterizeTiles.forward,
+    "rasterize backward": renderer._RasterizeTiles.backward,
+    "project backward": renderer._ProjectGaussians.backward,
+}
 
 
 def random_scene(n: int, width: int, height: int, n_features: int | None, seed: int, device: str):
@@ -159,13 +180,91 @@ def run_compare(args) -> None:
            rows), args.record, notes=f"{n} Gaussians, SH degree 3, {n_features} features, {width}x{height}.")
 
 
+def _host_seconds(fn, device: str, repeats: int) -> float:
+    """Median time until fn() returns, without waiting for the GPU afterwards."""
+    times = []
+    for _ in range(repeats):
+        wp.synchronize_device(device)
+        begin = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - begin)
+    wp.synchronize_device(device)
+    return statistics.median(times)
+
+
+def _stage_host_ms(fn, repeats: int) -> dict[str, float]:
+    """Host ms per call spent in each of STAGES (cProfile cumulative time)."""
+    profiler = cProfile.Profile()
+    profiler.enable()
+    for _ in range(repeats):
+        fn()
+    profiler.disable()
+    stats = pstats.Stats(profiler).stats  # (file, line, name) -> (calls, prim calls, tottime, cumtime, callers)
+    out = {}
+    for stage, function in STAGES.items():
+        code = function.__code__
+        entry = stats.get((code.co_filename, code.co_firstlineno, code.co_name))
+        out[stage] = 0.0 if entry is None else 1e3 * entry[3] / repeats
+    return out
+
+
+def _device_activity_ms(fn, repeats: int) -> dict[str, float]:
+    """GPU ms per call of each device activity (kernel name, memcpy, memset), by torch.profiler."""
+    from torch.profiler import ProfilerActivity, profile
+
+    with profile(activities=[ProfilerActivity.CPU, ProfilerActivity.CUDA]) as prof:
+        for _ in range(repeats):
+            fn()
+        torch.cuda.synchronize()
+    totals = defaultdict(float)
+    for event in prof.key_averages():
+        if "cuda" in str(event.device_type).lower():
+            totals[event.key] += event.self_device_time_total / 1e3 / repeats  # us -> ms
+    return dict(totals)
+
+
+def run_stages(args) -> None:
+    """Wall vs host vs GPU busy time of forward and forward+backward, then per stage and kernel."""
+    device = vista_device.resolve(args.device)
+    is_cuda = device.startswith("cuda")
+    width, height, sizes = (160, 120, [2_000, 10_000]) if args.small else (640, 480, [100_000, 1_000_000])
+    summary, stages, kernels = [], [], []
+    for n in sizes:
+        forward, forward_backward, _ = make_calls(n, width, height, None, device)
+        for label, fn in (("forward", forward), ("fwd+bwd", forward_backward)):
+            wall = 1e3 * time_median(fn, device, args.repeats, args.warmup)
+            host = 1e3 * _host_seconds(fn, device, args.repeats)
+            activity = _device_activity_ms(fn, args.repeats) if is_cuda else {}
+            busy = sum(activity.values()) if is_cuda else None
+            summary.append([n, f"{width}x{height}", label, wall, host, "-" if busy is None else busy,
+                            "-" if busy is None else f"{100 * max(0.0, 1 - busy / wall):.0f} %"])
+            per_stage = _stage_host_ms(fn, args.repeats)
+            stages.append([n, label] + [per_stage[name] for name in STAGES])
+            for name, ms in sorted(activity.items(), key=lambda item: -item[1])[:10]:
+                kernels.append([n, label, name[:70], ms])
+    notes = (f"RGB, random small Gaussians in view (see bench_splat.py); medians of {args.repeats} after "
+             f"{args.warmup} warm-up. host: until the call returns (includes the validation and intersection-count "
+             "syncs' waits); GPU busy: sum of the device activities in torch.profiler (CUDA only); GPU idle: "
+             "1 - busy / wall, the part of the call the GPU waits for the host.")
+    text = table(["gaussians", "image", "call", "wall ms", "host ms", "GPU busy ms", "GPU idle"], summary)
+    text += "\n\nHost ms per call in each renderer stage (cProfile, cumulative, profiler overhead included):\n\n"
+    text += table(["gaussians", "call"] + list(STAGES), stages)
+    if kernels:
+        text += "\n\nGPU ms per call of the ten heaviest device activities:\n\n"
+        text += table(["gaussians", "call", "activity", "GPU ms"], kernels)
+    report("bench_splat --stages: where the time goes", device, text, args.record, notes=notes)
+
+
 def main() -> None:
     options = parser("Warp Gaussian splatting rasterizer: forward, backward, Fisher")
     options.add_argument("--compare", action="store_true", help="cpu vs cuda:0 differences on the same inputs")
     options.add_argument("--compare-file", default=None, help="with --compare: save (no CUDA) or load (CUDA) the CPU side")
+    options.add_argument("--stages", action="store_true", help="wall / host / GPU busy time, per stage and kernel")
     args = options.parse_args()
     if args.compare:
         run_compare(args)
+    elif args.stages:
+        run_stages(args)
     else:
         run_timings(args)
 

@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # One GPU session: CUDA variants of the kernel tests, then every benchmark on cuda:0.
 # Usage (on a CUDA machine with warp-lang importable):
-#   OUT=dir bash benchmarks/gpu_session.sh [tests|tests-tiled|bench|bench-new|compare|nbv-start|nbv-wait|prepare]...
+#   OUT=dir bash benchmarks/gpu_session.sh [tests|tests-tiled|bench|bench-new|stages|compare|nbv-start|nbv-wait|prepare]...
 # bench-new: only the benchmarks without CUDA figures so far (rasterizer with both forward paths,
-# renderer, selection). nbv-start launches experiments/paper_sweep.sh in the background (it
+# renderer, selection). stages: bench_splat --stages (wall / host / GPU busy time per call, per
+# renderer stage and per kernel: where the gap to gsplat is). nbv-start launches experiments/paper_sweep.sh in the background (it
 # outlives this shell; DATA: folder with lego/ and fox/, default /tmp/data; NBV: its output,
 # default /tmp/nbv); nbv-wait waits up to NBV_WAIT seconds (default 500) for it and copies the
 # results without the .rrd files to $OUT/nbv.tar.gz. NBV_FROM: resume from the results.json files
@@ -49,6 +50,8 @@ scene = memo(path, ('raycast-scene', 'hard', 0), lambda: make_scene('hard', seed
       step bench_train 80 python -m benchmarks.bench_train --device cuda:0 --record
       step bench_semantic 60 python -m benchmarks.bench_semantic --device cuda:0 --record
       step bench_selection 90 python -m benchmarks.bench_selection --device cuda:0 --record --repeats 5 ${memo:+--memo $memo} ;;
+    stages)
+      step bench_splat_stages 150 python -m benchmarks.bench_splat --stages --device cuda:0 --record ;;
     bench-new)
       step bench_splat 150 python -m benchmarks.bench_splat --device cuda:0 --record
       step bench_raycast 40 python -m benchmarks.bench_raycast --device cuda:0 --record ${memo:+--memo $memo}
