@@ -396,9 +396,10 @@ def test_value_report_kernel_matches_torch(device, sh_degree, n_features):
     for slot, tensor in enumerate(clean):
         if tensor is None:
             continue
-        for bad in (float("nan"), float("inf"), -float("inf")):
+        for bad, where in ((float("nan"), "last"), (float("inf"), "random"), (-float("inf"), "first")):
             broken = tensor.clone().view(-1)
-            broken[int(torch.randint(broken.numel(), (1,), generator=gen))] = bad  # any element, last included
+            index = {"first": 0, "last": broken.numel() - 1}.get(where)
+            broken[int(torch.randint(broken.numel(), (1,), generator=gen)) if index is None else index] = bad
             inputs = list(clean)
             inputs[slot] = broken.view(tensor.shape)
             report = reports(inputs)

@@ -47,7 +47,7 @@ class SplatInputArrays:
 def flag_invalid_inputs(inputs: SplatInputArrays, report: wp.array(dtype=wp.float32)):
     """Set the flag of every input with a NaN / inf or out-of-range value; copy viewmat and K.
 
-    Launch dim: 28 + N (10 + C + F), one thread per element of the inputs laid end to end
+    Launch dim: 28 + N (11 + C + F), one thread per element of the inputs laid end to end
     (viewmat, K, background, means, quats, scales, opacities, colors, features), so reads are
     coalesced on a GPU. Inputs: the flat views above. Output: report [REPORT_SIZE], zeroed by the
     caller: flags [NUM_FLAGS] (1.0 = bad), then viewmat [16], then K [9], row-major.

@@ -139,9 +139,14 @@ def _camera_position(inp: SplatInputs) -> wp.vec3:
 
 def _value_report(*inputs):
     """reference.value_report_torch's report; on a GPU from one kernel launch (see below)."""
-    if inputs[0].device.type == "cuda":
+    if inputs[0].device.type == "cuda" and _value_report_threads(*inputs) < 2**31:  # a launch's thread limit
         return _value_report_warp(*inputs)
     return reference.value_report_torch(*inputs)
+
+
+def _value_report_threads(means, quats, scales, opacities, colors, features, *_) -> int:
+    """Threads of flag_invalid_inputs: one per element of the inputs laid end to end."""
+    return 28 + means.shape[0] * 11 + colors.numel() + (0 if features is None else features.numel())
 
 
 def _value_report_warp(means, quats, scales, opacities, colors, features, background, viewmat, K):
@@ -163,7 +168,7 @@ def _value_report_warp(means, quats, scales, opacities, colors, features, backgr
     arrays.color_width = colors[0].numel() if n else 0
     arrays.feature_width = features.shape[1] if features.ndim == 2 else 0
     report = torch.zeros(splat_checks.REPORT_SIZE, device=means.device)
-    threads = 28 + n * (10 + arrays.color_width + arrays.feature_width)
+    threads = _value_report_threads(means, quats, scales, opacities, colors, features)
     with _stream(str(means.device)):
         wp.launch(splat_checks.flag_invalid_inputs, dim=threads, inputs=[arrays], outputs=[_arr(report)],
                   device=_wp_device(means.device))
