@@ -7,7 +7,7 @@
 # renderer stage and per kernel: where the gap to gsplat is). nbv-start launches experiments/paper_sweep.sh in the background (it
 # outlives this shell; DATA: folder with lego/ and fox/, default /tmp/data; NBV: its output,
 # default /tmp/nbv); nbv-wait waits up to NBV_WAIT seconds (default 500) for it and copies the
-# results without the .rrd files to $OUT/nbv.tar.gz. NBV_FROM: resume from the results.json files
+# results without the .rrd files to $OUT/nbv.tar.gz (merge it back with experiments/collect_sweep.sh). NBV_FROM: resume from the results.json files
 # of an earlier sweep (docs/nbv_paper_h100). NBV_JOBS: jobs side by side (default 15); NBV_MPS=1
 # starts the CUDA MPS daemon first (checked with one CUDA call; off again if that fails).
 # Each step has a time limit so that one slow step cannot eat the others; logs go to $OUT.
