@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import pathlib
 
 import numpy as np
 import pytest
@@ -57,3 +58,39 @@ def test_report_errors(tmp_path):
     (tmp_path / "results.json").write_text(json.dumps(doc))
     with pytest.raises(ValueError, match="missing 'iteration'"):
         report.collect(tmp_path)
+
+
+def test_collect_sweep_merges_archive(tmp_path):
+    """experiments/collect_sweep.sh: returned jobs replace the folder's copies, the rest stay."""
+    import subprocess
+    import sys
+    import tarfile
+
+    dest = tmp_path / "sweep"
+    for job, psnr in (("job-a", 20.0), ("job-b", 24.0)):
+        (dest / job).mkdir(parents=True)
+        (dest / job / "results.json").write_text(json.dumps(_doc(0 if job == "job-a" else 1, "sim_x",
+                                                                  {"vista": (psnr, 0.7, None, 0.1)})))
+    (dest / "jobs.txt").write_text("job-a rc=0 7 s\njob-b rc=0 7 s\n")
+    back = tmp_path / "back"
+    (back / "job-a").mkdir(parents=True)
+    (back / "logs").mkdir()
+    (back / "job-a" / "results.json").write_text(json.dumps(_doc(0, "sim_x", {"vista": (22.0, 0.7, None, 0.1)})))
+    (back / "job-a" / "config.yaml").write_text("seed: 0\n")
+    (back / "logs" / "jobs.txt").write_text("job-a rc=0 99 s\n")
+    archive = tmp_path / "nbv.tar.gz"
+    with tarfile.open(archive, "w:gz") as tar:
+        tar.add(back, arcname=".")
+    script = report.__file__.replace("report.py", "collect_sweep.sh")
+    env = {"PATH": f"{pathlib.Path(sys.executable).parent}:/usr/bin:/bin"}
+    done = subprocess.run(["bash", script, str(archive), str(dest)], capture_output=True, text=True, env=env,
+                          cwd=pathlib.Path(report.__file__).parents[1])
+    assert done.returncode == 0, done.stderr
+    assert "collected 1 jobs" in done.stdout
+    assert (dest / "job-a" / "config.yaml").read_text() == "seed: 0\n"
+    assert (dest / "jobs.txt").read_text().endswith("job-a rc=0 99 s\n")
+    # mean of the merged job-a (22) and the kept job-b (24), as experiments.report writes it
+    assert "| sim_x | vista | 2 | 4 | 20 | 23.00 ± 1.00 |" in (dest / "report.md").read_text()
+    missing = subprocess.run(["bash", script, str(tmp_path / "none.tar.gz"), str(dest)], capture_output=True,
+                             text=True, env=env)
+    assert missing.returncode == 2 and "ARCHIVE" in missing.stderr
