@@ -405,7 +405,9 @@ def test_value_report_kernel_matches_torch(device, sh_degree, n_features):
             report = reports(inputs)
             assert report[slot] == 1.0 and report[:NUM_FLAGS].sum() == 1.0, (slot, bad)
     # Range rules on the last row, so the end of each segment of the flat layout is covered too.
-    for slot, flag, value in ((2, NUM_FLAGS - 3, 0.0), (3, NUM_FLAGS - 2, 1.5), (1, NUM_FLAGS - 1, 0.0)):
+    # 1e-30 squares to zero in float32: such a quaternion cannot be normalised either.
+    for slot, flag, value in ((2, NUM_FLAGS - 3, 0.0), (3, NUM_FLAGS - 2, 1.5), (1, NUM_FLAGS - 1, 0.0),
+                              (1, NUM_FLAGS - 1, 1e-30)):
         inputs = list(clean)
         inputs[slot] = clean[slot].clone()
         inputs[slot][-1] = value  # quats: the whole last quaternion zero

@@ -51,8 +51,8 @@ def flag_invalid_inputs(inputs: SplatInputArrays, report: wp.array(dtype=wp.floa
     (viewmat, K, background, means, quats, scales, opacities, colors, features), so reads are
     coalesced on a GPU. Inputs: the flat views above. Output: report [REPORT_SIZE], zeroed by the
     caller: flags [NUM_FLAGS] (1.0 = bad), then viewmat [16], then K [9], row-major.
-    Ranges, among finite values: scales > 0, opacities in [0, 1]; quaternions not all zero (the
-    thread of a quaternion's first component checks the four).
+    Ranges, among finite values: scales > 0, opacities in [0, 1]; quaternions with a non-zero
+    squared norm (the thread of a quaternion's first component checks the four).
     """
     i = wp.tid()
     n = inputs.n
@@ -85,7 +85,7 @@ def flag_invalid_inputs(inputs: SplatInputArrays, report: wp.array(dtype=wp.floa
             report[FLAG_QUATS] = 1.0
         if i % 4 == 0:
             q = inputs.quats
-            if q[i] == 0.0 and q[i + 1] == 0.0 and q[i + 2] == 0.0 and q[i + 3] == 0.0:
+            if q[i] * q[i] + q[i + 1] * q[i + 1] + q[i + 2] * q[i + 2] + q[i + 3] * q[i + 3] == 0.0:
                 report[FLAG_QUAT_ZERO] = 1.0
         return
     i -= 4 * n

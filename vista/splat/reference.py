@@ -137,7 +137,8 @@ def value_report_torch(means, quats, scales, opacities, colors, features, backgr
     """[NUM_FLAGS + 25] float64 report of the value checks (layout above), in torch.
 
     Rules: a NaN / inf element flags its input (features may be None); among the finite values,
-    scales must be > 0 and opacities in [0, 1]; quaternions must not be all zero.
+    scales must be > 0 and opacities in [0, 1]; quaternions need a non-zero float32 squared norm
+    (one whose components all square to zero cannot be normalised).
     """
     inputs = (means, quats, scales, opacities, colors, features, background, viewmat, K)  # INPUT_NAMES order
     # A sum is non-finite iff an element is or the sum overflows (re-checked exactly below): one
@@ -146,7 +147,7 @@ def value_report_torch(means, quats, scales, opacities, colors, features, backgr
              for t in inputs]
     flags += [((scales <= 0) & torch.isfinite(scales)).any(),
               (((opacities < 0) | (opacities > 1)) & torch.isfinite(opacities)).any(),
-              (quats == 0).all(dim=-1).any()]
+              ((quats * quats).sum(dim=-1) == 0).any()]
     report = torch.cat([torch.stack(flags).float(), viewmat.flatten(), K.flatten()]).cpu().double().numpy()
     for slot, t in enumerate(inputs):
         if report[slot] and bool(torch.isfinite(t).all()):
