@@ -8,7 +8,7 @@ writes the same value, so the race is benign and no atomics are needed.
 
 import warp as wp
 
-# Slots of the `report` array (vista/splat/renderer.py reads them by these names).
+# Slots of `report`, in the layout of vista/splat/reference.py (INPUT_NAMES, then RANGE_MESSAGES).
 FLAG_MEANS = wp.constant(0)
 FLAG_QUATS = wp.constant(1)
 FLAG_SCALES = wp.constant(2)
@@ -39,8 +39,7 @@ class SplatInputArrays:
     viewmat: wp.array(dtype=wp.float32)  # [16]
     K: wp.array(dtype=wp.float32)  # [9]
     n: int
-    color_width: int  # C
-    feature_width: int  # F
+    color_width: int  # C (the features take the rest of the layout)
 
 
 @wp.kernel

@@ -166,7 +166,6 @@ def _value_report_warp(means, quats, scales, opacities, colors, features, backgr
     arrays.features = _arr(features.view(-1))
     arrays.n = n
     arrays.color_width = colors[0].numel() if n else 0
-    arrays.feature_width = features.shape[1] if features.ndim == 2 else 0
     report = torch.zeros(splat_checks.REPORT_SIZE, device=means.device)
     threads = _value_report_threads(means, quats, scales, opacities, colors, features)
     with _stream(str(means.device)):
