@@ -9,20 +9,11 @@ writes the same value, so the race is benign and no atomics are needed.
 import warp as wp
 
 # Slots of `report`, in the layout of vista/splat/reference.py (INPUT_NAMES, then RANGE_MESSAGES).
-FLAG_MEANS = wp.constant(0)
-FLAG_QUATS = wp.constant(1)
-FLAG_SCALES = wp.constant(2)
-FLAG_OPACITIES = wp.constant(3)
-FLAG_COLORS = wp.constant(4)
-FLAG_FEATURES = wp.constant(5)
-FLAG_BACKGROUND = wp.constant(6)
-FLAG_VIEWMAT = wp.constant(7)
-FLAG_K = wp.constant(8)
-FLAG_SCALE_NOT_POSITIVE = wp.constant(9)
-FLAG_OPACITY_RANGE = wp.constant(10)
-FLAG_QUAT_ZERO = wp.constant(11)
+(FLAG_MEANS, FLAG_QUATS, FLAG_SCALES, FLAG_OPACITIES, FLAG_COLORS, FLAG_FEATURES, FLAG_BACKGROUND, FLAG_VIEWMAT,
+ FLAG_K, FLAG_SCALE_NOT_POSITIVE, FLAG_OPACITY_RANGE, FLAG_QUAT_ZERO) = (wp.constant(slot) for slot in range(12))
 NUM_FLAGS = 12
 REPORT_SIZE = NUM_FLAGS + 16 + 9  # flags, viewmat (row-major), K (row-major)
+CAMERA_ELEMENTS = 16 + 9 + 3  # viewmat, K, background: the first threads of flag_invalid_inputs
 
 
 @wp.struct
@@ -46,7 +37,7 @@ class SplatInputArrays:
 def flag_invalid_inputs(inputs: SplatInputArrays, report: wp.array(dtype=wp.float32)):
     """Set the flag of every input with a NaN / inf or out-of-range value; copy viewmat and K.
 
-    Launch dim: 28 + N (11 + C + F), one thread per element of the inputs laid end to end
+    Launch dim: CAMERA_ELEMENTS + N (11 + C + F), one thread per element of the inputs laid end to end
     (viewmat, K, background, means, quats, scales, opacities, colors, features), so reads are
     coalesced on a GPU. Inputs: the flat views above. Output: report [REPORT_SIZE], zeroed by the
     caller: flags [NUM_FLAGS] (1.0 = bad), then viewmat [16], then K [9], row-major.

@@ -146,7 +146,7 @@ def _value_report(*inputs):
 
 def _value_report_threads(means, quats, scales, opacities, colors, features, *_) -> int:
     """Threads of flag_invalid_inputs: one per element of the inputs laid end to end."""
-    return 28 + means.shape[0] * 11 + colors.numel() + (0 if features is None else features.numel())
+    return splat_checks.CAMERA_ELEMENTS + means.shape[0] * 11 + colors.numel() + (0 if features is None else features.numel())
 
 
 def _value_report_warp(means, quats, scales, opacities, colors, features, background, viewmat, K):
