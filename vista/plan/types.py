@@ -85,6 +85,7 @@ class TopDownMap:
         robot_radius: metres, the inflation radius of the traversability masks.
         known_free: number of unobserved columns declared free because the robot's body had been
             there (`visited_xy` of `flatten`).
+        device: the device the map was flattened on (its frontier kernel runs there too).
     """
 
     classes: np.ndarray
@@ -96,6 +97,7 @@ class TopDownMap:
     z_band: tuple[float, float]
     robot_radius: float
     known_free: int = 0
+    device: str = "cpu"
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -178,6 +180,7 @@ class GaussianMixture2D:
         support: [M, 2] points sampled uniformly when C = 0 (the reachable cell centres), else None.
         case: the rule that produced the distribution.
         num_points: points it was fitted to (frontier + semantic).
+        converged: False when scikit-learn's EM stopped at max_iter before its tolerance.
     """
 
     weights: np.ndarray
@@ -186,6 +189,7 @@ class GaussianMixture2D:
     support: np.ndarray | None = None
     case: str = "fit"
     num_points: int = 0
+    converged: bool = True
 
     @property
     def num_components(self) -> int:
