@@ -12,7 +12,7 @@ defaults:
   - scene: easy           # configs/scene: easy (target visible from the start) | hard (hidden)
   - splat: default        # configs/splat: its `streaming` part trains the splat online
   - semantic: default     # configs/semantic: the field and the relevance of the query
-  - encoder: label-text   # configs/encoder: label-text (offline, MiniLM) | clip (local weights)
+  - encoder: label-text-fine   # label-text (MiniLM, offline) with 4 px patches | label-text | clip (local weights)
   - _self_
 
 seed: 0                   # training noise, the field, the planners' draws
@@ -34,7 +34,7 @@ sim:                      # simulated time (vista.explore.config.SimConfig)
   dt: 0.1                 # s, loop step
   budget: 40.0            # s, the battery limit: timeout
   camera_rate: 2.0        # Hz, RGB-D frames into the StreamingDataset
-  train_steps_per_second: 8.0   # splat + field steps per simulated second
+  train_steps_per_second: 15.0  # splat + field steps per simulated second
   replan_period: 1.0      # s, map rebuild + detection + plan
 
 init:                     # the paper's initialisation: turn on the spot at the yaw-rate limit
@@ -72,6 +72,7 @@ robot:                    # the simulated robot's follower (vista.explore.robot.
   gain: 2.0
   yaw_gain: 2.0
   yaw_tolerance: 0.05
+  planning_margin: 0.1    # m added to the robot radius when planners inflate obstacles (docs/explore.md)
 
 planning:                 # what every method shares: the map it plans on, its horizon and camera
   map:
@@ -118,5 +119,9 @@ hydra:
     subdir: ${scene.name}_${scene_seed}_${scene.layout.target}_${scene.layout.distance}/${query.text}/seed${seed}
   job:
     chdir: false
+  job_logging:            # the rolling grid skips far points at every rebuild (INFO): keep the log readable
+    loggers:
+      vista.map.voxel_map:
+        level: WARNING
   searchpath:
     - file://${vista_configs:}

@@ -138,16 +138,23 @@ class SuccessConfig:
 
 @dataclass(frozen=True)
 class RobotConfig:
-    """The simulated robot's path follower (vista.sim.PathFollower) and integration step."""
+    """The simulated robot's path follower (vista.sim.PathFollower) and integration step, and
+    the planning margin: planners inflate obstacles by the robot radius plus `planning_margin`
+    (metres), the usual safety margin of a navigation stack. The simulator collides against
+    objects' bounding boxes while the map holds their true shape (a traffic cone's box is 0.4 m
+    wide, its body at the robot's height 0.25 m), and the follower cuts corners by up to its
+    switching tolerance."""
 
     step: float = 0.05
     tolerance: float = 0.1
     gain: float = 2.0
     yaw_gain: float = 2.0
     yaw_tolerance: float = 0.05
+    planning_margin: float = 0.1
 
     def __post_init__(self) -> None:
         _positive(self, "step", "tolerance", "gain", "yaw_gain", "yaw_tolerance")
+        _non_negative(self, "planning_margin")
 
 
 _GROUPS = ("sim", "init", "camera", "map", "detect", "success", "robot")

@@ -28,12 +28,15 @@ Decisions:
   robot reports; every detection of every map update is recorded.
 - A planner error (e.g. a start boxed in by the inflated obstacles of a young map) is logged,
   counted in `planner_errors` with its message, and the robot holds until the next replan.
+- Planners inflate obstacles by the robot's radius plus `robot.planning_margin` (config.RobotConfig
+  says why); the simulated robot collides with its true radius.
 - The trajectory is recorded at every step dt: the same seed gives the same trajectory on one
   device (the CPU tests check it).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import time as _time
@@ -99,6 +102,9 @@ class Episode:
         self.target = target or scene.target.name
         self.device = vista_device.resolve(device)
         self.model = robot_for(scene)
+        # Planners see the robot with the planning margin added to its radius (config.RobotConfig).
+        self.planning_model = dataclasses.replace(self.model,
+                                                  radius=self.model.radius + self.config.robot.planning_margin)
         self.robot = robot if robot is not None else SimRobot(self.model, scene.start_state, scene, self.config.robot)
         if not isinstance(self.robot, EpisodeRobot):
             raise ValueError(f"robot: expected an EpisodeRobot (state, send_trajectory, hold, advance), "
@@ -133,6 +139,23 @@ class Episode:
             if ok and chosen is None:
                 chosen = record
         return records, chosen
+
+    def _map_quality(self, update: MapUpdate) -> dict:
+        """Diagnostics of the map against the truth (reported, never shown to a planner): the
+        occupied voxels on an instance (within one voxel of its footprint, above the floor's
+        voxels) and their mean relevance, and the 99th percentile of the relevance of voxels
+        farther than the success radius."""
+        vmap = update.voxel_map
+        if vmap.num_occupied == 0:
+            return {"target_voxels": 0, "target_relevance": None, "other_relevance_p99": None}
+        centres = vmap.voxel_centers().cpu().numpy()
+        relevance = vmap.relevance.cpu().numpy()
+        distance = self.truth.distance(centres[:, :2])
+        on = (distance <= vmap.voxel_size) & (centres[:, 2] > 1.5 * vmap.voxel_size)
+        off = distance > self.truth.radius
+        return {"target_voxels": int(on.sum()),
+                "target_relevance": float(relevance[on].mean()) if on.any() else None,
+                "other_relevance_p99": float(np.percentile(relevance[off], 99)) if off.any() else None}
 
     # -------------------------------------------------------------------------------- loop
 
@@ -178,12 +201,15 @@ class Episode:
             if k < init_steps and k % chunk_steps == 0:
                 turned = min((k // chunk_steps + 1) * max_yaw * cfg.init.chunk, cfg.init.turn)
                 self.robot.send_trajectory(np.array([[start[0], start[1], start[2] + turned]]))
-            if k % replan_every == 0 and mapper.trainer.trainer is not None:
+            # The map is published once the splat and the field have trained (an untrained field
+            # scores every point alike).
+            if k % replan_every == 0 and mapper.steps > 0:
                 record = {"index": len(replans), "time": float(t), "planned": False}
                 clock = _time.perf_counter()
                 update = mapper.update(s[:2])
                 record["map_seconds"] = _time.perf_counter() - clock
-                record.update(gaussians=mapper.gaussians, occupied=int(update.voxel_map.num_occupied))
+                record.update(gaussians=mapper.gaussians, occupied=int(update.voxel_map.num_occupied),
+                              **self._map_quality(update))
                 clock = _time.perf_counter()
                 found, best = self._detections(update, t)
                 record["detect_seconds"] = _time.perf_counter() - clock
@@ -196,9 +222,9 @@ class Episode:
                 elif k >= init_steps:
                     clock = _time.perf_counter()
                     try:
-                        plan = self.method.plan(PlannerInput(s, update.voxel_map, self.model, replan_index=replan_index,
-                                                             time=t, snapshot=update.snapshot,
-                                                             visited_xy=np.asarray(visited)))
+                        plan = self.method.plan(PlannerInput(s, update.voxel_map, self.planning_model,
+                                                             replan_index=replan_index, time=t,
+                                                             snapshot=update.snapshot, visited_xy=np.asarray(visited)))
                     except PLANNER_ERRORS as error:
                         errors.append(f"t={t:.1f} s: {error}")
                         log.warning("%s: replan %d at t=%.1f s failed: %s", self.method.name, replan_index, t, error)

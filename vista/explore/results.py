@@ -51,11 +51,13 @@ _DETECTION = {
 
 _REPLAN = {
     "type": "object",
-    "required": ["index", "time", "planned", "map_seconds", "detect_seconds", "gaussians", "occupied", "detections"],
+    "required": ["index", "time", "planned", "map_seconds", "detect_seconds", "gaussians", "occupied", "detections",
+                 "target_voxels", "target_relevance", "other_relevance_p99"],
     "properties": {
         "index": _COUNT, "time": _SECONDS, "planned": {"type": "boolean"}, "map_seconds": _SECONDS,
         "detect_seconds": _SECONDS, "plan_seconds": _SECONDS, "gaussians": _COUNT, "occupied": _COUNT,
-        "detections": _COUNT, "score": _NUMBER, "candidates": _COUNT,
+        "detections": _COUNT, "score": _NUMBER, "candidates": _COUNT, "target_voxels": _COUNT,
+        "target_relevance": {"type": ["number", "null"]}, "other_relevance_p99": {"type": ["number", "null"]},
         "timings": {"type": "object", "additionalProperties": _SECONDS},
     },
 }

@@ -61,7 +61,7 @@ from vista.sim.render import intrinsics_from_fov
 
 __all__ = ["FrontierPlanner", "FrontierPlannerConfig", "HorizonConfig", "RTGuideConfig",
            "RTGuidePlanner", "RandomPlanner", "RandomPlannerConfig", "SemanticPlanner", "SemanticPlannerConfig",
-           "ViewConfig"]
+           "ViewConfig", "most_relevant_goal", "nearest_frontier_goal", "visible_counts"]
 
 
 # ---------------------------------------------------------------------------------- configs
@@ -282,6 +282,42 @@ def _single_plan(name: str, inputs: PlannerInput, paths: ShortestPaths, goal_cel
                 counters=counts)
 
 
+# ---------------------------------------------------------------------------------- goals
+
+
+def most_relevant_goal(voxel_map, paths: ShortestPaths) -> np.ndarray | None:
+    """[2] the reachable cell nearest to the occupied voxel of highest relevance (the first of
+    equal ones in the map's order), or None when no voxel has a positive relevance."""
+    relevance = voxel_map.relevance
+    if relevance.numel() == 0 or float(relevance.max()) <= 0:
+        return None
+    best = int(torch.argmax(relevance))
+    point = voxel_map.voxel_centers()[best, :2].cpu().numpy().astype(np.float64)
+    return paths.snap(point[None])[0]
+
+
+def nearest_frontier_goal(paths: ShortestPaths, front: Frontiers, *, min_goal_distance: float = 0.0,
+                          visited_xy=None, visited_radius: float = 0.0) -> tuple[np.ndarray | None, int]:
+    """(goal cell [2] or None, frontier cells skipped): every frontier cell snapped to its nearest
+    reachable cell; cells whose goal is nearer than `min_goal_distance` (path length) or within
+    `visited_radius` of a visited position are skipped; the goal of least path length wins."""
+    if front.count == 0:
+        return None, 0
+    goals = paths.snap(front.xy)  # [F, 2]
+    distance = paths.distance[goals[:, 0], goals[:, 1]]
+    ok = distance >= min_goal_distance
+    if visited_xy is not None and len(visited_xy) and visited_radius > 0:
+        from scipy.spatial import cKDTree
+
+        nearest, _ = cKDTree(np.asarray(visited_xy, dtype=np.float64)).query(
+            paths.top.centres_of(goals), k=1, distance_upper_bound=visited_radius)
+        ok &= ~np.isfinite(nearest)
+    if not ok.any():
+        return None, int(len(ok))
+    index = np.flatnonzero(ok)[int(np.argmin(distance[ok]))]
+    return goals[index], int((~ok).sum())
+
+
 # ---------------------------------------------------------------------------------- semantic
 
 
@@ -303,15 +339,8 @@ class SemanticPlanner:
         lap = _Lap()
         top, paths = _map_and_paths(inputs, cfg.map, cfg.view)
         lap("map")
-        vmap = inputs.voxel_map
-        relevance = vmap.relevance
-        goal, counters = None, {"no_relevant_point": 0}
-        if relevance.numel() and float(relevance.max()) > 0:
-            best = int(torch.argmax(relevance))
-            point = vmap.voxel_centers()[best, :2].cpu().numpy().astype(np.float64)
-            goal = paths.snap(point[None])[0]
-        else:
-            counters["no_relevant_point"] = 1
+        goal = most_relevant_goal(inputs.voxel_map, paths)
+        counters = {"no_relevant_point": int(goal is None)}
         lap("goal")
         return _single_plan(self.name, inputs, paths, goal, cfg.horizon, lap, top=top, counters=counters)
 
@@ -338,21 +367,9 @@ class FrontierPlanner:
         top, paths = _map_and_paths(inputs, cfg.map, cfg.view)
         front = frontiers(top, cfg.frontiers.min_cluster_size)
         lap("map")
-        goal, counters = None, {"frontier_cells": front.count, "frontiers_skipped": 0}
-        if front.count:
-            goals = paths.snap(front.xy)  # [F, 2]
-            distance = paths.distance[goals[:, 0], goals[:, 1]]
-            ok = distance >= cfg.min_goal_distance
-            if inputs.visited_xy is not None and len(inputs.visited_xy) and cfg.visited_radius > 0:
-                from scipy.spatial import cKDTree
-
-                nearest, _ = cKDTree(inputs.visited_xy).query(top.centres_of(goals), k=1,
-                                                              distance_upper_bound=cfg.visited_radius)
-                ok &= ~np.isfinite(nearest)
-            counters["frontiers_skipped"] = int((~ok).sum())
-            if ok.any():
-                index = np.flatnonzero(ok)[int(np.argmin(distance[ok]))]
-                goal = goals[index]
+        goal, skipped = nearest_frontier_goal(paths, front, min_goal_distance=cfg.min_goal_distance,
+                                              visited_xy=inputs.visited_xy, visited_radius=cfg.visited_radius)
+        counters = {"frontier_cells": front.count, "frontiers_skipped": skipped}
         lap("goal")
         return _single_plan(self.name, inputs, paths, goal, cfg.horizon, lap, top=top, front=front, turn=goal is None,
                             counters=counters)

@@ -1,10 +1,10 @@
 # @package _global_
 # A seconds-long episode per method for tests and smoke runs: python -m experiments.explore +preset=tiny
 sim:
-  budget: 6.0
+  budget: 5.0
   train_steps_per_second: 4.0
 init:
-  turn: 3.0               # rad: half a circle is enough to test the phase
+  turn: 2.0               # rad: a part of the circle is enough to test the phase
 camera:
   width: 32
   height: 24

@@ -1,0 +1,245 @@
+"""The closed-loop episode and the study around it: end to end per method, determinism, resume,
+the ground truth (success radius, wrong detections, SPL's shortest path), bad input."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from tests import explore_helpers as H
+from vista.explore import Episode, EpisodeConfig, SearchTruth, read_episode, validate_episode
+from vista.explore.study import _plain, run
+from vista.explore.truth import footprint_distance
+from vista.plan import DetectConfig, VistaPlanner, VistaPlannerConfig
+from vista.plan.baselines import RandomPlanner
+
+METHODS = ["vista", "rtguide", "semantic", "frontier", "random"]
+
+
+@pytest.fixture(scope="module")
+def encoders():
+    from vista.semantic import encoders_from_config
+
+    return encoders_from_config({"name": "label-text", "text": "minilm"}, labels=H.scene().labels, device="cpu")
+
+
+@pytest.fixture(scope="module")
+def tiny():
+    return EpisodeConfig.from_dict(_plain(H.tiny_config()))
+
+
+def test_every_method_runs_a_tiny_episode_and_writes_valid_results(tmp_path):
+    cfg = H.tiny_config("log.rerun=true", "log.frames_every=8")
+    records = run(cfg, tmp_path)
+    assert [r["method"] for r in records] == METHODS
+    for name in METHODS:
+        folder = tmp_path / name
+        record = read_episode(folder / "results.json")  # schema-checked
+        assert record["method"] == name and record["query"] == "find the ladder" and record["target"] == "ladder"
+        assert record["end_time"] <= 5.0 + 1e-9 and record["frames"] >= 1 and record["train_steps"] > 0
+        assert record["replans"] and all(r["map_seconds"] >= 0 for r in record["replans"])
+        assert record["real_time_factor"] > 0
+        assert (folder / "results.md").read_text().startswith("| method")
+        assert (folder / "trajectory.png").stat().st_size > 1000
+        assert (folder / "run.rrd").stat().st_size > 1000
+        # The trajectory is recorded at every step and starts at the scene's start.
+        traj = record["trajectory"]
+        np.testing.assert_allclose([traj["x"][0], traj["y"][0]], H.scene().start_state[:2].numpy(), atol=1e-6)
+        assert np.allclose(np.diff(traj["time"]), 0.1)
+        # Path length is the sum of the recorded steps.
+        xy = np.stack([traj["x"], traj["y"]], 1)
+        assert record["path_length"] == pytest.approx(np.linalg.norm(np.diff(xy, axis=0), axis=1).sum(), abs=1e-6)
+    assert "| vista |" in (tmp_path / "results.md").read_text()
+    # Planned replans come after the initialisation turn (2 rad at 1 rad/s: 2 s).
+    vista = read_episode(tmp_path / "vista" / "results.json")
+    assert vista["init_time"] == pytest.approx(2.0)
+    assert all(r["time"] >= 2.0 for r in vista["replans"] if r["planned"])
+    assert any(r["planned"] for r in vista["replans"])
+
+
+def test_rerun_keeps_finished_episodes_and_reruns_changed_ones(tmp_path):
+    cfg = H.tiny_config("method=[random]", "sim.budget=3.0")
+    first = run(cfg, tmp_path)
+    stamp = (tmp_path / "random" / "results.json").stat().st_mtime_ns
+    again = run(cfg, tmp_path)
+    assert again == first and (tmp_path / "random" / "results.json").stat().st_mtime_ns == stamp
+    changed = run(H.tiny_config("method=[random]", "sim.budget=3.0", "method.random.goal_tolerance=0.5"), tmp_path)
+    assert changed[0]["params"]["goal_tolerance"] == 0.5
+    assert (tmp_path / "random" / "results.json").stat().st_mtime_ns != stamp
+
+
+def _vista(seed: int = 0) -> VistaPlanner:
+    return VistaPlanner(VistaPlannerConfig.from_dict({"seed": seed, "trajectories": {"count": 16, "waypoints": 4},
+                                                      "score": {"width": 16, "height": 12}}))
+
+
+def test_same_seed_same_trajectory(tiny, encoders):
+    scene = H.scene()
+    a = Episode(scene, "find the ladder", _vista(), tiny, seed=0, device="cpu", encoders=encoders).run()
+    b = Episode(scene, "find the ladder", _vista(), tiny, seed=0, device="cpu", encoders=encoders).run()
+    assert a.trajectory == b.trajectory
+    assert [d["centroid"] for d in a.detections] == [d["centroid"] for d in b.detections]
+    assert a.gaussians == b.gaussians and a.train_steps == b.train_steps
+    # Another seed trains another splat: the map (and so the trajectory) differ.
+    c = Episode(scene, "find the ladder", _vista(1), tiny, seed=1, device="cpu", encoders=encoders).run()
+    assert c.gaussians != a.gaussians or c.trajectory != a.trajectory
+
+
+def test_footprint_distance_against_sampled_rectangles():
+    rng = np.random.default_rng(0)
+    centres = np.array([[1.0, 2.0], [-3.0, 0.5]])
+    yaws = np.array([0.3, -1.2])
+    halves = np.array([[0.5, 0.2], [0.3, 0.8]])
+    points = rng.uniform(-5, 4, (50, 2))
+    u = np.linspace(-1, 1, 401)
+    grid = np.stack(np.meshgrid(u, u), -1).reshape(-1, 2)
+    expected = []
+    for c, yaw, h in zip(centres, yaws, halves):  # brute force: distance to dense samples of the filled rectangle
+        R = np.array([[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]])
+        samples = (grid * h) @ R.T + c
+        expected.append(np.linalg.norm(points[:, None] - samples[None], axis=-1).min(1))
+    got = footprint_distance(points, centres, yaws, halves)
+    np.testing.assert_allclose(got, np.stack(expected, 1), atol=3e-3)
+    assert footprint_distance(centres[:1], centres, yaws, halves)[0, 0] == 0.0
+
+
+def test_truth_shortest_path_is_the_occupancy_geodesic_to_the_goal_region():
+    scene = H.scene()
+    truth = SearchTruth.of(scene, "ladder", 1.0)
+    grid = scene.occupancy()
+    geodesic = grid.geodesic(scene.start_state[:2].numpy().astype(np.float64))
+    centres = grid.cell_centres()
+    ladder = scene.target_object
+    # Brute force over the cells: free, within 1 m of the ladder's footprint, reachable.
+    best = math.inf
+    for iy, ix in np.argwhere(grid.free & np.isfinite(geodesic)):
+        d = footprint_distance(centres[iy, ix][None], [ladder.position[:2]], [ladder.yaw], [ladder.half_extents[:2]])
+        if d[0, 0] <= 1.0:
+            best = min(best, geodesic[iy, ix])
+    assert truth.shortest_path == pytest.approx(best)
+    assert truth.count == 1 and truth.room_of_target is not None
+    assert truth.in_target_room(np.asarray(ladder.position[:2])[None])[0]
+    # A class the scene does not hold: no goal, only failures possible.
+    none = SearchTruth.of(scene, "person", 1.0)
+    assert none.count == 0 and none.shortest_path is None and np.isinf(none.distance([[0.0, 0.0]])[0])
+    # A larger radius can only shorten the path.
+    assert SearchTruth.of(scene, "ladder", 2.0).shortest_path <= truth.shortest_path
+
+
+def test_success_radius_and_wrong_detection(tiny, encoders):
+    """Detections of a map built from exact depth: the ladder's cluster lies within the success
+    radius of the ladder (correct), a chair's cluster does not (a wrong detection)."""
+    scene = H.scene()
+    states = H.turn_states(scene, 12)
+    config = dataclasses.replace(tiny, detect=DetectConfig(threshold=0.5, confirm_relevance=0.9, min_voxels=4,
+                                                           min_view_bins=1))
+    episode = Episode(scene, "find the ladder", RandomPlanner(), config, seed=0, device="cpu", encoders=encoders)
+    from vista.explore.mapping import MapUpdate
+
+    ladder = scene.target_object
+    def gap(o):
+        return footprint_distance([o.position[:2]], [ladder.position[:2]], [ladder.yaw], [ladder.half_extents[:2]])[0, 0]
+
+    names = {o.name for o in scene.objects} - {"ladder"}
+    far_classes = sorted(n for n in names if min(gap(o) for o in scene.objects if o.name == n) > 2.0)
+    checked = 0
+    for label in ["ladder", *far_classes]:
+        correct = label == "ladder"
+        vmap = H.truth_map(scene, states, relevant_label=scene.labels.by_name(label).id)
+        records, chosen = episode._detections(MapUpdate(0, None, vmap), 1.0)
+        if chosen is None:
+            assert not correct, "the ladder is in view from the start: it must be detected"
+            continue  # an object the start views do not show
+        checked += 1
+        assert chosen["confirmed"] and chosen["correct"] is correct
+        objects = [o for o in scene.objects if o.name == label]
+        own = footprint_distance(np.asarray(chosen["centroid"][:2])[None], [o.position[:2] for o in objects],
+                                 [o.yaw for o in objects], [o.half_extents[:2] for o in objects]).min()
+        assert own < 0.5  # the cluster is that object's
+        assert (chosen["distance"] <= 1.0) is correct
+    assert checked >= 2  # the ladder and at least one object far from it
+    # A smaller radius turns the same ladder detection into a wrong one when its centroid is farther.
+    vmap = H.truth_map(scene, states, relevant_label=scene.labels.by_name("ladder").id)
+    records, chosen = episode._detections(MapUpdate(0, None, vmap), 1.0)
+    if chosen["distance"] > 0:
+        strict = dataclasses.replace(config, success=dataclasses.replace(config.success, radius=chosen["distance"] / 2))
+        strict_episode = Episode(scene, "find the ladder", RandomPlanner(), strict, seed=0, device="cpu",
+                                 encoders=encoders)
+        assert strict_episode._detections(MapUpdate(0, None, vmap), 1.0)[1]["correct"] is False
+
+
+def test_query_without_instance_ends_without_success_and_says_so(tiny, encoders):
+    scene = H.scene()
+    result = Episode(scene, "find the person", RandomPlanner(), tiny, seed=0, target="person", device="cpu",
+                     encoders=encoders).run()
+    record = result.to_dict()
+    validate_episode(record)
+    assert record["target_instances"] == 0 and record["shortest_path"] is None
+    assert not record["success"] and record["spl"] == 0.0
+    assert record["failure"] == "timeout"  # ran out of time, no false detection
+    assert not any(d["confirmed"] for d in record["detections"])
+    assert any("no instance of 'person'" in note for note in record["notes"])
+
+
+def test_bad_input(tiny, encoders):
+    scene = H.scene()
+    with pytest.raises(ValueError, match="budget"):
+        EpisodeConfig.from_dict({"sim": {"budget": 0.0}})
+    with pytest.raises(ValueError, match="budget"):
+        EpisodeConfig.from_dict({"sim": {"budget": -5.0}})
+    with pytest.raises(ValueError, match="sim: unknown key"):
+        EpisodeConfig.from_dict({"sim": {"budjet": 5.0}})
+    with pytest.raises(ValueError, match="iterations_per_frame"):
+        EpisodeConfig.from_dict({"splat": {"streaming": {"iterations_per_frame": 20}}})
+    with pytest.raises(ValueError, match="method"):
+        Episode(scene, "find the ladder", object(), tiny)
+    with pytest.raises(ValueError, match="query"):
+        Episode(scene, "  ", RandomPlanner(), tiny)
+    # Start in collision: a start state inside the ladder.
+    inside = dataclasses.replace(scene, start_state=torch.tensor([*scene.target_object.position[:2], 0.0]))
+    with pytest.raises(ValueError, match="start: state .* collides"):
+        Episode(inside, "find the ladder", RandomPlanner(), tiny, device="cpu", encoders=encoders)
+    # Unknown method or scene: clear errors before any work.
+    from hydra.errors import HydraException
+
+    with pytest.raises(HydraException, match="nope"):
+        H.tiny_config("method=[nope]")
+    with pytest.raises(ValueError, match="scene.name"):
+        run(H.tiny_config("scene.name=nowhere"), "/nonexistent/never-written")
+    with pytest.raises(ValueError, match="method"):
+        run(H.tiny_config("method=[]"), "/nonexistent/never-written")
+    with pytest.raises(ValueError, match="episode record: failure"):
+        record = json.loads(json.dumps({"failure": "bored"}))
+        validate_episode({**_valid_record(), **record})
+
+
+def _valid_record() -> dict:
+    """A minimal, consistent, schema-valid failed episode record."""
+    return {"episode": "x", "complete": True, "method": "x", "params": {}, "query": "q", "target": "ladder", "seed": 0,
+            "device": "cpu", "success": False, "failure": "timeout", "ttr": None, "end_time": 1.0, "spl": 0.0,
+            "path_length": 0.0, "shortest_path": 1.0, "target_instances": 1, "found": None, "detections": [],
+            "replans": [], "planner_errors": [], "collisions": 0, "frames": 1, "train_steps": 1, "gaussians": 1,
+            "init_time": 0.0, "wall_seconds": 1.0, "real_time_factor": 1.0, "target_room_entry": None,
+            "min_target_distance": 1.0, "trajectory": {"time": [0.0], "x": [0.0], "y": [0.0], "yaw": [0.0]},
+            "config": {}, "notes": [],
+            "scene": {"name": "easy", "seed": 0, "layout": {}, "target": "ladder", "distance_class": "close",
+                      "start": [0, 0, 0]}}
+
+
+def test_schema_ties_outcome_fields_together():
+    validate_episode(_valid_record())
+    with pytest.raises(ValueError, match="ttr"):
+        validate_episode({**_valid_record(), "ttr": 3.0})  # a failure has no TTR
+    with pytest.raises(ValueError):
+        validate_episode({**_valid_record(), "success": True, "failure": None, "ttr": 2.0})  # success needs `found`
+    with pytest.raises(ValueError, match="spl"):
+        validate_episode({**_valid_record(), "spl": 1.5})
+    with pytest.raises(ValueError, match="frames"):
+        bad = _valid_record()
+        del bad["frames"]
+        validate_episode(bad)
