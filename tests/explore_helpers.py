@@ -61,3 +61,45 @@ def turn_states(scene, count: int = 8) -> np.ndarray:
     s0 = scene.start_state.numpy().astype(np.float64)
     yaw = s0[2] + np.linspace(0.0, 2 * np.pi, count, endpoint=False)
     return np.stack([np.full(count, s0[0]), np.full(count, s0[1]), yaw], axis=1)
+
+
+def record(**fields) -> dict:
+    """A schema-valid episode record (a failed one unless `fields` say otherwise)."""
+    base = {"episode": "x", "complete": True, "method": "x", "params": {}, "query": "find the ladder",
+            "target": "ladder", "seed": 0, "device": "cpu", "success": False, "failure": "timeout", "ttr": None,
+            "end_time": 40.0, "spl": 0.0, "path_length": 5.0, "shortest_path": 3.0, "target_instances": 1,
+            "found": None, "detections": [], "replans": [], "planner_errors": [], "collisions": 0, "frames": 1,
+            "train_steps": 1, "gaussians": 1, "init_time": 0.0, "wall_seconds": 10.0, "real_time_factor": 4.0,
+            "target_room_entry": None, "min_target_distance": 1.0,
+            "trajectory": {"time": [0.0], "x": [0.0], "y": [0.0], "yaw": [0.0]}, "config": {}, "notes": [],
+            "scene": {"name": "easy", "seed": 0, "layout": {}, "target": "ladder", "distance_class": "close",
+                      "start": [0.0, 0.0, 0.0]}}
+    scene = fields.pop("scene", None)
+    base.update(fields)
+    if scene:
+        base["scene"] = {**base["scene"], **scene}
+    if base["success"]:
+        base.setdefault("found", None)
+        base["failure"] = None
+        if base["found"] is None:
+            base["found"] = detection(time=base["ttr"])
+    return base
+
+
+def detection(**fields) -> dict:
+    """A schema-valid detection record (confirmed and correct unless `fields` say otherwise)."""
+    base = {"time": 1.0, "update": 0, "centroid": [1.0, 1.0, 0.5], "lower": [0.9, 0.9, 0.0], "upper": [1.1, 1.1, 1.0],
+            "voxel_count": 10, "mean_relevance": 0.8, "max_relevance": 0.9, "view_bins": 3, "confirmed": True,
+            "distance": 0.2, "correct": True}
+    base.update(fields)
+    return base
+
+
+def write_record(folder, rec: dict) -> None:
+    """A results.json holding `rec` (the layout write_episode writes)."""
+    from vista.explore.results import FORMAT, SCHEMA_VERSION
+    from vista.explore.shared import write_json
+
+    folder.mkdir(parents=True, exist_ok=True)
+    write_json(folder / "results.json", {"format": FORMAT, "schema_version": SCHEMA_VERSION, "code": None,
+                                         "device": "cpu", "protocol": {}, "complete": True, "trials": [rec]})

@@ -108,20 +108,27 @@ def test_footprint_distance_against_sampled_rectangles():
     assert footprint_distance(centres[:1], centres, yaws, halves)[0, 0] == 0.0
 
 
-def test_truth_shortest_path_is_the_occupancy_geodesic_to_the_goal_region():
-    scene = H.scene()
-    truth = SearchTruth.of(scene, "ladder", 1.0)
+def _brute_goal_distance(scene, name: str, radius: float) -> float:
+    """l by brute force over the occupancy grid's cells: free, within `radius` of a footprint in a
+    straight line and along free space from the cells next to it, reachable from the start."""
     grid = scene.occupancy()
     geodesic = grid.geodesic(scene.start_state[:2].numpy().astype(np.float64))
     centres = grid.cell_centres()
+    objects = [o for o in scene.objects if o.name == name]
+    near = footprint_distance(centres.reshape(-1, 2), [o.position[:2] for o in objects], [o.yaw for o in objects],
+                              [o.half_extents[:2] for o in objects]).min(1).reshape(grid.shape)
+    along = np.full(grid.shape, np.inf)
+    for iy, ix in np.argwhere(grid.free & (near <= grid.radius + 1.5 * grid.resolution)):  # one Dijkstra per source
+        along = np.minimum(along, grid.geodesic(centres[iy, ix]))
+    goal = grid.free & (near <= radius) & (along <= radius) & np.isfinite(geodesic)
+    return float(geodesic[goal].min()) if goal.any() else math.inf
+
+
+def test_truth_shortest_path_is_the_occupancy_geodesic_to_the_goal_region():
+    scene = H.scene()
+    truth = SearchTruth.of(scene, "ladder", 1.0)
+    assert truth.shortest_path == pytest.approx(_brute_goal_distance(scene, "ladder", 1.0))
     ladder = scene.target_object
-    # Brute force over the cells: free, within 1 m of the ladder's footprint, reachable.
-    best = math.inf
-    for iy, ix in np.argwhere(grid.free & np.isfinite(geodesic)):
-        d = footprint_distance(centres[iy, ix][None], [ladder.position[:2]], [ladder.yaw], [ladder.half_extents[:2]])
-        if d[0, 0] <= 1.0:
-            best = min(best, geodesic[iy, ix])
-    assert truth.shortest_path == pytest.approx(best)
     assert truth.count == 1 and truth.room_of_target is not None
     assert truth.in_target_room(np.asarray(ladder.position[:2])[None])[0]
     # A class the scene does not hold: no goal, only failures possible.
@@ -129,6 +136,21 @@ def test_truth_shortest_path_is_the_occupancy_geodesic_to_the_goal_region():
     assert none.count == 0 and none.shortest_path is None and np.isinf(none.distance([[0.0, 0.0]])[0])
     # A larger radius can only shorten the path.
     assert SearchTruth.of(scene, "ladder", 2.0).shortest_path <= truth.shortest_path
+
+
+def test_goal_region_does_not_reach_through_walls():
+    """A target hidden in the other room: cells within 1 m of it behind the wall are not in the
+    goal region, so l is longer than the straight-line region would make it."""
+    scene = H.scene("hard", 0, "ladder", "medium")
+    truth = SearchTruth.of(scene, "ladder", 1.0)
+    assert truth.shortest_path == pytest.approx(_brute_goal_distance(scene, "ladder", 1.0))
+    grid = scene.occupancy()
+    geodesic = grid.geodesic(scene.start_state[:2].numpy().astype(np.float64))
+    ladder = scene.target_object
+    near = footprint_distance(grid.cell_centres().reshape(-1, 2), [ladder.position[:2]], [ladder.yaw],
+                              [ladder.half_extents[:2]]).reshape(grid.shape) <= 1.0
+    straight = float(geodesic[near & grid.free & np.isfinite(geodesic)].min())
+    assert truth.shortest_path > straight + 1.0  # 3.38 m around the wall against 1.12 m through it
 
 
 def test_success_radius_and_wrong_detection(tiny, encoders):
@@ -219,16 +241,7 @@ def test_bad_input(tiny, encoders):
 
 
 def _valid_record() -> dict:
-    """A minimal, consistent, schema-valid failed episode record."""
-    return {"episode": "x", "complete": True, "method": "x", "params": {}, "query": "q", "target": "ladder", "seed": 0,
-            "device": "cpu", "success": False, "failure": "timeout", "ttr": None, "end_time": 1.0, "spl": 0.0,
-            "path_length": 0.0, "shortest_path": 1.0, "target_instances": 1, "found": None, "detections": [],
-            "replans": [], "planner_errors": [], "collisions": 0, "frames": 1, "train_steps": 1, "gaussians": 1,
-            "init_time": 0.0, "wall_seconds": 1.0, "real_time_factor": 1.0, "target_room_entry": None,
-            "min_target_distance": 1.0, "trajectory": {"time": [0.0], "x": [0.0], "y": [0.0], "yaw": [0.0]},
-            "config": {}, "notes": [],
-            "scene": {"name": "easy", "seed": 0, "layout": {}, "target": "ladder", "distance_class": "close",
-                      "start": [0, 0, 0]}}
+    return H.record()
 
 
 def test_schema_ties_outcome_fields_together():

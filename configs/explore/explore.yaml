@@ -90,6 +90,7 @@ planning:                 # what every method shares: the map it plans on, its h
 splat:
   streaming:
     iterations_per_frame: 0   # training follows sim.train_steps_per_second
+    add_stride: 4             # new Gaussians on every 4th pixel row / column of a frame (CPU budget)
     train:
       sh_degree: 0            # low-resolution CPU images: colour only
 semantic:

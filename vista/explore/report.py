@@ -31,6 +31,16 @@ from vista.metrics.search import SearchOutcome, summarize_search
 __all__ = ["collect_episodes", "main", "paired_outcomes", "summary_rows", "write_report"]
 
 
+# Rows follow this method order (others after them, by name).
+METHOD_ORDER = ("vista", "rtguide", "semantic", "frontier", "random")
+MAP_ORDER = ("easy", "hard")
+DISTANCE_ORDER = ("close", "medium", "far")
+
+
+def _rank(name: str, order) -> tuple:
+    return (order.index(name), "") if name in order else (len(order), str(name))
+
+
 def episode_key(record: dict) -> tuple:
     """What identifies an episode across files: (method, map, scene seed, target, query, seed)."""
     s = record["scene"]
@@ -77,7 +87,8 @@ def summary_rows(records: list[dict], by: tuple[str, ...] = ("map", "method"), l
     for record in records:
         groups[tuple(fields[name](record) for name in by)].append(record)
     rows = []
-    for key in sorted(groups, key=lambda k: tuple(str(v) for v in k)):
+    orders = {"map": MAP_ORDER, "method": METHOD_ORDER, "distance": DISTANCE_ORDER}
+    for key in sorted(groups, key=lambda k: tuple(_rank(v, orders.get(f, ())) for f, v in zip(by, k))):
         members = groups[key]
         s = summarize_search([_outcome(r) for r in members], level)
         wrong = sum(1 for r in members for d in r["detections"] if d["confirmed"] and not d["correct"])
@@ -96,8 +107,8 @@ def paired_outcomes(records: list[dict], treatment: str) -> list[dict]:
 
     index = {episode_key(r): r for r in records}
     rows = []
-    maps = sorted({r["scene"]["name"] for r in records})
-    methods = sorted({r["method"] for r in records} - {treatment})
+    maps = sorted({r["scene"]["name"] for r in records}, key=lambda m: _rank(m, MAP_ORDER))
+    methods = sorted({r["method"] for r in records} - {treatment}, key=lambda m: _rank(m, METHOD_ORDER))
     for name in maps:
         for baseline in methods:
             b = c = n = 0

@@ -11,9 +11,12 @@ Decisions:
   yaw; 0 inside): a detection of a 2 m sofa seen from one end has its centroid near that end, and
   is still that sofa.
 - The goal region of SPL is every free cell of the simulator's occupancy grid (vista.sim.
-  OccupancyGrid, robot radius, 8-connected, no corner cutting) whose centre lies within `radius`
-  of an instance's footprint; l is the smallest geodesic distance from the start to it. None when
-  the class has no instance or no such cell is reachable (the episode can only fail).
+  OccupancyGrid: robot radius, 8-connected, no corner cutting) within `radius` of an instance's
+  footprint both in a straight line and along free space: its geodesic distance from the cells
+  next to the instance (free cells within robot radius + 1.5 cells of the footprint) is at most
+  `radius` too, so a cell behind a wall from the instance is not in it. l is the smallest
+  geodesic distance from the start to the region; None when the class has no instance or the
+  region is empty or unreachable (the episode can then only fail).
 """
 
 from __future__ import annotations
@@ -38,6 +41,27 @@ def footprint_distance(xy, centres, yaws, halves) -> np.ndarray:
     local = np.stack([c * offset[..., 0] + s * offset[..., 1], -s * offset[..., 0] + c * offset[..., 1]], axis=-1)
     outside = np.maximum(np.abs(local) - halves[None], 0.0)
     return np.linalg.norm(outside, axis=-1)
+
+
+def _goal_distance(grid, geodesic: np.ndarray, xy, yaw, half, radius: float) -> float | None:
+    """l of the module docstring: geodesic [ny * nx] from the start; instances' footprints."""
+    from scipy.sparse.csgraph import dijkstra
+
+    from vista.plan.paths import grid_graph
+
+    free = grid.free.reshape(-1)
+    centres = grid.cell_centres().reshape(-1, 2)
+    distance = footprint_distance(centres, xy, yaw, half).min(axis=1)
+    sources = np.flatnonzero(free & (distance <= grid.radius + 1.5 * grid.resolution))
+    if len(sources) == 0:
+        return None
+    # The occupancy grid is [ny, nx] with ids iy * nx + ix: its graph is grid_graph of that layout.
+    graph = grid_graph(grid.free, grid.resolution)
+    along = dijkstra(graph, directed=True, indices=sources, min_only=True)
+    goal = free & (distance <= radius) & (along <= radius)
+    reach = geodesic[goal]
+    reach = reach[np.isfinite(reach)]
+    return float(reach.min()) if len(reach) else None
 
 
 @dataclass(frozen=True)
@@ -73,12 +97,8 @@ class SearchTruth:
         if objects:
             grid = scene.occupancy()
             start = scene.start_state[:2].numpy().astype(np.float64)
-            geodesic = grid.geodesic(start)
-            centres = grid.cell_centres().reshape(-1, 2)
-            near = footprint_distance(centres, xy, yaw, half).min(axis=1) <= radius
-            reach = geodesic.reshape(-1)[near & grid.free.reshape(-1)]
-            reach = reach[np.isfinite(reach)]
-            shortest = float(reach.min()) if len(reach) else None
+            geodesic = grid.geodesic(start).reshape(-1)
+            shortest = _goal_distance(grid, geodesic, xy, yaw, half, radius)
             inside = np.all((xy[0] > rooms[:, 0]) & (xy[0] < rooms[:, 1]), axis=1)
             room = int(np.argmax(inside)) if inside.any() else None
         return cls(target, float(radius), xy, yaw, half, shortest, room, rooms)
