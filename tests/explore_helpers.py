@@ -70,6 +70,7 @@ def record(**fields) -> dict:
             "end_time": 40.0, "spl": 0.0, "path_length": 5.0, "shortest_path": 3.0, "target_instances": 1,
             "found": None, "detections": [], "replans": [], "planner_errors": [], "collisions": 0, "frames": 1,
             "train_steps": 1, "gaussians": 1, "init_time": 0.0, "wall_seconds": 10.0, "real_time_factor": 4.0,
+            "wall_breakdown": {"render": 0.0, "train": 5.0, "map": 2.0, "detect": 1.0, "plan": 1.0, "robot": 1.0},
             "target_room_entry": None, "min_target_distance": 1.0,
             "trajectory": {"time": [0.0], "x": [0.0], "y": [0.0], "yaw": [0.0]}, "config": {}, "notes": [],
             "scene": {"name": "easy", "seed": 0, "layout": {}, "target": "ladder", "distance_class": "close",

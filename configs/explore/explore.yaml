@@ -18,11 +18,13 @@ defaults:
 seed: 0                   # training noise, the field, the planners' draws
 scene_seed: ${seed}       # scene generation: every seed is a new scene by default
 device: null              # null: vista.device.default() (cuda:0 when Warp sees a GPU)
+text_cache: null          # path of cached text embeddings (vista/explore/minilm_texts.json): no text model needed
 
 scene:                    # on top of configs/scene/<name>.yaml (vista.sim.SceneLayout fields)
   layout:
     rooms: [2, 1]         # the CPU default's small scene (the paper preset: 2 x 2 rooms)
     room_size: [4.0, 4.0]
+    door_width: 1.2       # m (frame included): a 0.5 m robot with its 0.1 m planning margin fits a 0.1 m grid
     target: ladder        # the class placed in the scene (ladder, sofa, wagon, person, chair, ...)
     distance: close       # close (< 2.5 m path) | medium | far (>= 5 m) | any
 
@@ -32,7 +34,7 @@ query:
 
 sim:                      # simulated time (vista.explore.config.SimConfig)
   dt: 0.1                 # s, loop step
-  budget: 40.0            # s, the battery limit: timeout
+  budget: 30.0            # s, the battery limit: timeout
   camera_rate: 2.0        # Hz, RGB-D frames into the StreamingDataset
   train_steps_per_second: 15.0  # splat + field steps per simulated second
   replan_period: 1.0      # s, map rebuild + detection + plan
@@ -90,7 +92,6 @@ planning:                 # what every method shares: the map it plans on, its h
 splat:
   streaming:
     iterations_per_frame: 0   # training follows sim.train_steps_per_second
-    add_stride: 4             # new Gaussians on every 4th pixel row / column of a frame (CPU budget)
     train:
       sh_degree: 0            # low-resolution CPU images: colour only
 semantic:

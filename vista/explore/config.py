@@ -164,7 +164,8 @@ _GROUPS = ("sim", "init", "camera", "map", "detect", "success", "robot")
 class EpisodeConfig:
     """Every parameter of an episode. `streaming`, `semantic` and `encoder` are the mappings of
     configs/splat (its `streaming` part), configs/semantic and configs/encoder, validated by the
-    stages that use them (vista.splat.StreamingConfig, vista.semantic)."""
+    stages that use them (vista.splat.StreamingConfig, vista.semantic). `text_cache`: the path of
+    a text-embedding cache standing in for the encoder's text model (vista.explore.text_cache)."""
 
     sim: SimConfig = field(default_factory=SimConfig)
     init: InitConfig = field(default_factory=InitConfig)
@@ -176,12 +177,15 @@ class EpisodeConfig:
     streaming: dict = field(default_factory=dict)
     semantic: dict = field(default_factory=dict)
     encoder: dict = field(default_factory=lambda: {"name": "label-text", "text": "minilm"})
+    text_cache: str | None = None
 
     def __post_init__(self) -> None:
         iterations = self.streaming.get("iterations_per_frame", 0)
         if iterations != 0:
             raise ValueError("splat.streaming.iterations_per_frame: expected 0 in an episode (training follows "
                              f"sim.train_steps_per_second in simulated time), got {iterations!r}")
+        if self.text_cache is not None and not (isinstance(self.text_cache, str) and self.text_cache):
+            raise ValueError(f"text_cache: expected null or the path of a text-embedding cache, got {self.text_cache!r}")
         if not isinstance(self.encoder, typing.Mapping) or "name" not in self.encoder:
             raise ValueError(f"encoder: expected a mapping with a 'name' (configs/encoder), got {self.encoder!r}")
 
@@ -203,6 +207,8 @@ class EpisodeConfig:
         for name in ("semantic", "encoder"):
             if name in values:
                 kwargs[name] = dict(values[name])
+        if values.get("text_cache") is not None:
+            kwargs["text_cache"] = values["text_cache"]
         try:
             return cls(**kwargs)
         except ValueError as error:

@@ -186,18 +186,23 @@ class Episode:
         room_entry = 0.0 if bool(self.truth.in_target_room(start[None, :2])[0]) else None
         min_distance = float(self.truth.distance(start[None, :2])[0])
         replan_index = 0
+        spent = {"render": 0.0, "train": 0.0, "map": 0.0, "detect": 0.0, "plan": 0.0, "robot": 0.0}
         for k in range(steps):
             t = k * dt
             s = state.planar
+            clock = _time.perf_counter()
             if k % frame_every == 0:
                 frame = self._frame(renderer, K, s, t, mapper.frames)
                 mapper.add_frame(frame)
                 if self.logger is not None:
                     self.logger.frame(frame, t, self.scene.labels)
+            spent["render"] += _time.perf_counter() - clock
             owed += sim.train_steps_per_second * dt
             n = int(math.floor(owed + 1e-9))
             owed -= n
+            clock = _time.perf_counter()
             mapper.train(n)
+            spent["train"] += _time.perf_counter() - clock
             if k < init_steps and k % chunk_steps == 0:
                 turned = min((k // chunk_steps + 1) * max_yaw * cfg.init.chunk, cfg.init.turn)
                 self.robot.send_trajectory(np.array([[start[0], start[1], start[2] + turned]]))
@@ -236,11 +241,16 @@ class Episode:
                                       candidates=int(plan.candidates.count))
                     replan_index += 1
                 replans.append(record)
+                spent["map"] += record["map_seconds"]
+                spent["detect"] += record["detect_seconds"]
+                spent["plan"] += record.get("plan_seconds", 0.0)
                 if self.logger is not None:
                     self.logger.update(update, mapper, plan, found, t, np.asarray(trajectory)[:, 1:3])
                 if chosen is not None:
                     break
+            clock = _time.perf_counter()
             state = self.robot.advance(dt)
+            spent["robot"] += _time.perf_counter() - clock
             s_next = state.planar
             path_length += float(np.linalg.norm(s_next[:2] - s[:2]))
             trajectory.append([float(t + dt), *s_next.tolist()])
@@ -274,7 +284,7 @@ class Episode:
             shortest_path=self.truth.shortest_path, target_instances=self.truth.count, found=chosen,
             detections=detections, replans=replans, planner_errors=errors, collisions=int(state.collisions),
             frames=mapper.frames, train_steps=mapper.steps, gaussians=mapper.gaussians, init_time=init_steps * dt,
-            wall_seconds=float(wall), real_time_factor=float(end_time / wall) if wall > 0 else None,
+            wall_seconds=float(wall), wall_breakdown=spent, real_time_factor=float(end_time / wall) if wall > 0 else None,
             target_room_entry=room_entry, min_target_distance=min_distance if math.isfinite(min_distance) else None,
             trajectory={"time": traj[:, 0].tolist(), "x": traj[:, 1].tolist(), "y": traj[:, 2].tolist(),
                         "yaw": traj[:, 3].tolist()},

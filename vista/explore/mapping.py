@@ -35,7 +35,26 @@ from vista.semantic import CANONICAL_NEGATIVES, encode_query, encoders_from_conf
 from vista.splat.snapshot import MapSnapshot
 from vista.splat.streaming import StreamingConfig, StreamingTrainer
 
-__all__ = ["MapUpdate", "OnlineMapper"]
+__all__ = ["MapUpdate", "OnlineMapper", "episode_encoders"]
+
+
+def episode_encoders(config: EpisodeConfig, labels, device: str):
+    """The (image, text) encoder pair of an episode: `config.encoder`, its text side read from
+    `config.text_cache` when one is given (vista.explore.text_cache)."""
+    if config.text_cache is None:
+        return encoders_from_config(config.encoder, labels=labels, device=device)
+    from vista.explore.text_cache import CachedTextEncoder
+    from vista.semantic import LabelTextEncoder
+
+    options = dict(config.encoder)
+    name, text = options.pop("name"), options.pop("text", None)
+    if name != "label-text":
+        raise ValueError(f"text_cache: only the label-text encoder embeds fixed texts that a cache can hold; "
+                         f"encoder.name is {name!r}")
+    cached = CachedTextEncoder(config.text_cache, device=device)
+    if text is not None and text != cached.model:
+        raise ValueError(f"text_cache: {config.text_cache} holds {cached.model!r} embeddings, encoder.text is {text!r}")
+    return LabelTextEncoder(labels, text_encoder=cached, device=device, **options), cached
 
 
 @dataclass
@@ -80,7 +99,7 @@ class OnlineMapper:
         self.temperature = float(relevance.get("temperature", 10.0))
         negatives = tuple(relevance.get("negatives", CANONICAL_NEGATIVES))
         if encoders is None:
-            encoders = encoders_from_config(config.encoder, labels=scene.labels, device=device)
+            encoders = episode_encoders(config, scene.labels, device)
         self.image_encoder, self.text_encoder = encoders
         self.query = encode_query(self.text_encoder, query, negatives)
         lower, upper = scene.bounds

@@ -69,7 +69,7 @@ SCHEMA = {
     "required": ["episode", "complete", "method", "params", "scene", "query", "target", "seed", "device", "success",
                  "failure", "ttr", "end_time", "spl", "path_length", "shortest_path", "target_instances", "found",
                  "detections", "replans", "planner_errors", "collisions", "frames", "train_steps", "gaussians",
-                 "init_time", "wall_seconds", "real_time_factor", "target_room_entry", "min_target_distance",
+                 "init_time", "wall_seconds", "wall_breakdown", "real_time_factor", "target_room_entry", "min_target_distance",
                  "trajectory", "config", "notes"],
     "properties": {
         "episode": {"type": "string", "minLength": 1},
@@ -99,6 +99,8 @@ SCHEMA = {
         "gaussians": _COUNT,
         "init_time": _SECONDS,
         "wall_seconds": _SECONDS,
+        "wall_breakdown": {"type": "object", "required": ["render", "train", "map", "detect", "plan", "robot"],
+                           "additionalProperties": _SECONDS},
         "real_time_factor": {"type": ["number", "null"], "minimum": 0},
         "target_room_entry": _OPTIONAL_SECONDS,
         "min_target_distance": {"type": ["number", "null"], "minimum": 0},
@@ -145,6 +147,7 @@ class EpisodeResult:
     gaussians: int
     init_time: float
     wall_seconds: float
+    wall_breakdown: dict
     real_time_factor: float | None
     target_room_entry: float | None
     min_target_distance: float | None

@@ -151,7 +151,7 @@ def run(cfg: DictConfig, out_dir) -> list[dict]:
     """Run every selected method's episode into `out_dir` (module docstring); returns the records."""
     validate(cfg)
     from vista import device as vista_device
-    from vista.semantic import encoders_from_config
+    from vista.explore.mapping import episode_encoders
 
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -181,7 +181,7 @@ def run(cfg: DictConfig, out_dir) -> list[dict]:
     try:
         for name, config, params in todo:
             if encoders is None:
-                encoders = encoders_from_config(episode_cfg.encoder, labels=scene.labels, device=device)
+                encoders = episode_encoders(episode_cfg, scene.labels, device)
             method = build_method(name, config, MethodContext(name, int(cfg.seed), device))
             folder = episode_dir(out, name)
             folder.mkdir(parents=True, exist_ok=True)
