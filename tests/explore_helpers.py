@@ -12,10 +12,11 @@ TINY = ["+preset=tiny", "log.rerun=false", "device=cpu"]
 
 @functools.cache
 def scene(name: str = "easy", seed: int = 0, target: str = "ladder", distance: str = "close", rooms=(2, 1)):
-    """A small generated scene (cached per process)."""
+    """A small generated scene with the study's layout (configs/explore/explore.yaml), cached."""
     from vista.sim import make_scene
 
-    return make_scene(name, seed=seed, target=target, distance=distance, rooms=tuple(rooms), room_size=(4.0, 4.0))
+    return make_scene(name, seed=seed, target=target, distance=distance, rooms=tuple(rooms), room_size=(4.0, 4.0),
+                      door_width=1.2)
 
 
 def tiny_config(*overrides: str):
@@ -54,6 +55,20 @@ def truth_map(scene, states, *, width: int = 32, height: int = 24, voxel_size: f
 
         voxel_relevance_from_points(vmap, points, (labels == relevant_label).float())
     return vmap
+
+
+def room_states(scene, count: int = 8) -> np.ndarray:
+    """[rooms * count, 3] states turning on the spot at the most open free cell of every room."""
+    grid = scene.occupancy()
+    centres = grid.cell_centres()
+    states = []
+    for lower, upper in scene.rooms.numpy().astype(np.float64):
+        inside = np.all((centres > lower + 0.5) & (centres < upper - 0.5), axis=-1)
+        score = np.where(inside, grid.clearance, -np.inf)
+        iy, ix = np.unravel_index(np.argmax(score), score.shape)
+        yaw = np.linspace(0.0, 2 * np.pi, count, endpoint=False)
+        states.append(np.stack([np.full(count, centres[iy, ix, 0]), np.full(count, centres[iy, ix, 1]), yaw], 1))
+    return np.concatenate(states)
 
 
 def turn_states(scene, count: int = 8) -> np.ndarray:

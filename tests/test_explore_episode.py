@@ -132,16 +132,23 @@ def test_truth_shortest_path_is_the_occupancy_geodesic_to_the_goal_region():
     assert truth.count == 1 and truth.room_of_target is not None
     assert truth.in_target_room(np.asarray(ladder.position[:2])[None])[0]
     # A class the scene does not hold: no goal, only failures possible.
-    none = SearchTruth.of(scene, "person", 1.0)
+    none = SearchTruth.of(scene, _absent_class(scene), 1.0)
     assert none.count == 0 and none.shortest_path is None and np.isinf(none.distance([[0.0, 0.0]])[0])
     # A larger radius can only shorten the path.
     assert SearchTruth.of(scene, "ladder", 2.0).shortest_path <= truth.shortest_path
 
 
+def _absent_class(scene) -> str:
+    from vista.sim.objects import OBJECTS
+
+    present = {o.name for o in scene.objects}
+    return next(name for name in OBJECTS if name not in present)
+
+
 def test_goal_region_does_not_reach_through_walls():
     """A target hidden in the other room: cells within 1 m of it behind the wall are not in the
     goal region, so l is longer than the straight-line region would make it."""
-    scene = H.scene("hard", 0, "ladder", "medium")
+    scene = H.scene("hard", 2, "ladder", "medium")  # seed 2: the ladder stands just behind the wall
     truth = SearchTruth.of(scene, "ladder", 1.0)
     assert truth.shortest_path == pytest.approx(_brute_goal_distance(scene, "ladder", 1.0))
     grid = scene.occupancy()
@@ -150,14 +157,14 @@ def test_goal_region_does_not_reach_through_walls():
     near = footprint_distance(grid.cell_centres().reshape(-1, 2), [ladder.position[:2]], [ladder.yaw],
                               [ladder.half_extents[:2]]).reshape(grid.shape) <= 1.0
     straight = float(geodesic[near & grid.free & np.isfinite(geodesic)].min())
-    assert truth.shortest_path > straight + 1.0  # 3.38 m around the wall against 1.12 m through it
+    assert truth.shortest_path > straight + 0.5  # 3.23 m around the wall against 2.58 m through it
 
 
 def test_success_radius_and_wrong_detection(tiny, encoders):
     """Detections of a map built from exact depth: the ladder's cluster lies within the success
     radius of the ladder (correct), a chair's cluster does not (a wrong detection)."""
     scene = H.scene()
-    states = H.turn_states(scene, 12)
+    states = np.concatenate([H.turn_states(scene, 12), H.room_states(scene, 8)])
     config = dataclasses.replace(tiny, detect=DetectConfig(threshold=0.5, confirm_relevance=0.9, min_voxels=4,
                                                            min_view_bins=1))
     episode = Episode(scene, "find the ladder", RandomPlanner(), config, seed=0, device="cpu", encoders=encoders)
@@ -197,7 +204,8 @@ def test_success_radius_and_wrong_detection(tiny, encoders):
 
 def test_query_without_instance_ends_without_success_and_says_so(tiny, encoders):
     scene = H.scene()
-    result = Episode(scene, "find the person", RandomPlanner(), tiny, seed=0, target="person", device="cpu",
+    absent = _absent_class(scene)
+    result = Episode(scene, f"find the {absent}", RandomPlanner(), tiny, seed=0, target=absent, device="cpu",
                      encoders=encoders).run()
     record = result.to_dict()
     validate_episode(record)
@@ -205,7 +213,7 @@ def test_query_without_instance_ends_without_success_and_says_so(tiny, encoders)
     assert not record["success"] and record["spl"] == 0.0
     assert record["failure"] == "timeout"  # ran out of time, no false detection
     assert not any(d["confirmed"] for d in record["detections"])
-    assert any("no instance of 'person'" in note for note in record["notes"])
+    assert any(f"no instance of {absent!r}" in note for note in record["notes"])
 
 
 def test_bad_input(tiny, encoders):

@@ -1,0 +1,39 @@
+"""Behaviour at small size with fixed seeds: VISTA finds a visible target (easy map), and on the
+hard map it goes into the room that hides the target, where the greedy semantic baseline does not
+go first. These are single episodes (a sweep gives the statistics): they check that the closed
+loop does what the paper's method is for, not how often."""
+
+from __future__ import annotations
+
+from vista.explore import Episode, EpisodeConfig
+from vista.explore.methods import MethodContext, build_method
+from vista.explore.study import _plain, compose, make_scene_of
+
+# The CPU default at a smaller camera and training budget (a few seconds per episode).
+SMALL = ["log.rerun=false", "device=cpu", "camera.width=48", "camera.height=36", "sim.train_steps_per_second=8",
+         "method.vista.trajectories.count=32"]
+
+
+def _episode(method: str, overrides: list[str]):
+    cfg = compose([*SMALL, *overrides])
+    planner = build_method(method, cfg.method[method], MethodContext(method, int(cfg.seed), "cpu"))
+    return Episode(make_scene_of(cfg), str(cfg.query.text), planner, EpisodeConfig.from_dict(_plain(cfg)),
+                   seed=int(cfg.seed), target=str(cfg.query.target), device="cpu").run()
+
+
+def test_vista_confirms_a_visible_target_on_the_easy_map():
+    result = _episode("vista", ["scene=easy", "scene.layout.distance=close", "sim.budget=20"])
+    assert result.success, (result.failure, result.end_time)
+    assert result.found["correct"] and result.found["confirmed"]
+    assert result.found["distance"] <= 1.0 and result.found["view_bins"] >= 3
+    assert result.ttr <= 20.0 and 0 < result.spl <= 1
+
+
+def test_vista_enters_the_hiding_room_before_the_semantic_baseline_on_the_hard_map():
+    """Measured: the time each method's robot first stands inside the room that holds the (hidden)
+    ladder (`target_room_entry`), over the same 14 s of simulated time from the same start."""
+    hard = ["scene=hard", "scene.layout.distance=medium", "sim.budget=14"]
+    vista = _episode("vista", hard)
+    semantic = _episode("semantic", hard)
+    assert vista.scene["visible_fraction"] == 0.0 and vista.target_room_entry is not None
+    assert semantic.target_room_entry is None or semantic.target_room_entry > vista.target_room_entry
