@@ -9,6 +9,7 @@ log-uniform in [3, 15] mm, i.e. a few pixels on screen, random rotations, opacit
     python -m benchmarks.bench_splat --small --record                  # CPU sizes
     python -m benchmarks.bench_splat --compare                         # cpu vs cuda:0, same inputs
     python -m benchmarks.bench_splat --stages --device cuda:0 --record # where the time goes
+    python -m benchmarks.bench_splat --vs-gsplat --record              # gsplat side by side (CUDA)
 
 --stages answers "host-bound or kernel-bound?" for the parity work: per call, the wall time, the
 host time until the call returns (it includes the two syncs' waits), the GPU busy time (sum of
@@ -255,16 +256,180 @@ def run_stages(args) -> None:
     report("bench_splat --stages: where the time goes", device, text, args.record, notes=notes)
 
 
+GSPLAT_VERSION = "1.5.3"
+
+
+def _gsplat_calls(gsplat, n, width, height, n_features, device, packed, seed=0):
+    """gsplat's `rasterization` on random_scene's inputs: forward and forward+backward closures.
+
+    RGB: colours + accumulated depth ("RGB+D", gsplat's sum_i w_i z_i, as our depth). Features:
+    the F channels + depth (F + 1 channels; ours composites RGB, depth, alpha and F channels).
+    """
+    (means, quats, scales, opacities, colors), viewmat, K, features = random_scene(
+        n, width, height, n_features, seed, device
+    )
+    values = colors if features is None else features.to(device)
+    leaves = [t.clone().requires_grad_(True) for t in (means, quats, scales, opacities, values)]
+    cot = _cotangents(width, height, n_features, device, seed)
+
+    def render(tensors):
+        out, _alpha, _meta = gsplat.rasterization(
+            *tensors, viewmat[None], K[None], width, height, render_mode="RGB+D", packed=packed
+        )
+        return out[0, ..., :-1], out[0, ..., -1]
+
+    def forward():
+        with torch.no_grad():
+            return render([means, quats, scales, opacities, values])
+
+    def forward_backward():
+        image, depth = render(leaves)
+        loss = (image * cot).sum() + depth.sum()
+        return torch.autograd.grad(loss, leaves)
+
+    return forward, forward_backward
+
+
+def _cotangents(width, height, n_features, device, seed):
+    """The random image cotangent both systems' fwd+bwd use (RGB or the F feature channels)."""
+    gen = torch.Generator().manual_seed(seed + 1)
+    return torch.randn(height, width, 3 if n_features is None else n_features, generator=gen).to(device)
+
+
+def _ours_vs_calls(n, width, height, n_features, device, seed=0):
+    """Our rasterize on the same inputs and loss as _gsplat_calls (features composited beside RGB)."""
+    (means, quats, scales, opacities, colors), viewmat, K, features = random_scene(
+        n, width, height, n_features, seed, device
+    )
+    features = None if features is None else features.to(device)
+    params = [means, quats, scales, opacities, colors if features is None else features]
+    leaves = [p.clone().requires_grad_(True) for p in params]
+    rgb_leaf = None if features is None else colors.clone().requires_grad_(True)
+    cot = _cotangents(width, height, n_features, device, seed)
+
+    def render(tensors, rgb):
+        if features is None:
+            out = rasterize(*tensors, viewmat, K, width, height)
+            return out.rgb, out.depth
+        out = rasterize(*tensors[:4], rgb, viewmat, K, width, height, features=tensors[4])
+        return out.features, out.depth
+
+    def forward():
+        with torch.no_grad():
+            return render(params, colors)
+
+    def forward_backward():
+        image, depth = render(leaves, rgb_leaf)
+        loss = (image * cot).sum() + depth.sum()
+        return torch.autograd.grad(loss, leaves)
+
+    return forward, forward_backward
+
+
+def _psnr(a: torch.Tensor, b: torch.Tensor) -> float:
+    """PSNR of b against a, peak = a's range (images in [0, 1]; features are not)."""
+    peak = float(a.max() - a.min()) or 1.0
+    mse = float(((a - b) ** 2).mean())
+    return float("inf") if mse == 0 else 10 * math.log10(peak * peak / mse)
+
+
+def _cosine(a: torch.Tensor, b: torch.Tensor) -> float:
+    return float(torch.nn.functional.cosine_similarity(a.reshape(1, -1).double(), b.reshape(1, -1).double()))
+
+
+def _peak_bytes(fn, device: str) -> int:
+    """Peak GPU memory one call adds above what was allocated before it (torch's allocator).
+
+    Both systems allocate their buffers through torch; Warp's scan and radix sort take their
+    scratch from Warp's own pool, added from its high-water mark when the call raised it.
+    """
+    torch.cuda.synchronize()
+    before = torch.cuda.memory_allocated()
+    torch.cuda.reset_peak_memory_stats()
+    pool_before = wp.get_mempool_used_mem_high(device)
+    result = fn()
+    torch.cuda.synchronize()
+    del result
+    pool_extra = max(0, wp.get_mempool_used_mem_high(device) - pool_before)
+    return torch.cuda.max_memory_allocated() - before + pool_extra
+
+
+def run_vs_gsplat(args) -> None:
+    """gsplat and this rasterizer in one process, on the same inputs, on one CUDA device."""
+    if "cuda:0" not in vista_device.available() or not (args.device or "cuda").startswith("cuda"):
+        raise SystemExit("--vs-gsplat needs a CUDA device (gsplat has no CPU path)")
+    device = vista_device.resolve(args.device or "cuda:0")
+    try:
+        import gsplat
+    except ImportError as error:
+        raise SystemExit(f"--vs-gsplat needs gsplat=={GSPLAT_VERSION} installed (optional benchmark dependency): {error}")
+    if gsplat.__version__ != GSPLAT_VERSION:
+        print(f"note: gsplat {gsplat.__version__} installed; the figures to reach were measured with {GSPLAT_VERSION}")
+    width, height = 640, 480
+    sizes = [100_000] if args.small else [100_000, 500_000, 1_000_000]
+    rows, agreement = [], []
+    for n in sizes:
+        for n_features in (None, 64):
+            ours_fwd, ours_fb = _ours_vs_calls(n, width, height, n_features, device)
+            times = {"ours": (time_median(ours_fwd, device, args.repeats, args.warmup),
+                              time_median(ours_fb, device, args.repeats, args.warmup))}
+            theirs = {}
+            for packed in (True, False):
+                g_fwd, g_fb = _gsplat_calls(gsplat, n, width, height, n_features, device, packed)
+                theirs[packed] = (g_fwd, g_fb)
+                times[packed] = (time_median(g_fwd, device, args.repeats, args.warmup),
+                                 time_median(g_fb, device, args.repeats, args.warmup))
+            # The faster of gsplat's two layouts per call is the figure to reach.
+            best_fwd = min(times[True][0], times[False][0])
+            best_fb = min(times[True][1], times[False][1])
+            mem_ours = _peak_bytes(ours_fb, device)
+            packed_fb = True if times[True][1] <= times[False][1] else False
+            mem_theirs = _peak_bytes(theirs[packed_fb][1], device)
+            channels = "rgb" if n_features is None else f"{n_features}"
+            rows.append([
+                n, channels, 1e3 * times["ours"][0], 1e3 * best_fwd, times["ours"][0] / best_fwd,
+                1e3 * times["ours"][1], 1e3 * best_fb, times["ours"][1] / best_fb,
+                mem_ours / 2**20, mem_theirs / 2**20, mem_ours / max(mem_theirs, 1),
+                f"{1e3 * times[True][0]:.3g} / {1e3 * times[False][0]:.3g}",
+                f"{1e3 * times[True][1]:.3g} / {1e3 * times[False][1]:.3g}",
+            ])
+            image_ours, depth_ours = ours_fwd()
+            image_theirs, depth_theirs = theirs[True][0]()
+            grads_ours, grads_theirs = ours_fb(), theirs[True][1]()
+            agreement.append([n, channels, _psnr(image_theirs, image_ours), _psnr(depth_theirs, depth_ours)]
+                             + [_cosine(a, b) for a, b in zip(grads_ours, grads_theirs)])
+            del ours_fwd, ours_fb, theirs
+            torch.cuda.empty_cache()
+    headers = ["gaussians", "channels", "fwd ms", "gsplat fwd ms", "fwd ratio", "fwd+bwd ms", "gsplat fwd+bwd ms",
+               "fwd+bwd ratio", "peak MiB", "gsplat peak MiB", "memory ratio",
+               "gsplat fwd packed / unpacked", "gsplat fwd+bwd packed / unpacked"]
+    text = table(headers, rows)
+    text += "\n\nAgreement of the two renders (PSNR of ours against gsplat's, dB) and gradients (cosine):\n\n"
+    text += table(["gaussians", "channels", "image PSNR", "depth PSNR", "cos means", "cos quats", "cos scales",
+                   "cos opacities", "cos colours / features"], agreement)
+    versions = f"gsplat {gsplat.__version__}, warp {wp.config.version}, torch {torch.__version__}"
+    notes = (f"{versions}. {width}x{height}, random small Gaussians in view (random_scene); CUDA events, median of "
+             f"{args.repeats} after {args.warmup} warm-up, both in this process on this card, inputs identical. "
+             "ratio = ours / gsplat's faster layout (packed or not; both listed). fwd+bwd: loss = <image, random "
+             "cotangent> + sum(depth), gradients of every Gaussian tensor. RGB: both render colour + accumulated "
+             "depth; 64: gsplat renders 64 channels + depth, ours RGB + depth + alpha + 64 feature channels. "
+             "peak: GPU memory a fwd+bwd call adds above its inputs.")
+    report("bench_splat --vs-gsplat: side by side with gsplat", device, text, args.record, notes=notes)
+
+
 def main() -> None:
     options = parser("Warp Gaussian splatting rasterizer: forward, backward, Fisher")
     options.add_argument("--compare", action="store_true", help="cpu vs cuda:0 differences on the same inputs")
     options.add_argument("--compare-file", default=None, help="with --compare: save (no CUDA) or load (CUDA) the CPU side")
     options.add_argument("--stages", action="store_true", help="wall / host / GPU busy time, per stage and kernel")
+    options.add_argument("--vs-gsplat", action="store_true", help=f"gsplat {GSPLAT_VERSION} side by side (CUDA)")
     args = options.parse_args()
     if args.compare:
         run_compare(args)
     elif args.stages:
         run_stages(args)
+    elif args.vs_gsplat:
+        run_vs_gsplat(args)
     else:
         run_timings(args)
 

@@ -11,6 +11,9 @@ Columns:
   statistics (step_pre_backward / step_post_backward), Adam on every parameter group, and the
   one host sync that returns the loss terms.
 - render+loss+backward: the same without strategy and optimizer.
+- rasterizer fwd+bwd: the model's render (activations, SH, rasterizer) and its backward for a
+  random cotangent on colour and depth alone; "rest" = iteration - that, i.e. what the loss
+  (D-SSIM), the strategy statistics, Adam and the sync cost on top of the rasterizer.
 - refine: one Strategy.refine (clone / split / prune) with ~2% of the Gaussians above the
   gradient threshold, half small (cloned), half large (split), Adam moments edited.
 
@@ -120,11 +123,21 @@ def main() -> None:
             loss.backward()
             trainer.optimizer.zero_grad(set_to_none=True)
 
+        cotangent = torch.randn(height, width, 3, generator=torch.Generator().manual_seed(3)).to(device)
+
+        def rasterizer_only():
+            out = trainer.model.render(view.viewmat, view.K, width, height)
+            ((out.rgb * cotangent).sum() + out.depth.sum()).backward()
+            trainer.optimizer.zero_grad(set_to_none=True)
+
         t_iter = time_median(trainer.step, device, args.repeats, args.warmup)
         t_fb = time_median(forward_backward, device, args.repeats, args.warmup)
+        t_raster = time_median(rasterizer_only, device, args.repeats, args.warmup)
         t_refine, after = time_refine(trainer, device, max(3, args.repeats // 3))
-        rows.append([n, f"{width}x{height}", visible, 1e3 * t_iter, 1e3 * t_fb, 1e3 * t_refine, after])
-    headers = ["gaussians", "image", "visible", "iteration ms", "render+loss+backward ms", "refine ms", "after refine"]
+        rows.append([n, f"{width}x{height}", visible, 1e3 * t_iter, 1e3 * t_fb, 1e3 * t_raster,
+                     1e3 * (t_iter - t_raster), 1e3 * t_refine, after])
+    headers = ["gaussians", "image", "visible", "iteration ms", "render+loss+backward ms", "rasterizer fwd+bwd ms",
+               "rest ms", "refine ms", "after refine"]
     notes = (
         f"One training iteration (see bench_train.py): SH degree 3, L1 + D-SSIM + depth loss, Adam on all groups, "
         f"strategy statistics; median of {args.repeats} after {args.warmup} warm-up."

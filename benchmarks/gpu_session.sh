@@ -1,7 +1,10 @@
 #!/usr/bin/env bash
 # One GPU session: CUDA variants of the kernel tests, then every benchmark on cuda:0.
 # Usage (on a CUDA machine with warp-lang importable):
-#   OUT=dir bash benchmarks/gpu_session.sh [tests|tests-tiled|bench|bench-new|stages|compare|nbv-start|nbv-wait|prepare]...
+#   OUT=dir bash benchmarks/gpu_session.sh [tests|tests-tiled|bench|bench-new|stages|compare|train|gsplat-build|vs-gsplat|nbv-start|nbv-wait|prepare]...
+# gsplat-build installs the gsplat wheels carried in .whl/ (optional benchmark dependency: gsplat,
+# rich, markdown-it-py, mdurl, pygments) under /tmp/gsplat-site and JIT-builds its CUDA extension
+# in the background (~70 s); vs-gsplat waits for that build, then runs bench_splat --vs-gsplat.
 # bench-new: only the benchmarks without CUDA figures so far (rasterizer with both forward paths,
 # renderer, selection). stages: bench_splat --stages (wall / host / GPU busy time per call, per
 # renderer stage and per kernel: where the gap to gsplat is). nbv-start launches experiments/paper_sweep.sh in the background (it
@@ -22,6 +25,8 @@ export PYTHONPATH=$PWD${PYTHONPATH:+:$PYTHONPATH} PYTHONUNBUFFERED=1 VISTA_BENCH
 export WARP_CACHE_PATH=${WARP_CACHE_PATH:-/tmp/warp-cache} HF_HUB_OFFLINE=1 TRANSFORMERS_OFFLINE=1
 step() { local name=$1 limit=$2; shift 2; echo "== $name"; timeout "$limit" "$@" > "$out/$name.log" 2>&1; echo "rc=$? ($name)"; tail -n 25 "$out/$name.log"; }
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader 2>/dev/null
+export TORCH_EXTENSIONS_DIR=/tmp/torch-extensions MAX_JOBS=${MAX_JOBS:-16}
+[ -d /tmp/gsplat-site ] && export PYTHONPATH=$PYTHONPATH:/tmp/gsplat-site
 memo=$([ -f bench-out/memo.pkl ] && echo bench-out/memo.pkl)
 compare=$([ -f bench-out/splat_cpu.pt ] && echo bench-out/splat_cpu.pt)
 for part in "${@:-tests bench}"; do
@@ -50,6 +55,19 @@ scene = memo(path, ('raycast-scene', 'hard', 0), lambda: make_scene('hard', seed
       step bench_train 80 python -m benchmarks.bench_train --device cuda:0 --record
       step bench_semantic 60 python -m benchmarks.bench_semantic --device cuda:0 --record
       step bench_selection 90 python -m benchmarks.bench_selection --device cuda:0 --record --repeats 5 ${memo:+--memo $memo} ;;
+    train)
+      step bench_train 120 python -m benchmarks.bench_train --device cuda:0 --record ;;
+    gsplat-build)
+      python -m pip install -q --no-index --no-deps --target /tmp/gsplat-site .whl/*.whl
+      export PYTHONPATH=$PYTHONPATH:/tmp/gsplat-site
+      (cd /tmp && setsid nohup bash -c 'python -c "from gsplat.cuda._backend import _C; assert _C is not None" && touch /tmp/gsplat-built' \
+        > /tmp/gsplat_build.log 2>&1 < /dev/null &)
+      echo "== gsplat-build: started in the background" ;;
+    vs-gsplat)
+      waited=0
+      while [ ! -f /tmp/gsplat-built ] && [ "$waited" -lt 300 ]; do sleep 5; waited=$((waited + 5)); done
+      echo "== vs-gsplat: build waited ${waited} s"; cp /tmp/gsplat_build.log "$out/" 2>/dev/null; tail -n 5 /tmp/gsplat_build.log 2>/dev/null
+      step bench_splat_vs_gsplat 240 python -m benchmarks.bench_splat --vs-gsplat --device cuda:0 --record --repeats 20 --warmup 3 ;;
     stages)
       step bench_splat_stages 150 python -m benchmarks.bench_splat --stages --device cuda:0 --record ;;
     bench-new)
