@@ -34,7 +34,6 @@ Decisions:
 
 from __future__ import annotations
 
-import contextlib
 import functools
 from dataclasses import dataclass
 
@@ -68,11 +67,7 @@ REDUCED_BACKWARD = True
 TILED_FORWARD = True
 
 
-def _stream(device: str):
-    """Run Warp launches on torch's current CUDA stream (no-op on CPU)."""
-    if device.startswith("cuda"):
-        return wp.ScopedStream(wp.stream_from_torch(torch.cuda.current_stream(device)))
-    return contextlib.nullcontext()
+_stream = vista_device.torch_stream
 
 
 _SCALARS = {torch.float32: wp.float32, torch.int32: wp.int32, torch.int64: wp.int64}
@@ -492,6 +487,11 @@ def _render(inp: SplatInputs) -> RenderOutput:
             rgb, torch.zeros(h, w, device=device), torch.zeros(h, w, device=device), feats,
             torch.zeros(0, 2, device=device), torch.zeros(0, dtype=torch.int32, device=device),
         )
+    with _stream(device):
+        return _render_on_stream(inp, device, n, h, w, n_feat)
+
+
+def _render_on_stream(inp: SplatInputs, device: str, n: int, h: int, w: int, n_feat: int | None) -> RenderOutput:
     cam = _camera(inp)
     means2d, conics, depths, radii, counts = _ProjectGaussians.apply(inp.means, inp.quats, inp.scales, cam, device)
     if inp.sh_degree is None:
