@@ -415,3 +415,51 @@ def test_value_report_kernel_matches_torch(device, sh_degree, n_features):
         assert report[flag] == 1.0 and report[:NUM_FLAGS].sum() == 1.0, (slot, value)
     empty = [torch.zeros(0, *t.shape[1:], device=device) if t is not None and i < 6 else t for i, t in enumerate(clean)]
     assert not reports(empty)[:NUM_FLAGS].any()
+
+
+@all_devices
+@pytest.mark.parametrize("camera_on", ["host", "device"])
+@pytest.mark.parametrize("call", ["rasterize", "fisher"])
+def test_deferred_value_checks_raise_the_same_errors(device, camera_on, call):
+    """A camera given on the host defers the value checks to the intersection count's read-back
+    (one sync on a GPU); the errors are those of the immediate checks, from both entry points."""
+    from vista.splat.renderer import fisher_diagonal
+
+    tensors, viewmat, K, w, h = random_scene(n=12, n_features=None, device=device)
+    if camera_on == "host":
+        viewmat, K = viewmat.cpu().numpy(), K.cpu()
+    fn = rasterize if call == "rasterize" else fisher_diagonal
+
+    def render(**changes):
+        args = dict(tensors, **changes)
+        return fn(args["means"], args["quats"], args["scales"], args["opacities"], args["colors"], viewmat, K, w, h,
+                  background=args["background"])
+
+    render()  # clean inputs pass
+    for field, message in (("means", "means: contains NaN"), ("opacities", "opacities: expected values in"),
+                           ("scales", "scales: expected positive"), ("background", "background: contains NaN")):
+        bad = tensors[field].clone()
+        bad.view(-1)[-1] = {"opacities": 1.5, "scales": -1.0}.get(field, float("nan"))
+        with pytest.raises(ValueError, match=message):
+            render(**{field: bad})
+    empty = {k: v[:0] for k, v in tensors.items() if k in ("means", "quats", "scales", "opacities", "colors")}
+    render(**empty)
+    with pytest.raises(ValueError, match="background"):
+        render(**empty, background=torch.full((3,), float("nan"), device=device))
+
+
+@all_devices
+def test_value_report_kernel_without_camera_matches_torch_flags(device):
+    """The deferred report (camera checked on the host) flags what the torch report flags."""
+    from vista.splat.reference import NUM_FLAGS, value_report_torch
+    from vista.splat.renderer import _launch_value_checks
+
+    tensors, viewmat, K, _, _ = random_scene(n=9, n_features=3, device=device)
+    order = ("means", "quats", "scales", "opacities", "colors", "features", "background")
+    for slot in range(len(order)):
+        inputs = [tensors[name].clone() for name in order]
+        inputs[slot].view(-1)[min(slot, inputs[slot].numel() - 1)] = float("nan")
+        ours = _launch_value_checks(*inputs, None, None).cpu().double().numpy()
+        ref = value_report_torch(*inputs, viewmat, K)
+        assert np.array_equal(ours[:NUM_FLAGS], ref[:NUM_FLAGS]) and ours[slot] == 1.0
+        assert not ours[NUM_FLAGS:].any()  # camera slots untouched

@@ -39,13 +39,16 @@ def flag_invalid_inputs(inputs: SplatInputArrays, report: wp.array(dtype=wp.floa
 
     Launch dim: CAMERA_ELEMENTS + N (11 + C + F), one thread per element of the inputs laid end to end
     (viewmat, K, background, means, quats, scales, opacities, colors, features), so reads are
-    coalesced on a GPU. Inputs: the flat views above. Output: report [REPORT_SIZE], zeroed by the
+    coalesced on a GPU. Inputs: the flat views above (viewmat and K may be empty: a camera
+    checked on the host; their report slots stay 0). Output: report [REPORT_SIZE], zeroed by the
     caller: flags [NUM_FLAGS] (1.0 = bad), then viewmat [16], then K [9], row-major.
     Ranges, among finite values: scales > 0, opacities in [0, 1]; quaternions with a non-zero
     squared norm (the thread of a quaternion's first component checks the four).
     """
     i = wp.tid()
     n = inputs.n
+    if i < 25 and inputs.viewmat.shape[0] == 0:  # camera checked on the host (deferred report)
+        return
     if i < 16:
         v = inputs.viewmat[i]
         report[NUM_FLAGS + i] = v

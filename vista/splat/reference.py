@@ -112,6 +112,9 @@ class SplatInputs:
     # [4, 4] / [3, 3] float64 host copies for the kernels' camera struct (None: read from the tensors)
     viewmat_host: np.ndarray | None = None
     K_host: np.ndarray | None = None
+    # [REPORT_SIZE] device tensor of value checks not yet read back (see prepare_inputs'
+    # deferred_report); the renderer reads it with the intersection count and calls check_report.
+    pending_report: torch.Tensor | None = None
 
     def host_camera(self) -> tuple[np.ndarray, np.ndarray]:
         """(viewmat, K) as float64 numpy arrays on the host."""
@@ -155,6 +158,28 @@ def value_report_torch(means, quats, scales, opacities, colors, features, backgr
     return report
 
 
+def check_report(report: np.ndarray) -> None:
+    """Raise the ValueError of the first problem a value-check report (layout above) flags."""
+    problems = [f"{name}: contains NaN or infinite values" for name, bad in zip(INPUT_NAMES, report) if bad]
+    problems += [message for message, bad in zip(RANGE_MESSAGES, report[len(INPUT_NAMES):NUM_FLAGS]) if bad]
+    if problems:
+        raise ValueError(problems[0])
+
+
+def _host_matrix(value, name: str, size: int) -> np.ndarray | None:
+    """value as a float64 [size, size] host array if it lives on the host, else None (a CUDA tensor)."""
+    if isinstance(value, torch.Tensor):
+        if value.device.type != "cpu":
+            return None
+        value = value.detach().double().numpy()
+    array = np.asarray(value, dtype=np.float64)
+    if array.shape != (size, size):
+        raise ValueError(f"{name}: expected shape [{size}, {size}], got {list(array.shape)}")
+    if not np.isfinite(array).all():
+        raise ValueError(f"{name}: contains NaN or infinite values")
+    return array
+
+
 def _positive_int(value, name: str) -> int:
     if isinstance(value, bool) or not isinstance(value, int) and not (
         hasattr(value, "__index__") and not isinstance(value, float)
@@ -184,17 +209,25 @@ def prepare_inputs(
     far=1e10,
     device=None,
     value_report=None,
+    deferred_report=None,
 ) -> SplatInputs:
     """Validate and convert the arguments of rasterize / fisher_diagonal.
 
     The device is `device` when given, else the device of `means` when it is a tensor, else
     vista.device.default(). Tensors that require grad keep their autograd graph. All value
     checks (NaN / inf, ranges) and the host copy of viewmat and K share one device-to-host
-    transfer, so validation costs one sync on a GPU.
+    transfer (none with `deferred_report`, below).
 
     value_report: the function that computes the report of the value checks (layout and rules:
         `value_report_torch`); the Warp renderer passes its one-kernel version, the default is
         the torch one.
+    deferred_report: optional; when given and viewmat and K are on the host (numpy or CPU
+        tensors), the camera is checked on the host and stays there
+        (`SplatInputs.viewmat` / `K` are CPU tensors then), and the other value checks are
+        queued on the GPU by `deferred_report(means, quats, scales, opacities, colors, features,
+        background)`, which returns the report as a device tensor without reading it: the
+        caller reads it back with its next transfer and passes it to `check_report`, so the
+        whole call costs one sync. Errors are the same, raised by that later check.
 
     Raises:
         ValueError naming the argument: wrong shape, NaN / inf, non-positive scales, opacities
@@ -212,8 +245,14 @@ def prepare_inputs(
     quats = checks.as_tensor(quats, "quats", (n, 4), device=device, finite=False)
     scales = checks.as_tensor(scales, "scales", (n, 3), device=device, finite=False)
     opacities = checks.as_tensor(opacities, "opacities", (n,), device=device, finite=False)
-    viewmat = checks.as_tensor(viewmat, "viewmat", (4, 4), device=device, finite=False)
-    K = checks.as_tensor(K, "K", (3, 3), device=device, finite=False)
+    viewmat_host = K_host = None
+    if deferred_report is not None:
+        viewmat_host, K_host = _host_matrix(viewmat, "viewmat", 4), _host_matrix(K, "K", 3)
+        if viewmat_host is None or K_host is None:  # a camera on the GPU is read back with the checks
+            viewmat_host = K_host = None
+    camera_device = "cpu" if viewmat_host is not None else device
+    viewmat = checks.as_tensor(viewmat, "viewmat", (4, 4), device=camera_device, finite=False)
+    K = checks.as_tensor(K, "K", (3, 3), device=camera_device, finite=False)
     width = _positive_int(width, "width")
     height = _positive_int(height, "height")
     if not (math.isfinite(near) and near > 0):
@@ -246,20 +285,21 @@ def prepare_inputs(
     else:
         background = checks.as_tensor(background, "background", (3,), device=device, finite=False)
 
+    pending = None
     with torch.no_grad():
-        report = (value_report or value_report_torch)(means, quats, scales, opacities, colors, features, background,
-                                                      viewmat, K)
-    problems = [f"{name}: contains NaN or infinite values" for name, bad in zip(INPUT_NAMES, report) if bad]
-    problems += [message for message, bad in zip(RANGE_MESSAGES, report[len(INPUT_NAMES):NUM_FLAGS]) if bad]
-    if problems:
-        raise ValueError(problems[0])
-    viewmat_host = report[NUM_FLAGS:NUM_FLAGS + 16].reshape(4, 4)
-    K_host = report[NUM_FLAGS + 16:].reshape(3, 3)
+        if viewmat_host is not None:
+            pending = deferred_report(means, quats, scales, opacities, colors, features, background)
+        else:
+            report = (value_report or value_report_torch)(means, quats, scales, opacities, colors, features,
+                                                          background, viewmat, K)
+            check_report(report)
+            viewmat_host = report[NUM_FLAGS:NUM_FLAGS + 16].reshape(4, 4)
+            K_host = report[NUM_FLAGS + 16:].reshape(3, 3)
     if K_host[0, 0] <= 0 or K_host[1, 1] <= 0:
         raise ValueError("K: expected positive focal lengths K[0, 0] and K[1, 1]")
     return SplatInputs(
         means, quats, scales, opacities, colors, viewmat, K, width, height, sh_degree, features,
-        background, float(near), float(far), device, viewmat_host, K_host,
+        background, float(near), float(far), device, viewmat_host, K_host, pending,
     )
 
 

@@ -20,10 +20,13 @@ one camera, in one pass (vista_kernels/splat_fisher.py).
 Decisions:
 - The device is that of `means` (or `device=`); every tensor input is moved there as
   contiguous float32. On CUDA the kernels run on torch's current stream, so no extra syncs.
-- Two host syncs per call on a GPU: input validation (NaN / range flags and the viewmat / K
-  values for the camera struct: one kernel, vista_kernels/splat_checks.py, and one transfer;
-  on CPU the same report from torch reductions, which are multi-threaded there) and the number
-  of tile intersections, which sizes the sort buffers.
+- One host sync per call on a GPU when viewmat and K come from the host (numpy or CPU
+  tensors, as the trainer passes them): the value checks (NaN / range flags, one kernel,
+  vista_kernels/splat_checks.py) are queued, and their report comes back in the same transfer
+  as the number of tile intersections, which sizes the sort buffers; a bad input raises the
+  same ValueError from there. A camera given on the GPU costs a second sync (its values are
+  needed for the camera struct before the projection). On CPU the report comes from torch
+  reductions, which are multi-threaded there.
 - Feature channels are padded with zeros to a multiple of 16 (the per-thread register chunk)
   when F is not one already; F = 16, 64, 384, 512 need no copy.
 - The background gradient sum_p T_final(p) v_rgb(p) is a torch reduction (one atomic target
@@ -151,11 +154,30 @@ def _value_report_warp(means, quats, scales, opacities, colors, features, backgr
     and torch's reductions are 5-10x faster there from 1000 Gaussians up, so the CPU keeps the
     torch report (tests compare the two on CPU).
     """
+    return _launch_value_checks(means, quats, scales, opacities, colors, features, background, viewmat, K).cpu().double().numpy()
+
+
+def _deferred_value_report(means, quats, scales, opacities, colors, features, background):
+    """The value checks of everything but the (host-checked) camera, queued: a device tensor.
+
+    The CPU computes the torch report at once but is checked at the same later point as a GPU's,
+    so the tests run the deferred path's control flow on the CPU."""
+    if means.device.type != "cuda" or _value_report_threads(means, quats, scales, opacities, colors, features) >= 2**31:
+        report = reference.value_report_torch(means, quats, scales, opacities, colors, features, background,
+                                              torch.eye(4, device=means.device), torch.eye(3, device=means.device))
+        return torch.as_tensor(report, dtype=torch.float32, device=means.device)
+    return _launch_value_checks(means, quats, scales, opacities, colors, features, background, None, None)
+
+
+def _launch_value_checks(means, quats, scales, opacities, colors, features, background, viewmat, K) -> torch.Tensor:
+    """flag_invalid_inputs' report [REPORT_SIZE] on the device (viewmat / K None: not checked)."""
     n = means.shape[0]
     arrays = splat_checks.SplatInputArrays()
     arrays.means, arrays.quats, arrays.scales = _arr(means.view(-1)), _arr(quats.view(-1)), _arr(scales.view(-1))
     arrays.opacities, arrays.colors, arrays.background = _arr(opacities), _arr(colors.view(-1)), _arr(background)
-    arrays.viewmat, arrays.K = _arr(viewmat.view(-1)), _arr(K.view(-1))
+    empty = torch.empty(0, device=means.device)
+    arrays.viewmat = _arr(empty if viewmat is None else viewmat.view(-1))
+    arrays.K = _arr(empty if K is None else K.view(-1))
     if features is None:
         features = torch.empty(0, device=means.device)
     arrays.features = _arr(features.view(-1))
@@ -166,12 +188,25 @@ def _value_report_warp(means, quats, scales, opacities, colors, features, backgr
     with _stream(str(means.device)):
         wp.launch(splat_checks.flag_invalid_inputs, dim=threads, inputs=[arrays], outputs=[_arr(report)],
                   device=_wp_device(means.device))
-    return report.cpu().double().numpy()
+    return report
+
+
+# Queue the value checks and read them back with the intersection count (one sync per call on a
+# GPU; see the module docstring). False: read them back at once, as the CPU does.
+DEFER_CHECKS = True
 
 
 def prepare_inputs(*args, **kwargs) -> SplatInputs:
     """reference.prepare_inputs with the value checks in one Warp kernel."""
-    return reference.prepare_inputs(*args, **kwargs, value_report=_value_report)
+    deferred = _deferred_value_report if DEFER_CHECKS else None
+    return reference.prepare_inputs(*args, **kwargs, value_report=_value_report, deferred_report=deferred)
+
+
+def _check_pending(inp: SplatInputs) -> None:
+    """Read back and check a deferred value report now (calls that sort nothing)."""
+    if inp.pending_report is not None:
+        reference.check_report(inp.pending_report.cpu().double().numpy())
+        inp.pending_report = None
 
 
 class _ProjectGaussians(torch.autograd.Function):
@@ -266,13 +301,20 @@ class _Bins:
     count: int
 
 
-def _bin_tiles(means2d, radii, depths, counts, cam, device) -> _Bins:
+def _bin_tiles(means2d, radii, depths, counts, cam, device, pending_report=None) -> _Bins:
+    """Sorted intersections; pending_report: a deferred value report, read back with the count."""
     n = means2d.shape[0]
     n_tiles = cam.tiles_x * cam.tiles_y
     offsets = torch.empty(n, dtype=torch.int32, device=device)
     with _stream(device):
         wp.utils.array_scan(_arr(counts), _arr(offsets), inclusive=True)
-    count = int(offsets[-1].item())  # host sync: the intersection count sizes the sort buffers
+    # The one host sync: the intersection count sizes the sort buffers (with the value checks' report).
+    if pending_report is None:
+        count = int(offsets[-1].item())
+    else:
+        host = torch.cat([pending_report, offsets[-1:].view(torch.float32)]).cpu()
+        reference.check_report(host[:-1].double().numpy())
+        count = int(host[-1:].view(torch.int32))
     ranges = torch.zeros(n_tiles, 2, dtype=torch.int32, device=device)
     if count == 0:
         return _Bins(torch.zeros(1, dtype=torch.int32, device=device), ranges, n_tiles, 0)
@@ -481,6 +523,7 @@ def _render(inp: SplatInputs) -> RenderOutput:
     h, w = inp.height, inp.width
     n_feat = None if inp.features is None else inp.features.shape[1]
     if n == 0:
+        _check_pending(inp)
         rgb = inp.background.expand(h, w, 3) + torch.zeros(h, w, 3, device=device)
         feats = None if n_feat is None else torch.zeros(h, w, n_feat, device=device)
         return RenderOutput(
@@ -498,7 +541,8 @@ def _render_on_stream(inp: SplatInputs, device: str, n: int, h: int, w: int, n_f
         colors = inp.colors
     else:
         colors = _ShadeGaussians.apply(inp.means, inp.colors, _camera_position(inp), inp.sh_degree, device)
-    bins = _bin_tiles(means2d.detach(), radii, depths.detach(), counts, cam, device)
+    bins = _bin_tiles(means2d.detach(), radii, depths.detach(), counts, cam, device, inp.pending_report)
+    inp.pending_report = None
     features = inp.features if n_feat else None  # F = 0 renders an empty [H, W, 0] image
     if features is not None and n_feat % _CHUNK:
         features = torch.nn.functional.pad(features, (0, _CHUNK - n_feat % _CHUNK))
@@ -568,6 +612,7 @@ def _fisher(inp: SplatInputs, device: str, wrt: str) -> dict[str, torch.Tensor]:
     color_key = "colors" if inp.sh_degree is None else "sh"
     out[color_key] = torch.zeros_like(colors)
     if n == 0:
+        _check_pending(inp)
         return out
     cam = _camera(inp)
     means2d, conics, depths, radii, counts = _ProjectGaussians.apply(means, quats, scales, cam, device)
@@ -577,7 +622,8 @@ def _fisher(inp: SplatInputs, device: str, wrt: str) -> dict[str, torch.Tensor]:
     else:
         degree, sh = inp.sh_degree, colors
         view_colors = _ShadeGaussians.apply(means, sh, campos, degree, device)
-    bins = _bin_tiles(means2d, radii, depths, counts, cam, device)
+    bins = _bin_tiles(means2d, radii, depths, counts, cam, device, inp.pending_report)
+    inp.pending_report = None
     h, w = inp.height, inp.width
     data = _raster_data(
         means2d, conics, view_colors, opacities, depths, inp.background.detach(), bins, w, h, cam.tiles_x

@@ -160,7 +160,8 @@ def look_at_box(frames: Sequence[PosedFrame]) -> tuple[list[float], list[float]]
 class TrainView:
     """A training frame moved to the trainer's device once.
 
-    rgb [H, W, 3], depth [H, W] or None, viewmat [4, 4] world-to-camera, K [3, 3].
+    rgb [H, W, 3], depth [H, W] or None, viewmat [4, 4] world-to-camera, K [3, 3] on the
+    device; viewmat_host / K_host the same on the CPU, which the rasterizer reads without a sync.
     """
 
     rgb: torch.Tensor
@@ -168,6 +169,8 @@ class TrainView:
     viewmat: torch.Tensor
     K: torch.Tensor
     frame: PosedFrame
+    viewmat_host: torch.Tensor | None = None
+    K_host: torch.Tensor | None = None
 
     @classmethod
     def of(cls, frame: PosedFrame, device: str) -> "TrainView":
@@ -177,6 +180,8 @@ class TrainView:
             viewmat=frame.w2c.to(device),
             K=frame.K.to(device),
             frame=frame,
+            viewmat_host=frame.w2c.detach().to("cpu", torch.float32).contiguous(),
+            K_host=frame.K.detach().to("cpu", torch.float32).contiguous(),
         )
 
     @property
@@ -318,7 +323,7 @@ class Trainer:
         """Render `view` and return (loss, its terms as floats, the RenderOutput)."""
         cfg = self.config
         degree = self.active_sh_degree()
-        output = self.model.render_checked(view.viewmat, view.K, view.width, view.height, background, degree)
+        output = self.model.render_checked(view.viewmat_host, view.K_host, view.width, view.height, background, degree)
         l1 = (output.rgb - view.rgb).abs().mean()
         loss = (1.0 - cfg.ssim_weight) * l1
         terms = {"l1": l1}
@@ -407,8 +412,7 @@ class Trainer:
     def render_frame(self, frame: PosedFrame):
         """Render the model at a frame's camera with the evaluation background (full SH degree)."""
         background = torch.tensor(self.config.background, dtype=torch.float32, device=self.device)
-        viewmat, K = frame.w2c.to(self.device), frame.K.to(self.device)
-        return self.model.render(viewmat, K, frame.width, frame.height, background=background)
+        return self.model.render(frame.w2c, frame.K, frame.width, frame.height, background=background)
 
     @torch.no_grad()
     def evaluate(self, frames: Sequence[PosedFrame]) -> tuple[float, float]:
