@@ -195,6 +195,29 @@ def test_trainer_drops_invalid_depth_and_checks_arguments():
         make_field_trainer([-2, -2, -0.5], [2, 2, 0.5], encoder, SMALL, {"rays_per_frame": 0}, device="cpu")
 
 
+@all_devices
+def test_trainer_samples_the_same_targets_with_kernel_and_torch_twin(device):
+    """FieldTrainer.sample through the Warp targets kernel (backend "warp") equals the torch twin
+    (backend "torch") for one seed, invalid and out-of-box samples included."""
+    frames = _plane_frames(count=3)
+    holes = frames[0].depth.clone()
+    holes[:, :10] = 0.0
+    holes[:3] = float("nan")
+    depths = [holes, torch.full_like(holes, 2.3), frames[2].depth]  # 2.3 m: below the box
+    samples = []
+    for backend in ("warp", "torch"):
+        encoder = LabelTextEncoder(labels={1: "left", 2: "right", 3: "strip"}, text_encoder=HashedTextEncoder(dim=8, device=device), patch_size=4, device=device)
+        config = FieldConfig(**{**SMALL.__dict__, "backend": backend})
+        trainer = make_field_trainer([-2, -2, -0.2], [2, 2, 0.5], encoder, config, {"rays_per_frame": 300}, device=device, seed=2)
+        samples.append(trainer.sample(frames, [depth.to(device) for depth in depths]))
+    (points, targets, weights), (twin_points, twin_targets, twin_weights) = samples
+    torch.testing.assert_close(points, twin_points, atol=1e-5, rtol=1e-5)
+    torch.testing.assert_close(targets, twin_targets, atol=1e-5, rtol=1e-5)
+    assert torch.equal(weights, twin_weights)
+    per_frame = weights.view(3, 300).sum(dim=1).tolist()
+    assert 0 < per_frame[0] < 300 and per_frame[1] == 0 and per_frame[2] == 300
+
+
 def test_trainer_is_deterministic_for_a_seed():
     results = []
     for _ in range(2):

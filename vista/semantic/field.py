@@ -14,7 +14,10 @@ grid at the pixel centres) and takes `iterations` Adam steps on
 
     loss = mse_weight * ||f(p) - t||^2 + cosine_weight * (1 - cos(f(p), t)),
 
-averaged over valid points. Its optimizer and learning rates (grid, MLP) are its own.
+averaged over valid points. Its optimizer and learning rates (grid, MLP) are its own. The
+targets (lift, bounds test, bilinear lookup, weight) are one Warp kernel per frame,
+`distillation_targets` (vista_kernels/semantic_targets.py); `distillation_targets_torch` is its
+torch twin (grid_sample), used with `FieldConfig.backend="torch"` and by the tests.
 
 Decisions:
 - "MSE" is the per-point squared L2 distance (summed over the l channels, averaged over
@@ -25,6 +28,9 @@ Decisions:
 - Encoder features are computed once per frame and cached (LRU over `feature_cache` frames,
   keyed by frame identity while the cache holds the frame), as the paper encodes each
   incoming image once.
+- The targets kernel runs on every device: on the CPU (one Warp thread) it is 1.6-2x faster than
+  the torch twin from 4096 samples of 512-d features up and equal at 1024 (benchmarks/RESULTS.md,
+  "semantic: distillation targets"), so no device keeps torch.
 - `rendered_depths=None` falls back to each frame's sensor depth, for training without a splat.
 - `embed` clamps points outside the bounds to the box (the grid's edge values) and logs a
   warning with their count, kept in `field.outside_count`.
@@ -41,8 +47,12 @@ from dataclasses import asdict, dataclass
 import torch
 import torch.nn.functional as F
 
+import warp as wp
+
+from vista_kernels import semantic_targets as target_kernels
+from vista_kernels.camera import Pinhole
 from vista import device as vista_device
-from vista.checks import as_tensor, check_positive
+from vista.checks import as_tensor, check_positive, check_shape
 from vista.semantic.hashgrid import HashGridEncoding, HashGridLayout
 
 log = logging.getLogger(__name__)
@@ -60,7 +70,8 @@ class FieldConfig:
         max_resolution: N_max, cells per axis of the finest level.
         hidden_dim: width of the MLP's hidden layers.
         hidden_layers: number of hidden layers (ReLU).
-        backend: "warp" (kernels) or "torch" (the twin, for checks).
+        backend: "warp" (kernels: hash grid and distillation targets) or "torch" (their twins,
+            for checks).
     """
 
     levels: int = 16
@@ -207,7 +218,7 @@ class SemanticField(torch.nn.Module):
 def bilinear_lookup(
     features: torch.Tensor, rows: torch.Tensor, cols: torch.Tensor, height: int, width: int
 ) -> torch.Tensor:
-    """Features of a dense grid at pixel centres.
+    """Features of a dense grid at pixel centres (torch; part of the targets' twin).
 
     Args:
         features: [h, w, l] grid whose cell (a, b) is centred at pixel ((b + 0.5) W / w, (a + 0.5) H / h).
@@ -233,6 +244,127 @@ def backproject(
     y = (rows.to(torch.float32) + 0.5 - K[1, 2]) / K[1, 1] * depth
     camera = torch.stack([x, y, depth], dim=-1)
     return camera @ c2w[:3, :3].T + c2w[:3, 3]
+
+
+# Feature channels per thread of gather_distillation_targets by device type (None: all l, one
+# thread per sample, as suits the CPU's one Warp thread). On a GPU, 1 puts a warp's loads and
+# stores on 32 neighbouring channels.
+CHANNELS_PER_THREAD = {"cpu": None, "cuda": 1}
+
+
+def distillation_targets(
+    depth: torch.Tensor,
+    pixels: torch.Tensor,
+    features: torch.Tensor,
+    K,
+    c2w,
+    lower: torch.Tensor,
+    upper: torch.Tensor,
+    *,
+    out: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None = None,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Distillation targets of R sampled pixels of one frame, in one Warp kernel
+    (vista_kernels/semantic_targets.py; conventions there). Twin: `distillation_targets_torch`.
+
+    Args:
+        depth: [H, W] float32 rendered z-depth in metres (<= 0 or non-finite: invalid sample).
+        pixels: [R] int32 / int64 flat pixel indices row * W + col in [0, H * W) (an index
+            outside reads nothing and gets weight 0, target 0 and point 0).
+        features: [h, w, l] float32 dense image features.
+        K: [3, 3] intrinsics and c2w: [4, 4] camera-to-world (OpenCV), read on the host (a
+            PosedFrame keeps them on the CPU; CUDA tensors cost a host sync).
+        lower, upper: [3] float32, the field's box (closed).
+        out: optional contiguous float32 (points [R, 3], targets [R, l], weights [R]) to write.
+            depth, pixels, features, lower, upper and out on one device.
+
+    Returns:
+        (points [R, 3]: world points, the camera centre where the depth is invalid;
+         targets [R, l]: the features at the pixel centres; weights [R]: 1 valid, 0 invalid).
+    """
+    check_shape(depth, "depth", (None, None))
+    check_shape(pixels, "pixels", (None,))
+    check_shape(features, "features", (None, None, None))
+    check_shape(lower, "lower", (3,))
+    check_shape(upper, "upper", (3,))
+    if min(features.shape) < 1 or min(depth.shape) < 1:
+        raise ValueError(
+            f"depth, features: expected a non-empty image and grid, got {list(depth.shape)} and {list(features.shape)}"
+        )
+    if depth.dtype != torch.float32 or features.dtype != torch.float32:
+        raise ValueError(f"depth, features: expected float32, got {depth.dtype} and {features.dtype}")
+    if pixels.dtype not in (torch.int32, torch.int64):
+        raise ValueError(f"pixels: expected int32 or int64 flat pixel indices, got {pixels.dtype}")
+    device = depth.device
+    if any(t.device != device for t in (pixels, features, lower, upper)):
+        raise ValueError(
+            "depth, pixels, features, lower, upper: expected one device, got "
+            f"{[str(t.device) for t in (depth, pixels, features, lower, upper)]}"
+        )
+    count, channels = pixels.shape[0], features.shape[2]
+    if out is None:
+        out = (
+            torch.empty(count, 3, device=device),
+            torch.empty(count, channels, device=device),
+            torch.empty(count, device=device),
+        )
+    points, targets, weights = out
+    for tensor, name, shape in ((points, "out points", (count, 3)), (targets, "out targets", (count, channels)),
+                                (weights, "out weights", (count,))):
+        check_shape(tensor, name, shape)
+        if tensor.dtype != torch.float32 or not tensor.is_contiguous() or tensor.device != device:
+            raise ValueError(f"{name}: expected a contiguous float32 tensor on {device}")
+    if count == 0:
+        return points, targets, weights
+    name = vista_device.resolve(device)  # also initialises Warp
+    K_host = torch.as_tensor(K).detach().to("cpu", torch.float32)
+    c2w_host = torch.as_tensor(c2w).detach().to("cpu", torch.float32)
+    check_shape(K_host, "K", (3, 3))
+    check_shape(c2w_host, "c2w", (4, 4))
+    frame = target_kernels.TargetFrame()
+    frame.camera = Pinhole()
+    fx, _, cx, _, fy, cy = K_host.reshape(-1)[:6].tolist()
+    frame.camera.fx, frame.camera.fy, frame.camera.cx, frame.camera.cy = fx, fy, cx, cy
+    frame.camera.height, frame.camera.width = depth.shape
+    frame.c2w = wp.mat44(*c2w_host.reshape(-1).tolist())
+    frame.depth = wp.from_torch(depth.contiguous())
+    frame.features = wp.from_torch(features.contiguous())
+    frame.lower = wp.from_torch(lower.contiguous().view(1, 3), dtype=wp.vec3)
+    frame.upper = wp.from_torch(upper.contiguous().view(1, 3), dtype=wp.vec3)
+    pixels = pixels.to(torch.int32).contiguous()
+    per_thread = min(CHANNELS_PER_THREAD[device.type] or channels, channels)
+    launch = dict(
+        dim=(count, (channels + per_thread - 1) // per_thread),
+        inputs=[frame, wp.from_torch(pixels), per_thread],
+        outputs=[wp.from_torch(points, dtype=wp.vec3), wp.from_torch(targets), wp.from_torch(weights)],
+        device=name,
+    )
+    if device.type == "cuda":
+        launch["stream"] = wp.stream_from_torch(torch.cuda.current_stream(device))
+    wp.launch(target_kernels.gather_distillation_targets, **launch)
+    return points, targets, weights
+
+
+def distillation_targets_torch(
+    depth: torch.Tensor,
+    pixels: torch.Tensor,
+    features: torch.Tensor,
+    K: torch.Tensor,
+    c2w: torch.Tensor,
+    lower: torch.Tensor,
+    upper: torch.Tensor,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Torch twin of `distillation_targets` (torch ops, `grid_sample`): same arguments (all on one
+    device, pixels in range) and the same (points, targets, weights), contiguous."""
+    width = depth.shape[1]
+    pixels = pixels.to(torch.int64)
+    rows, cols = pixels // width, pixels % width
+    z = depth.reshape(-1)[pixels]
+    valid = torch.isfinite(z) & (z > 0)
+    z = torch.where(valid, z, torch.zeros_like(z))
+    world = backproject(z, rows, cols, K, c2w)
+    valid = valid & ((world >= lower) & (world <= upper)).all(dim=-1)
+    targets = bilinear_lookup(features, rows, cols, depth.shape[0], width).contiguous()
+    return world, targets, valid.to(torch.float32)
 
 
 class FieldTrainer:
@@ -310,7 +442,11 @@ class FieldTrainer:
                 f"rendered_depths: expected {len(frames)} depth images (one per frame), got {len(rendered_depths)}"
             )
         count = self.config.rays_per_frame
-        points, targets, weights = [], [], []
+        total = count * len(frames)
+        points = torch.empty(total, 3, device=self.device)
+        targets = torch.empty(total, self.field.out_dim, device=self.device)
+        weights = torch.empty(total, device=self.device)
+        lower, upper = self.field.lower, self.field.upper
         for index, frame in enumerate(frames):
             height, width = frame.height, frame.width
             depth = rendered_depths[index] if rendered_depths is not None else frame.depth
@@ -318,19 +454,21 @@ class FieldTrainer:
                 raise ValueError(f"frames[{index}]: no rendered depth given and the frame has no depth")
             depth = as_tensor(depth, f"rendered_depths[{index}]", (height, width), device=self.device, finite=False)
             features = self.features_of(frame)
-            pixel = torch.randint(0, height * width, (count,), generator=self.generator, device=self.device)
-            rows, cols = pixel // width, pixel % width
-            z = depth.reshape(-1)[pixel]
-            K = frame.K.to(self.device)
-            c2w = frame.c2w.to(self.device)
-            valid = torch.isfinite(z) & (z > 0)
-            z = torch.where(valid, z, torch.zeros_like(z))
-            world = backproject(z, rows, cols, K, c2w)
-            valid = valid & self.field.inside(world)
-            points.append(world)
-            targets.append(bilinear_lookup(features, rows, cols, height, width))
-            weights.append(valid.to(torch.float32))
-        return torch.cat(points), torch.cat(targets), torch.cat(weights)
+            pixels = torch.randint(
+                0, height * width, (count,), generator=self.generator, device=self.device, dtype=torch.int32
+            )
+            span = slice(index * count, (index + 1) * count)
+            if self.field.config.backend == "warp":
+                distillation_targets(
+                    depth, pixels, features, frame.K, frame.c2w, lower, upper,
+                    out=(points[span], targets[span], weights[span]),
+                )
+            else:
+                K, c2w = frame.K.to(self.device), frame.c2w.to(self.device)
+                points[span], targets[span], weights[span] = distillation_targets_torch(
+                    depth, pixels, features, K, c2w, lower, upper
+                )
+        return points, targets, weights
 
     def loss(
         self, points: torch.Tensor, targets: torch.Tensor, weights: torch.Tensor
