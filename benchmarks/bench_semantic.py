@@ -1,8 +1,17 @@
-"""Semantic stage timings: hash-grid kernels vs the torch twin, field training step, evaluation of
-1M points, and encoder throughput.
+"""Semantic stage timings: hash-grid kernels vs the torch twin, distillation targets kernel vs the
+torch twin, field training step, evaluation of 1M points, and encoder throughput.
 
     python -m benchmarks.bench_semantic --device cuda:0 --record      # GPU sizes
     python -m benchmarks.bench_semantic --device cpu --small --threads 1 --record  # CPU sizes
+    python -m benchmarks.bench_semantic --device cuda:0 --only targets --record   # one section
+
+Distillation targets (vista_kernels/semantic_targets.py vs distillation_targets_torch): one
+frame, 512-d features on the 60 x 80 grid of a 640 x 480 image (patch 8; --small: 15 x 20 of
+120 x 160), random depths of which about a fifth are holes or leave the field's box; R samples
+= one trainer step's rays of a frame (4096) and every pixel. Both allocate their outputs. On a
+GPU the kernel also runs with 4 and 16 channels per thread (CHANNELS_PER_THREAD["cuda"]); then
+FieldTrainer.sample (4 frames x 4096 rays, random pixels and the output buffers included; all
+samples valid) with both backends.
 
 Field: the default configs/semantic/default.yaml field (L=16, F=2, T=2^19, N 16..1024, MLP 64x2)
 with l = 384 (MiniLM). A training step = sample + lift + bilinear lookup of `rays` pixels over
@@ -22,7 +31,14 @@ from benchmarks.common import parser, report, table, time_median
 from vista import device as vista_device
 from vista.data.frame import PosedFrame
 from vista.semantic.encoders import LabelTextEncoder, set_offline_environment
-from vista.semantic.field import FieldConfig, TrainerConfig, make_field_trainer
+from vista.semantic import field as field_module
+from vista.semantic.field import (
+    FieldConfig,
+    TrainerConfig,
+    distillation_targets,
+    distillation_targets_torch,
+    make_field_trainer,
+)
 from vista.semantic.hashgrid import HashGridLayout, encode_hashgrid, encode_hashgrid_torch
 
 
@@ -65,6 +81,65 @@ def bench_hashgrid(device: str, small: bool, repeats: int, warmup: int) -> list[
             rows.append([f"hash grid {name} forward", count, time_median(forward, device, repeats, warmup) * 1e3])
             seconds = time_median(forward_backward, device, repeats, warmup)
             rows.append([f"hash grid {name} fwd+bwd", count, seconds * 1e3])
+    return rows
+
+
+def bench_targets(device: str, small: bool, repeats: int, warmup: int) -> list[list]:
+    height, width, cells_h, cells_w = (120, 160, 15, 20) if small else (480, 640, 60, 80)
+    channels = 512
+    generator = torch.Generator().manual_seed(0)
+    K = torch.tensor([[0.8 * width, 0.0, width / 2], [0.0, 0.8 * width, height / 2], [0.0, 0.0, 1.0]])
+    c2w = torch.eye(4)
+    depth = 0.5 + 3.0 * torch.rand(height, width, generator=generator)
+    depth[torch.rand(height, width, generator=generator) < 0.1] = 0.0
+    depth = depth.to(device)
+    features = torch.nn.functional.normalize(torch.randn(cells_h, cells_w, channels, generator=generator), dim=-1)
+    features = features.to(device)
+    lower = torch.tensor([-2.0, -2.0, 0.0], device=device)
+    upper = torch.tensor([2.0, 2.0, 3.2], device=device)
+    K_device, c2w_device = K.to(device), c2w.to(device)
+    image = f"{height}x{width}"
+    rows = []
+    for count in (4096, height * width):
+        pixels = torch.randint(0, height * width, (count,), generator=generator, dtype=torch.int32).to(device)
+        valid = float(distillation_targets(depth, pixels, features, K, c2w, lower, upper)[2].mean())
+
+        def kernel(pixels=pixels):
+            distillation_targets(depth, pixels, features, K, c2w, lower, upper)
+
+        def twin(pixels=pixels):
+            distillation_targets_torch(depth, pixels, features, K_device, c2w_device, lower, upper)
+
+        kernel_ms = time_median(kernel, device, repeats, warmup) * 1e3
+        twin_ms = time_median(twin, device, repeats, warmup) * 1e3
+        rows.append(["warp kernel", image, count, f"{valid:.2f}", kernel_ms, twin_ms / kernel_ms])
+        if device.startswith("cuda"):
+            default = field_module.CHANNELS_PER_THREAD["cuda"]
+            for per_thread in (4, 16):
+                field_module.CHANNELS_PER_THREAD["cuda"] = per_thread
+                try:
+                    ms = time_median(kernel, device, repeats, warmup) * 1e3
+                finally:
+                    field_module.CHANNELS_PER_THREAD["cuda"] = default
+                rows.append([f"warp kernel, {per_thread} channels/thread", image, count, f"{valid:.2f}", ms,
+                             twin_ms / ms])
+        rows.append(["torch twin (grid_sample)", image, count, f"{valid:.2f}", twin_ms, 1.0])
+    frames = _plane_frames(4, height, width, 15, 2)
+
+    class PrecomputedFeatures:  # the encoder's output is cached by the trainer after one call
+        dim = channels
+
+        def encode(self, rgb, frame=None):
+            return features[None]
+
+    for backend in ("warp", "torch"):
+        trainer = make_field_trainer(
+            [-5, -5, -1], [5, 5, 4], PrecomputedFeatures(), FieldConfig(backend=backend),
+            TrainerConfig(rays_per_frame=4096), device=device,
+        )
+        valid = float(trainer.sample(frames, None)[2].mean())
+        ms = time_median(lambda trainer=trainer: trainer.sample(frames, None), device, repeats, warmup) * 1e3
+        rows.append([f"FieldTrainer.sample, backend {backend}, 4 frames", image, 4 * 4096, f"{valid:.2f}", ms, "-"])
     return rows
 
 
@@ -148,6 +223,8 @@ def bench_encoders(device: str, small: bool, repeats: int, warmup: int) -> list[
 def main() -> None:
     options = parser(__doc__.splitlines()[0])
     options.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's choice)")
+    sections = ("hashgrid", "targets", "field", "encoders")
+    options.add_argument("--only", choices=sections, action="append", help="run only these sections (repeatable)")
     args = options.parse_args()
     if args.threads is not None:
         torch.set_num_threads(args.threads)
@@ -155,16 +232,26 @@ def main() -> None:
     threads = f"torch CPU threads: {torch.get_num_threads()}."
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
     repeats, warmup = args.repeats, args.warmup
-    kernel_rows = bench_hashgrid(device, args.small, repeats, warmup)
-    report("semantic: hash-grid encoding (L=16, F=2, T=2^19)", device,
-           table(["operation", "points", "ms"], kernel_rows), args.record, notes=threads)
-    field_rows = bench_field(device, args.small, repeats, warmup)
-    report("semantic: field training and evaluation (l=384)", device,
-           table(["operation", "points", "ms"], field_rows), args.record, notes=threads)
-    encoder_rows = bench_encoders(device, args.small, repeats, warmup)
-    report("semantic: encoder throughput", device,
-           table(["encoder", "batch", "ms", "frames/s"], encoder_rows), args.record,
-           notes=f"CLIP at random weights (timing only). {threads}")
+    run = set(args.only or sections)
+    if "hashgrid" in run:
+        kernel_rows = bench_hashgrid(device, args.small, repeats, warmup)
+        report("semantic: hash-grid encoding (L=16, F=2, T=2^19)", device,
+               table(["operation", "points", "ms"], kernel_rows), args.record, notes=threads)
+    if "targets" in run:
+        target_rows = bench_targets(device, args.small, repeats, warmup)
+        report("semantic: distillation targets (lift, bounds, bilinear lookup; l=512)", device,
+               table(["operation", "image", "samples", "valid", "ms", "twin / this"], target_rows), args.record,
+               notes=f"Features on the {'15x20' if args.small else '60x80'} grid; Warp CPU kernels run on one "
+                     f"thread. {threads}")
+    if "field" in run:
+        field_rows = bench_field(device, args.small, repeats, warmup)
+        report("semantic: field training and evaluation (l=384)", device,
+               table(["operation", "points", "ms"], field_rows), args.record, notes=threads)
+    if "encoders" in run:
+        encoder_rows = bench_encoders(device, args.small, repeats, warmup)
+        report("semantic: encoder throughput", device,
+               table(["encoder", "batch", "ms", "frames/s"], encoder_rows), args.record,
+               notes=f"CLIP at random weights (timing only). {threads}")
 
 
 if __name__ == "__main__":

@@ -28,9 +28,10 @@ Decisions:
 - Encoder features are computed once per frame and cached (LRU over `feature_cache` frames,
   keyed by frame identity while the cache holds the frame), as the paper encodes each
   incoming image once.
-- The targets kernel runs on every device: on the CPU (one Warp thread) it is 1.6-2x faster than
-  the torch twin from 4096 samples of 512-d features up and equal at 1024 (benchmarks/RESULTS.md,
-  "semantic: distillation targets"), so no device keeps torch.
+- The targets kernel runs on every device, the CPU included: there, on one Warp thread, it is
+  faster than the torch twin on 1 or 2 threads at every size measured on the 2-core machine
+  (1.1x at 256-1024 samples of 384-d features, where host overhead dominates; 1.8-2.9x at
+  4096-19200 samples of 512-d: benchmarks/RESULTS.md, "semantic: distillation targets").
 - `rendered_depths=None` falls back to each frame's sensor depth, for training without a splat.
 - `embed` clamps points outside the bounds to the box (the grid's edge values) and logs a
   warning with their count, kept in `field.outside_count`.
@@ -40,6 +41,7 @@ Decisions:
 
 from __future__ import annotations
 
+import functools
 import logging
 from collections import OrderedDict
 from dataclasses import asdict, dataclass
@@ -251,6 +253,42 @@ def backproject(
 # stores on 32 neighbouring channels.
 CHANNELS_PER_THREAD = {"cpu": None, "cuda": 1}
 
+# A trainer step launches the targets kernel once per frame, and at a few thousand samples the
+# launch is host-bound: Warp views and streams are cached (by data pointer, shape, dtype, device;
+# by CUDA stream) instead of rebuilt by wp.from_torch / wp.stream_from_torch on every call. A
+# view owns nothing (the caller keeps the tensor alive across the launch), so a stale entry is
+# harmless; the cache is cleared when full.
+_VIEWS: dict = {}
+_VIEWS_MAX = 1024
+_STREAMS: dict = {}
+
+
+def _view(tensor: torch.Tensor, dtype=wp.float32) -> wp.array:
+    """Zero-copy Warp view of a contiguous tensor; a vector `dtype` takes the last axis."""
+    inner = getattr(dtype, "_shape_", ())  # (3,) for wp.vec3, () for scalars
+    shape = tuple(tensor.shape[: tensor.ndim - len(inner)])
+    key = (tensor.data_ptr(), shape, dtype, tensor.device)
+    view = _VIEWS.get(key)
+    if view is None:
+        if len(_VIEWS) >= _VIEWS_MAX:
+            _VIEWS.clear()
+        view = _VIEWS[key] = wp.array(ptr=key[0], dtype=dtype, shape=shape, device=_warp_device(tensor.device))
+    return view
+
+
+@functools.cache
+def _warp_device(device: torch.device) -> str:
+    return vista_device.resolve(device)  # also initialises Warp
+
+
+def _warp_stream(device: torch.device):
+    """The Warp stream of torch's current CUDA stream on `device` (Warp and torch work in order)."""
+    stream = torch.cuda.current_stream(device)
+    key = (device, stream.cuda_stream)
+    if key not in _STREAMS:
+        _STREAMS[key] = wp.stream_from_torch(stream)
+    return _STREAMS[key]
+
 
 def distillation_targets(
     depth: torch.Tensor,
@@ -268,8 +306,8 @@ def distillation_targets(
 
     Args:
         depth: [H, W] float32 rendered z-depth in metres (<= 0 or non-finite: invalid sample).
-        pixels: [R] int32 / int64 flat pixel indices row * W + col in [0, H * W) (an index
-            outside reads nothing and gets weight 0, target 0 and point 0).
+        pixels: [R] int32 (int64 is converted) flat pixel indices row * W + col in [0, H * W);
+            an index outside reads nothing and gets weight 0, target 0 and point 0.
         features: [h, w, l] float32 dense image features.
         K: [3, 3] intrinsics and c2w: [4, 4] camera-to-world (OpenCV), read on the host (a
             PosedFrame keeps them on the CPU; CUDA tensors cost a host sync).
@@ -286,7 +324,7 @@ def distillation_targets(
     check_shape(features, "features", (None, None, None))
     check_shape(lower, "lower", (3,))
     check_shape(upper, "upper", (3,))
-    if min(features.shape) < 1 or min(depth.shape) < 1:
+    if 0 in features.shape or 0 in depth.shape:
         raise ValueError(
             f"depth, features: expected a non-empty image and grid, got {list(depth.shape)} and {list(features.shape)}"
         )
@@ -295,7 +333,7 @@ def distillation_targets(
     if pixels.dtype not in (torch.int32, torch.int64):
         raise ValueError(f"pixels: expected int32 or int64 flat pixel indices, got {pixels.dtype}")
     device = depth.device
-    if any(t.device != device for t in (pixels, features, lower, upper)):
+    if not (pixels.device == features.device == lower.device == upper.device == device):
         raise ValueError(
             "depth, pixels, features, lower, upper: expected one device, got "
             f"{[str(t.device) for t in (depth, pixels, features, lower, upper)]}"
@@ -313,34 +351,33 @@ def distillation_targets(
         check_shape(tensor, name, shape)
         if tensor.dtype != torch.float32 or not tensor.is_contiguous() or tensor.device != device:
             raise ValueError(f"{name}: expected a contiguous float32 tensor on {device}")
+    K = torch.as_tensor(K)
+    c2w = torch.as_tensor(c2w)
+    check_shape(K, "K", (3, 3))
+    check_shape(c2w, "c2w", (4, 4))
     if count == 0:
         return points, targets, weights
-    name = vista_device.resolve(device)  # also initialises Warp
-    K_host = torch.as_tensor(K).detach().to("cpu", torch.float32)
-    c2w_host = torch.as_tensor(c2w).detach().to("cpu", torch.float32)
-    check_shape(K_host, "K", (3, 3))
-    check_shape(c2w_host, "c2w", (4, 4))
+    fx, _, cx, _, fy, cy, _, _, _ = K.detach().reshape(-1).tolist()
     frame = target_kernels.TargetFrame()
-    frame.camera = Pinhole()
-    fx, _, cx, _, fy, cy = K_host.reshape(-1)[:6].tolist()
-    frame.camera.fx, frame.camera.fy, frame.camera.cx, frame.camera.cy = fx, fy, cx, cy
-    frame.camera.height, frame.camera.width = depth.shape
-    frame.c2w = wp.mat44(*c2w_host.reshape(-1).tolist())
-    frame.depth = wp.from_torch(depth.contiguous())
-    frame.features = wp.from_torch(features.contiguous())
-    frame.lower = wp.from_torch(lower.contiguous().view(1, 3), dtype=wp.vec3)
-    frame.upper = wp.from_torch(upper.contiguous().view(1, 3), dtype=wp.vec3)
+    camera = Pinhole()
+    camera.fx, camera.fy, camera.cx, camera.cy = fx, fy, cx, cy
+    camera.height, camera.width = depth.shape
+    frame.camera = camera
+    frame.c2w = wp.mat44(*c2w.detach().reshape(-1).tolist())
+    frame.depth = _view(depth.contiguous())
+    frame.features = _view(features.contiguous())
+    frame.lower = _view(lower.contiguous().view(1, 3), wp.vec3)
+    frame.upper = _view(upper.contiguous().view(1, 3), wp.vec3)
     pixels = pixels.to(torch.int32).contiguous()
     per_thread = min(CHANNELS_PER_THREAD[device.type] or channels, channels)
-    launch = dict(
+    wp.launch(
+        target_kernels.gather_distillation_targets,
         dim=(count, (channels + per_thread - 1) // per_thread),
-        inputs=[frame, wp.from_torch(pixels), per_thread],
-        outputs=[wp.from_torch(points, dtype=wp.vec3), wp.from_torch(targets), wp.from_torch(weights)],
-        device=name,
+        inputs=[frame, _view(pixels, wp.int32), per_thread],
+        outputs=[_view(points, wp.vec3), _view(targets), _view(weights)],
+        device=_warp_device(device),
+        stream=_warp_stream(device) if device.type == "cuda" else None,
     )
-    if device.type == "cuda":
-        launch["stream"] = wp.stream_from_torch(torch.cuda.current_stream(device))
-    wp.launch(target_kernels.gather_distillation_targets, **launch)
     return points, targets, weights
 
 
@@ -427,7 +464,7 @@ class FieldTrainer:
         if hit is not None and hit[0] is frame:
             self._cache.move_to_end(key)
             return hit[1]
-        features = self.encoder.encode(frame.rgb.to(self.device)[None], frame=frame)[0]
+        features = self.encoder.encode(frame.rgb.to(self.device)[None], frame=frame)[0].contiguous()
         self._cache[key] = (frame, features)
         while len(self._cache) > self.config.feature_cache:
             self._cache.popitem(last=False)
