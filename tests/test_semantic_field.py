@@ -206,9 +206,12 @@ def test_trainer_samples_the_same_targets_with_kernel_and_torch_twin(device):
     depths = [holes, torch.full_like(holes, 2.3), frames[2].depth]  # 2.3 m: below the box
     samples = []
     for backend in ("warp", "torch"):
-        encoder = LabelTextEncoder(labels={1: "left", 2: "right", 3: "strip"}, text_encoder=HashedTextEncoder(dim=8, device=device), patch_size=4, device=device)
+        text = HashedTextEncoder(dim=8, device=device)
+        encoder = LabelTextEncoder(labels={1: "left", 2: "right", 3: "strip"}, text_encoder=text, patch_size=4, device=device)
         config = FieldConfig(**{**SMALL.__dict__, "backend": backend})
-        trainer = make_field_trainer([-2, -2, -0.2], [2, 2, 0.5], encoder, config, {"rays_per_frame": 300}, device=device, seed=2)
+        trainer = make_field_trainer(
+            [-2, -2, -0.2], [2, 2, 0.5], encoder, config, {"rays_per_frame": 300}, device=device, seed=2
+        )
         samples.append(trainer.sample(frames, [depth.to(device) for depth in depths]))
     (points, targets, weights), (twin_points, twin_targets, twin_weights) = samples
     torch.testing.assert_close(points, twin_points, atol=1e-5, rtol=1e-5)

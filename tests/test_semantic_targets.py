@@ -155,7 +155,8 @@ def test_out_of_range_pixels_read_nothing_and_weigh_zero():
 def test_writes_into_given_outputs_and_checks_inputs():
     depth, features = torch.ones(4, 5), torch.randn(2, 2, 3)
     pixels = torch.arange(6, dtype=torch.int64)
-    K, c2w, lower, upper = torch.tensor([[4.0, 0, 2.5], [0, 4.0, 2], [0, 0, 1]]), torch.eye(4), -torch.ones(3), torch.ones(3)
+    K, c2w = torch.tensor([[4.0, 0, 2.5], [0, 4.0, 2], [0, 0, 1]]), torch.eye(4)
+    lower, upper = -torch.ones(3), torch.ones(3)
     buffers = torch.zeros(10, 3), torch.zeros(10, 3), torch.zeros(10)
     out = (buffers[0][2:8], buffers[1][2:8], buffers[2][2:8])
     returned = distillation_targets(depth, pixels, features, K, c2w, lower, upper, out=out)

@@ -54,8 +54,8 @@ def gather_distillation_targets(
     [k * channels_per_thread, (k + 1) * channels_per_thread) of sample r, and thread (r, 0) also
     its point and weight (one thread per sample on the CPU, one per channel on a GPU, where
     neighbouring threads then read and write neighbouring channels).
-    Inputs: pixels [R] flat indices row * W + col; an index outside [0, H * W) reads nothing
-    and gives weight 0, target 0 and point (0, 0, 0).
+    Inputs: pixels [R] flat indices row * W + col; an index outside [0, H * W) gives weight 0,
+    target 0 and point (0, 0, 0) (memory stays in bounds).
     Outputs: points [R] vec3 world points; targets [R, l]; weights [R] 1 (valid) or 0
     (every entry written).
     """

@@ -254,13 +254,11 @@ def backproject(
 CHANNELS_PER_THREAD = {"cpu": None, "cuda": 1}
 
 # A trainer step launches the targets kernel once per frame, and at a few thousand samples the
-# launch is host-bound: Warp views and streams are cached (by data pointer, shape, dtype, device;
-# by CUDA stream) instead of rebuilt by wp.from_torch / wp.stream_from_torch on every call. A
-# view owns nothing (the caller keeps the tensor alive across the launch), so a stale entry is
-# harmless; the cache is cleared when full.
+# launch is host-bound: Warp views are cached by (data pointer, shape, dtype, device) instead of
+# rebuilt by wp.from_torch on every call. A view owns nothing (the caller keeps the tensor alive
+# across the launch), so a stale entry is harmless; the cache is cleared when full.
 _VIEWS: dict = {}
 _VIEWS_MAX = 1024
-_STREAMS: dict = {}
 
 
 def _view(tensor: torch.Tensor, dtype=wp.float32) -> wp.array:
@@ -281,15 +279,6 @@ def _warp_device(device: torch.device) -> str:
     return vista_device.resolve(device)  # also initialises Warp
 
 
-def _warp_stream(device: torch.device):
-    """The Warp stream of torch's current CUDA stream on `device` (Warp and torch work in order)."""
-    stream = torch.cuda.current_stream(device)
-    key = (device, stream.cuda_stream)
-    if key not in _STREAMS:
-        _STREAMS[key] = wp.stream_from_torch(stream)
-    return _STREAMS[key]
-
-
 def distillation_targets(
     depth: torch.Tensor,
     pixels: torch.Tensor,
@@ -307,7 +296,7 @@ def distillation_targets(
     Args:
         depth: [H, W] float32 rendered z-depth in metres (<= 0 or non-finite: invalid sample).
         pixels: [R] int32 (int64 is converted) flat pixel indices row * W + col in [0, H * W);
-            an index outside reads nothing and gets weight 0, target 0 and point 0.
+            an index outside gets weight 0, target 0 and point 0 (the trainer draws in range).
         features: [h, w, l] float32 dense image features.
         K: [3, 3] intrinsics and c2w: [4, 4] camera-to-world (OpenCV), read on the host (a
             PosedFrame keeps them on the CPU; CUDA tensors cost a host sync).
@@ -370,14 +359,15 @@ def distillation_targets(
     frame.upper = _view(upper.contiguous().view(1, 3), wp.vec3)
     pixels = pixels.to(torch.int32).contiguous()
     per_thread = min(CHANNELS_PER_THREAD[device.type] or channels, channels)
-    wp.launch(
-        target_kernels.gather_distillation_targets,
-        dim=(count, (channels + per_thread - 1) // per_thread),
-        inputs=[frame, _view(pixels, wp.int32), per_thread],
-        outputs=[_view(points, wp.vec3), _view(targets), _view(weights)],
-        device=_warp_device(device),
-        stream=_warp_stream(device) if device.type == "cuda" else None,
-    )
+    name = _warp_device(device)
+    with vista_device.torch_stream(name):
+        wp.launch(
+            target_kernels.gather_distillation_targets,
+            dim=(count, (channels + per_thread - 1) // per_thread),
+            inputs=[frame, _view(pixels, wp.int32), per_thread],
+            outputs=[_view(points, wp.vec3), _view(targets), _view(weights)],
+            device=name,
+        )
     return points, targets, weights
 
 
@@ -484,27 +474,30 @@ class FieldTrainer:
         targets = torch.empty(total, self.field.out_dim, device=self.device)
         weights = torch.empty(total, device=self.device)
         lower, upper = self.field.lower, self.field.upper
-        for index, frame in enumerate(frames):
-            height, width = frame.height, frame.width
-            depth = rendered_depths[index] if rendered_depths is not None else frame.depth
-            if depth is None:
-                raise ValueError(f"frames[{index}]: no rendered depth given and the frame has no depth")
-            depth = as_tensor(depth, f"rendered_depths[{index}]", (height, width), device=self.device, finite=False)
-            features = self.features_of(frame)
-            pixels = torch.randint(
-                0, height * width, (count,), generator=self.generator, device=self.device, dtype=torch.int32
-            )
-            span = slice(index * count, (index + 1) * count)
-            if self.field.config.backend == "warp":
-                distillation_targets(
-                    depth, pixels, features, frame.K, frame.c2w, lower, upper,
-                    out=(points[span], targets[span], weights[span]),
+        with vista_device.torch_stream(self.device):  # one stream scope for every frame's launch
+            for index, frame in enumerate(frames):
+                height, width = frame.height, frame.width
+                depth = rendered_depths[index] if rendered_depths is not None else frame.depth
+                if depth is None:
+                    raise ValueError(f"frames[{index}]: no rendered depth given and the frame has no depth")
+                depth = as_tensor(
+                    depth, f"rendered_depths[{index}]", (height, width), device=self.device, finite=False
                 )
-            else:
-                K, c2w = frame.K.to(self.device), frame.c2w.to(self.device)
-                points[span], targets[span], weights[span] = distillation_targets_torch(
-                    depth, pixels, features, K, c2w, lower, upper
+                features = self.features_of(frame)
+                pixels = torch.randint(
+                    0, height * width, (count,), generator=self.generator, device=self.device, dtype=torch.int32
                 )
+                span = slice(index * count, (index + 1) * count)
+                if self.field.config.backend == "warp":
+                    distillation_targets(
+                        depth, pixels, features, frame.K, frame.c2w, lower, upper,
+                        out=(points[span], targets[span], weights[span]),
+                    )
+                else:
+                    K, c2w = frame.K.to(self.device), frame.c2w.to(self.device)
+                    points[span], targets[span], weights[span] = distillation_targets_torch(
+                        depth, pixels, features, K, c2w, lower, upper
+                    )
         return points, targets, weights
 
     def loss(
