@@ -68,6 +68,7 @@ def make_calls(n, width, height, n_features, device, seed=0):
     (means, quats, scales, opacities, colors), viewmat, K, features = random_scene(
         n, width, height, n_features, seed, device
     )
+    viewmat, K = viewmat.cpu(), K.cpu()  # the camera from the host, as the trainer passes it: one sync per call
     if features is not None:
         features = features.to(device)
     params = [means, quats, scales, opacities, colors] + ([features] if features is not None else [])
@@ -302,6 +303,7 @@ def _ours_vs_calls(n, width, height, n_features, device, seed=0):
         n, width, height, n_features, seed, device
     )
     features = None if features is None else features.to(device)
+    viewmat, K = viewmat.cpu(), K.cpu()  # host camera (the trainer's call); gsplat takes them on the device
     params = [means, quats, scales, opacities, colors if features is None else features]
     leaves = [p.clone().requires_grad_(True) for p in params]
     rgb_leaf = None if features is None else colors.clone().requires_grad_(True)
