@@ -55,7 +55,9 @@ def test_relevance_separates_queried_objects_after_training(one_thread):
         TrainerConfig(rays_per_frame=256, grid_lr=3e-2, mlp_lr=1e-2),
         device="cpu", seed=0,
     )
-    for step in range(150):
+    # 300 steps: at 150 the chair / sofa pairwise AUROC still spread 0.76-0.92 over seeds (float
+    # rounding of the targets alone moved seed 0 across the bar); at 300, 0.89-0.95.
+    for step in range(300):
         start = (step * 6) % len(frames)
         stats = trainer.step(frames[start : start + 6], None)
     assert stats["semantic_cosine"] > 0.85
