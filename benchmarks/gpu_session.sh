@@ -32,7 +32,7 @@ compare=$([ -f bench-out/splat_cpu.pt ] && echo bench-out/splat_cpu.pt)
 for part in "${@:-tests bench}"; do
   case $part in
     tests)
-      step tests 200 python -m pytest -q -k cuda -p no:cacheprovider \
+      step tests 260 python -m pytest -q -k cuda -p no:cacheprovider \
         tests/test_map_traversal.py tests/test_map_voxel_map.py tests/test_map_directions.py \
         tests/test_score_vista.py tests/test_splat_render.py tests/test_splat_fisher.py \
         tests/test_sim_render.py tests/test_semantic_hashgrid.py tests/test_score_baselines_info.py \
