@@ -13,6 +13,7 @@ BIC compares.
 Decisions (GMM, `fit_gmm`):
 - The mixture is fitted to the frontier cells and the semantic samples together (paper), at
   most `max_points` of them (a seeded subset when there are more; the EM cost grows with them).
+- The EM runs with one BLAS thread (see the comment in fit_gmm).
 - `min_std` is added to every covariance's diagonal as variance (scikit-learn's `reg_covar`):
   no component is narrower than about one cell, so repeated points (categorical samples of the
   same cell) and collinear frontiers stay well conditioned.
@@ -103,6 +104,7 @@ def fit_gmm(frontier_xy, semantic_xy, *, components: int = 4, bic_range=None, mi
     """
     from sklearn.exceptions import ConvergenceWarning
     from sklearn.mixture import GaussianMixture
+    from threadpoolctl import threadpool_limits
 
     frontier_xy = _finite_array(frontier_xy, "frontier_xy", (None, 2))
     semantic_xy = _finite_array(semantic_xy, "semantic_xy", (None, 2))
@@ -140,7 +142,9 @@ def fit_gmm(frontier_xy, semantic_xy, *, components: int = 4, bic_range=None, mi
     for size in sorted(set(capped)):  # a few mixture sizes, not data
         model = GaussianMixture(n_components=size, covariance_type="full", reg_covar=min_std**2, max_iter=max_iter,
                                 init_params="k-means++", random_state=random_state)
-        with warnings.catch_warnings(record=True) as caught:
+        # 2D points and 2 x 2 covariances: BLAS threads only add synchronisation (on 2 busy
+        # cores one fit took 0.48 s with OpenBLAS's 2 threads against 0.02 s with one).
+        with warnings.catch_warnings(record=True) as caught, threadpool_limits(limits=1, user_api="blas"):
             warnings.simplefilter("always", ConvergenceWarning)
             model.fit(points)
         ok = not any(issubclass(w.category, ConvergenceWarning) for w in caught)

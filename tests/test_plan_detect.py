@@ -1,0 +1,98 @@
+"""detect_targets finds every relevant instance; confirmed needs relevance, size and view diversity."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tests.helpers import all_devices
+from vista.geometry import look_at
+from vista.map.voxel_map import VoxelMap
+from vista.plan import DetectConfig, confirmed, detect_targets
+from vista.plan.detect import view_sector_of_bins
+
+K_NARROW = np.array([[100.0, 0.0, 4.0], [0.0, 100.0, 4.0], [0.0, 0.0, 1.0]])  # 8 x 8, 4.6 degrees wide
+
+
+def _box(rng, lo, hi, n=400):
+    return rng.uniform(lo, hi, (n, 3))
+
+
+def _scene(device):
+    rng = np.random.default_rng(0)
+    vmap = VoxelMap([0.0, 0.0, 0.0], [4.0, 2.0, 1.2], 0.1, device=device)
+    a = _box(rng, [0.82, 0.82, 0.32], [1.18, 1.18, 0.68])
+    b = _box(rng, [2.82, 0.82, 0.32], [3.18, 1.18, 0.68])
+    c = _box(rng, [2.02, 1.62, 0.32], [2.18, 1.78, 0.48])  # a third object, not relevant enough
+    vmap.integrate_points(np.concatenate([a, b, c]))
+    # A is seen from 8 directions around it, B from one.
+    angles = np.arange(8) * np.pi / 4 + 0.1
+    eyes = np.stack([1.0 + 0.6 * np.cos(angles), 1.0 + 0.6 * np.sin(angles), np.full(8, 0.5)], 1)
+    vmap.integrate_cameras(K_NARROW, look_at(eyes, np.tile([1.0, 1.0, 0.5], (8, 1))).numpy(), 8, 8)
+    vmap.integrate_cameras(K_NARROW, look_at(np.array([[3.0, 0.25, 0.5]]), np.array([[3.0, 1.0, 0.5]])).numpy(), 8, 8)
+    occupied = vmap.occupied_indices().cpu().numpy()
+    centres = vmap.voxel_centers().cpu().numpy()
+    relevance = np.zeros(len(occupied), dtype=np.float32)
+    in_a = np.all((centres > [0.8, 0.8, 0.3]) & (centres < [1.2, 1.2, 0.7]), axis=1)
+    in_b = np.all((centres > [2.8, 0.8, 0.3]) & (centres < [3.2, 1.2, 0.7]), axis=1)
+    in_c = np.all((centres > [2.0, 1.6, 0.3]) & (centres < [2.2, 1.8, 0.5]), axis=1)
+    relevance[in_a] = np.linspace(0.8, 1.0, in_a.sum())
+    relevance[in_b] = 0.9
+    relevance[in_c] = 0.3
+    vmap.set_relevance(relevance)
+    return vmap, centres, in_a, in_b, relevance
+
+
+@all_devices
+def test_two_instances_detected_one_confirmed(device):
+    vmap, centres, in_a, in_b, relevance = _scene(device)
+    detections = detect_targets(vmap, threshold=0.5, view_sectors=12)
+    assert len(detections) == 2  # the third object is below the threshold
+    by_x = sorted(detections, key=lambda d: d.centroid[0])
+    for detection, members in zip(by_x, (in_a, in_b)):
+        np.testing.assert_allclose(detection.centroid, centres[members].mean(0), atol=1e-5)
+        assert detection.voxel_count == members.sum()
+        assert detection.mean_relevance == pytest.approx(relevance[members].mean(), rel=1e-5)
+        assert detection.max_relevance == pytest.approx(relevance[members].max(), rel=1e-6)
+        np.testing.assert_allclose(detection.lower, centres[members].min(0) - 0.05, atol=1e-6)
+        np.testing.assert_allclose(detection.upper, centres[members].max(0) + 0.05, atol=1e-6)
+        np.testing.assert_allclose(detection.extent, detection.upper - detection.lower)
+    a, b = by_x
+    assert a.view_bins >= 6  # eight cameras 45 degrees apart
+    assert 1 <= b.view_bins <= 2  # one camera
+    config = DetectConfig(threshold=0.5, confirm_relevance=0.6, min_voxels=4, min_view_bins=3)
+    assert confirmed(a, config)
+    assert not confirmed(b, config)  # detected, but seen from one side only
+    assert confirmed(b, DetectConfig(min_view_bins=1))
+    assert not confirmed(a, DetectConfig(min_voxels=a.voxel_count + 1))
+    assert not confirmed(a, DetectConfig(confirm_relevance=0.95))
+    # Best first: by mean relevance.
+    assert [d.mean_relevance for d in detections] == sorted([d.mean_relevance for d in detections], reverse=True)
+    assert detect_targets(vmap, threshold=0.95)[0].voxel_count < a.voxel_count
+    assert detect_targets(vmap, threshold=1.5) == []
+    assert detections[0].to_dict()["voxel_count"] == detections[0].voxel_count
+
+
+def test_connectivity_apart_and_touching():
+    vmap = VoxelMap([0.0, 0.0, 0.0], [1.0, 1.0, 1.0], 0.1, device="cpu")
+    centres = np.array([[0.15, 0.15, 0.15], [0.35, 0.15, 0.15],  # one empty voxel between: two instances
+                        [0.75, 0.75, 0.75], [0.85, 0.85, 0.85]])  # corner to corner: one instance
+    vmap.integrate_points(centres)
+    vmap.set_relevance(np.ones(4, dtype=np.float32))
+    detections = detect_targets(vmap, threshold=0.5)
+    assert sorted(d.voxel_count for d in detections) == [1, 1, 2]
+    assert all(d.view_bins == 0 for d in detections)  # no camera has seen them
+
+
+def test_view_sectors_of_bins():
+    sector = view_sector_of_bins(486, 4)
+    from vista.map.directions import bin_centers
+
+    towards = -bin_centers(9)
+    valid = np.linalg.norm(towards[:, :2], axis=1) > 1e-3
+    assert (sector[~valid] == -1).all()
+    azimuth = np.degrees(np.arctan2(towards[valid, 1], towards[valid, 0]))
+    expected = np.floor((azimuth + 180.0) / 90.0).astype(int) % 4
+    np.testing.assert_array_equal(sector[valid], expected)
+    with pytest.raises(ValueError, match="view_sectors"):
+        detect_targets(VoxelMap([0, 0, 0], [1, 1, 1], 0.5, device="cpu"), view_sectors=0)

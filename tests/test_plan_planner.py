@@ -1,0 +1,137 @@
+"""VistaPlanner on a synthetic room: collision-free candidates, headings, scores, decay, seeds, bad input."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from tests.helpers import all_devices
+from tests.test_plan_paths import supersampled_clear
+from tests.test_plan_topdown import F, O, U, hand_built_map
+from vista.plan import Planner, PlannerInput, VistaPlanner, VistaPlannerConfig
+from vista.sim.robot import RobotModel
+
+SMALL = {"trajectories": {"count": 24, "waypoints": 5, "period": 1.0},
+         "score": {"width": 16, "height": 12, "far": 3.0}, "gmm": {"components": 3}}
+ROBOT = RobotModel(max_speed=0.5, max_yaw_rate=0.6, radius=0.2, camera_height=0.8)
+
+
+def room(device="cpu"):
+    """A 4 x 3 m room (walls, a pillar), observed free for x < 2 m and unobserved beyond."""
+    classes = np.full((40, 30, 12), U, dtype=np.int8)
+    classes[:20] = F
+    classes[[0, -1], :, :] = O
+    classes[:, [0, -1], :] = O
+    classes[9:12, 12:16, :] = O  # a pillar
+    classes[:, :, 0] = O  # the floor, left out by the band
+    relevance = np.zeros(classes.shape, dtype=np.float32)
+    return hand_built_map(classes, relevance=relevance, device=device)
+
+
+@pytest.fixture(scope="module")
+def room_map():
+    return room()
+
+
+def _plan(vmap, state=(0.6, 1.4, 0.0), index=0, seed=0, **overrides):
+    values = {**SMALL, "seed": seed, **overrides}
+    return VistaPlanner.from_config(values).plan(PlannerInput(np.array(state), vmap, ROBOT, replan_index=index,
+                                                              time=12.5))
+
+
+def test_plan_is_collision_free_and_feasible(room_map):
+    plan = _plan(room_map)
+    top, cand = plan.top, plan.candidates
+    t, p = cand.xy.shape[:2]
+    assert p == 5 and t >= 2 and cand.poses.shape == (t, p, 6) and cand.scores.shape == (t,)
+    assert plan.counters["targets_drawn"] == 24 and plan.counters["duplicates_collapsed"] == 24 - t
+    # Every chord of every candidate, from the robot's position on, stays in traversable cells.
+    start = np.broadcast_to(np.array([0.6, 1.4]), (t, 1, 2))
+    a = np.concatenate([start, cand.xy[:, :-1]], axis=1).reshape(-1, 2)
+    assert supersampled_clear(top.traversable, top.lower, top.cell_size, a, cand.xy.reshape(-1, 2)).all()
+    cells = top.to_cell(cand.xy.reshape(-1, 2))[0]
+    assert top.traversable[cells[:, 0], cells[:, 1]].all()
+    # Waypoints at most max_speed x period of arc apart, so never farther apart in a straight line.
+    steps = np.linalg.norm(np.diff(np.concatenate([start, cand.xy], axis=1), axis=1), axis=-1)
+    assert steps.max() <= ROBOT.max_speed * 1.0 + 1e-9
+    # Headings: yaw-rate limit from the robot's yaw (0) on.
+    yaw = np.concatenate([np.zeros((t, 1)), cand.yaw], axis=1)
+    change = np.remainder(np.diff(yaw, axis=1) + math.pi, 2 * math.pi) - math.pi
+    assert np.abs(change).max() <= ROBOT.max_yaw_rate * 1.0 + 1e-9
+    # Poses: camera height and pitch of the robot.
+    np.testing.assert_allclose(cand.poses[..., 2], 0.8)
+    np.testing.assert_allclose(cand.poses[..., 4], 0.0)
+    # The chosen trajectory, its times and its score.
+    assert plan.best == int(np.argmax(cand.scores))
+    np.testing.assert_array_equal(plan.poses, cand.poses[plan.best])
+    np.testing.assert_allclose(plan.times, 12.5 + np.arange(1, 6))
+    np.testing.assert_allclose(plan.states, cand.poses[plan.best][:, [0, 1, 5]])
+    assert plan.path_xy[0].tolist() == [0.6, 1.4]
+    assert set(plan.timings) >= {"flatten", "frontiers", "semantic_samples", "dijkstra", "gmm",
+                                 "sample_trajectories", "headings", "score", "total"}
+    assert plan.frontiers.num_clusters >= 1 and plan.gmm.num_components == 3
+    # The robot heads for the frontier at x = 2 m (nothing is relevant).
+    assert plan.poses[-1, 0] > 1.2
+
+
+def test_scores_are_the_discounted_sum_and_c_decays(room_map):
+    for index in (0, 7):
+        plan = _plan(room_map, index=index)
+        cand = plan.candidates
+        c = 1.0 * 0.95**index
+        assert plan.c == pytest.approx(c)
+        weights = 0.9 ** np.arange(4, -1, -1)  # gamma^(P - k), k = 1..P
+        expected = (weights * (c * cand.image_gains + cand.semantic_gains)).sum(1)
+        np.testing.assert_allclose(cand.scores, expected, rtol=1e-5)
+        assert plan.replan_index == index
+
+
+def test_same_seed_same_plan(room_map):
+    one, two = _plan(room_map, seed=3), _plan(room_map, seed=3)
+    for name in ("xy", "yaw", "poses", "scores", "targets"):
+        np.testing.assert_array_equal(getattr(one.candidates, name), getattr(two.candidates, name))
+    np.testing.assert_array_equal(one.poses, two.poses)
+    np.testing.assert_array_equal(one.gmm.means, two.gmm.means)
+    other = _plan(room_map, seed=4)
+    assert not np.array_equal(other.candidates.targets, one.candidates.targets)
+    # A later replan index draws other targets.
+    later = _plan(room_map, seed=3, index=1)
+    assert not np.array_equal(later.candidates.targets, one.candidates.targets)
+
+
+def test_protocol_and_config_file():
+    planner = VistaPlanner()
+    assert isinstance(planner, Planner) and planner.name == "vista"
+    planner.reset()
+    assert VistaPlannerConfig.load("configs/plan/vista.yaml") == VistaPlannerConfig()
+    with pytest.raises(ValueError, match=r"plan\.trajectories: unknown key"):
+        VistaPlannerConfig.from_dict({"trajectories": {"horizon": 3}})
+    with pytest.raises(ValueError, match=r"plan\.score\.beta"):
+        VistaPlannerConfig.from_dict({"score": {"beta": 1.5}})
+
+
+@all_devices
+def test_bad_input_names_the_input(device):
+    vmap = room(device) if device != "cpu" else room()
+    with pytest.raises(ValueError, match="state: contains NaN"):
+        PlannerInput(np.array([np.nan, 1.0, 0.0]), vmap, ROBOT)
+    with pytest.raises(ValueError, match="state: expected shape"):
+        PlannerInput(np.array([1.0, 1.0]), vmap, ROBOT)
+    with pytest.raises(ValueError, match="replan_index"):
+        PlannerInput(np.array([1.0, 1.0, 0.0]), vmap, ROBOT, replan_index=-1)
+    with pytest.raises(ValueError, match="robot"):
+        PlannerInput(np.array([1.0, 1.0, 0.0]), vmap, "robot")
+    with pytest.raises(ValueError, match="start_xy.*outside the map"):
+        _plan(vmap, state=(7.0, 1.0, 0.0))
+    with pytest.raises(ValueError, match="start_xy.*occupied"):
+        _plan(vmap, state=(1.05, 1.45, 0.0))
+    with pytest.raises(ValueError, match="z_band.*outside the grid"):
+        _plan(vmap, map={"z_band": [0.2, 3.0]})
+    blank = hand_built_map(np.full((10, 10, 8), U, dtype=np.int8), device=device)
+    with pytest.raises(ValueError, match="no traversable cell"):
+        _plan(blank, state=(0.5, 0.5, 0.0), map={"z_band": [0.1, 0.3], "blind_spot": False})
+    # With the camera's blind cone, the cells under the robot count as free: a plan exists.
+    plan = _plan(blank, state=(0.5, 0.5, 0.0), map={"z_band": [0.1, 0.3]})
+    assert plan.counters["known_free_columns"] > 0

@@ -1,0 +1,150 @@
+"""Semantic samples, the GMM and its degenerate cases, feasible headings, full poses, c decay."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from tests.test_plan_topdown import F, O, hand_built_map
+from vista.geometry import pose6_to_c2w
+from vista.plan import (
+    GaussianMixture2D,
+    feasible_headings,
+    fit_gmm,
+    flatten,
+    full_poses,
+    geometric_weight,
+    semantic_samples,
+)
+
+
+def _semantic_top():
+    classes = np.full((8, 6, 3), F, dtype=np.int8)
+    relevance = np.zeros(classes.shape, dtype=np.float32)
+    values = {(1, 1): 3.0, (2, 4): 1.0, (6, 2): 2.0, (5, 5): 0.5, (0, 3): 0.25}
+    for (i, j), v in values.items():
+        classes[i, j, 1] = O
+        relevance[i, j, 1] = v
+    top = flatten(hand_built_map(classes, relevance=relevance), (0.1, 0.2), robot_radius=0.05)
+    return top, values
+
+
+def test_semantic_samples_top_m_and_proportions():
+    top, values = _semantic_top()
+    samples = semantic_samples(top, m=3, n=60000, seed=0)
+    cells, _ = top.to_cell(samples)
+    keys, counts = np.unique(cells, axis=0, return_counts=True)
+    got = {tuple(k): c / len(samples) for k, c in zip(keys.tolist(), counts)}
+    assert set(got) == {(1, 1), (6, 2), (2, 4)}  # the top 3 values only
+    for cell, share in {(1, 1): 0.5, (6, 2): 2 / 6, (2, 4): 1 / 6}.items():
+        assert got[cell] == pytest.approx(share, abs=0.01)
+    np.testing.assert_allclose(samples, top.centres_of(cells))
+    assert len(semantic_samples(top, m=10, n=5, seed=1, min_value=5.0)) == 0  # nothing above min_value
+    np.testing.assert_array_equal(semantic_samples(top, 3, 50, seed=4), semantic_samples(top, 3, 50, seed=4))
+    with pytest.raises(ValueError, match="m:"):
+        semantic_samples(top, 0, 5, seed=0)
+
+
+def test_gmm_fits_two_blobs_and_bic_chooses_two():
+    rng = np.random.default_rng(0)
+    a = rng.normal([1.0, 1.0], 0.1, (150, 2))
+    b = rng.normal([4.0, 2.0], 0.1, (100, 2))
+    gmm = fit_gmm(a, b, components=2, min_std=0.05, seed=0)
+    assert gmm.case == "fit" and gmm.num_components == 2 and gmm.converged
+    order = np.argsort(gmm.means[:, 0])
+    np.testing.assert_allclose(gmm.means[order], [a.mean(0), b.mean(0)], atol=1e-3)
+    np.testing.assert_allclose(gmm.weights[order], [0.6, 0.4], atol=1e-3)
+    # The fitted covariance is the blob's sample covariance plus min_std^2 on the diagonal.
+    np.testing.assert_allclose(gmm.covariances[order[0]], np.cov(a.T, bias=True) + 0.05**2 * np.eye(2), atol=1e-4)
+    chosen = fit_gmm(a, b, bic_range=(1, 4), min_std=0.05, seed=0)
+    assert chosen.case == "bic" and chosen.num_components == 2
+    # Samples follow the mixture: the share near each blob matches its weight.
+    draws = gmm.sample(20000, np.random.default_rng(1))
+    near_a = np.linalg.norm(draws - [1.0, 1.0], axis=1) < 1.0
+    assert near_a.mean() == pytest.approx(0.6, abs=0.015)
+    # Density against the closed form of one isotropic component.
+    single = GaussianMixture2D(np.ones(1), np.zeros((1, 2)), (0.5 * np.eye(2))[None])
+    assert single.density([[1.0, 0.0]])[0] == pytest.approx(math.exp(-1.0) / (2 * math.pi * 0.5))
+
+
+def test_gmm_degenerate_cases():
+    # Fewer distinct points than components: as many components as points.
+    few = fit_gmm(np.array([[0.0, 0.0], [1.0, 0.0]]), np.array([[1.0, 0.0], [2.0, 3.0]]), components=5, min_std=0.1)
+    assert few.case == "fewer_points" and few.num_components == 3
+    assert np.all(np.linalg.eigvalsh(few.covariances) >= 0.1**2 - 1e-12)
+    # All points equal: one component at the point, covariance min_std^2 I.
+    same = fit_gmm(np.full((7, 2), 2.5), np.full((3, 2), 2.5), components=4, min_std=0.3)
+    assert same.case == "single_point"
+    np.testing.assert_array_equal(same.means, [[2.5, 2.5]])
+    np.testing.assert_allclose(same.covariances[0], 0.09 * np.eye(2))
+    # No frontier and no semantics: uniform over the reachable cells.
+    support = np.array([[0.05, 0.05], [0.15, 0.05], [0.25, 0.35]])
+    uniform = fit_gmm(np.zeros((0, 2)), np.zeros((0, 2)), reachable_xy=support)
+    assert uniform.case == "uniform" and uniform.num_components == 0
+    draws = uniform.sample(3000, np.random.default_rng(0))
+    keys, counts = np.unique(draws, axis=0, return_counts=True)
+    np.testing.assert_allclose(keys, support[np.lexsort(support.T[::-1])])
+    assert counts.min() > 900
+    np.testing.assert_allclose(uniform.density(support), 1 / 3)
+    with pytest.raises(ValueError, match="no frontier cell, no semantic sample"):
+        fit_gmm(np.zeros((0, 2)), np.zeros((0, 2)))
+    # More points than max_points: a seeded subset of that size.
+    many = fit_gmm(np.random.default_rng(0).random((500, 2)), np.zeros((0, 2)), max_points=64, seed=3)
+    assert many.num_points == 64
+    with pytest.raises(ValueError, match="frontier_xy"):
+        fit_gmm(np.array([[np.nan, 0.0]]), np.zeros((0, 2)))
+    with pytest.raises(ValueError, match="bic_range"):
+        fit_gmm(np.ones((3, 2)), np.zeros((0, 2)), bic_range=(3, 1))
+
+
+def test_headings_respect_the_yaw_rate_limit():
+    rng = np.random.default_rng(0)
+    xy = np.cumsum(rng.normal(0, 0.4, (40, 8, 2)), axis=1)
+    look_at = rng.uniform(-3, 3, (5, 2))
+    state = np.array([0.0, 0.0, 2.9])
+    step = 0.35
+    yaw = feasible_headings(xy, state, look_at, max_yaw_step=step, min_look_distance=0.5)
+    full = np.concatenate([np.full((40, 1), state[2]), yaw], axis=1)
+    change = np.remainder(np.diff(full, axis=1) + math.pi, 2 * math.pi) - math.pi
+    assert np.abs(change).max() <= step + 1e-9
+    assert np.isclose(np.abs(change), step).mean() > 0.2  # the limit binds often
+    # Without a binding limit every yaw points at the nearest look-at point (>= 0.5 m away).
+    free = feasible_headings(xy, state, look_at, max_yaw_step=10.0, min_look_distance=0.5)
+    dist = np.linalg.norm(look_at[None, None] - xy[:, :, None], axis=-1)
+    dist = np.where(dist >= 0.5, dist, np.inf)
+    target = look_at[np.argmin(dist, axis=-1)]
+    expected = np.arctan2(target[..., 1] - xy[..., 1], target[..., 0] - xy[..., 0])
+    assert np.allclose(np.cos(free - expected), 1.0, atol=1e-9)
+    # No look-at point: along the direction of travel; standing still keeps the yaw.
+    straight = np.array([[[1.0, 1.0], [2.0, 1.0], [2.0, 1.0]]])
+    travel = feasible_headings(straight, [0.0, 1.0, 0.0], np.zeros((0, 2)), max_yaw_step=10.0)
+    np.testing.assert_allclose(travel, [[0.0, 0.0, 0.0]], atol=1e-12)
+    up = np.array([[[0.0, 1.0], [0.0, 1.0]]])
+    np.testing.assert_allclose(feasible_headings(up, [0.0, 0.0, 0.3], np.zeros((0, 2)), max_yaw_step=0.5),
+                               [[0.8, 0.8]])
+
+
+def test_full_poses_look_along_the_yaw():
+    xy = np.array([[[1.0, 2.0], [1.5, 2.5]]])
+    yaw = np.array([[0.3, -1.2]])
+    poses = full_poses(xy, yaw, z=1.1, pitch=0.2)
+    assert poses.shape == (1, 2, 6)
+    np.testing.assert_allclose(poses[0, 1], [1.5, 2.5, 1.1, 0.0, 0.2, -1.2])
+    c2w = pose6_to_c2w(torch.as_tensor(poses, dtype=torch.float64)).numpy()
+    forward = c2w[0, :, :3, 2]  # the OpenCV z axis
+    expected = np.stack([np.cos(0.2) * np.cos(yaw[0]), np.cos(0.2) * np.sin(yaw[0]), -np.sin(0.2) * np.ones(2)], 1)
+    np.testing.assert_allclose(forward, expected, atol=1e-12)
+    with pytest.raises(ValueError, match="yaw"):
+        full_poses(xy, np.zeros((1, 3)), z=1.0, pitch=0.0)
+
+
+def test_c_decays_as_the_papers_text():
+    assert geometric_weight(2.0, 0.9, 0) == 2.0
+    for i in (1, 5, 17):
+        assert geometric_weight(2.0, 0.9, i) == pytest.approx(2.0 * 0.9**i, rel=1e-12)
+        assert geometric_weight(2.0, 0.9, i + 1) / geometric_weight(2.0, 0.9, i) == pytest.approx(0.9)
+    with pytest.raises(ValueError, match="replan_index"):
+        geometric_weight(1.0, 0.9, -1)
