@@ -135,3 +135,40 @@ def test_bad_input_names_the_input(device):
     # With the camera's blind cone, the cells under the robot count as free: a plan exists.
     plan = _plan(blank, state=(0.5, 0.5, 0.0), map={"z_band": [0.1, 0.3]})
     assert plan.counters["known_free_columns"] > 0
+
+
+def test_a_baseline_from_the_shared_helpers(room_map):
+    """The nearest-frontier rule (Yamauchi) written with the library's helpers, as issue #12's
+    baselines will: a Plan through the same map rules, horizon and heading limits."""
+    from vista.plan import frontiers, plan_from_goals, shortest_paths, top_down_map
+
+    inputs = PlannerInput(np.array([0.6, 1.4, 3.0]), room_map, ROBOT, replan_index=2, time=4.0)
+    top = top_down_map(inputs)
+    front = frontiers(top, 3)
+    paths = shortest_paths(top, inputs.state[:2])
+    goals = paths.snap(front.xy)
+    nearest = goals[np.argmin(paths.distance[goals[:, 0], goals[:, 1]])]
+    plan = plan_from_goals(inputs, paths, nearest[None], name="frontier", waypoints=6, period=1.0, top=top,
+                           frontiers=front)
+    assert plan.planner == "frontier" and plan.candidates.count == 1 and plan.best == 0
+    np.testing.assert_allclose(plan.times, 4.0 + np.arange(1, 7))
+    xy = np.concatenate([[[0.6, 1.4]], plan.candidates.xy[0]])
+    assert supersampled_clear(top.traversable, top.lower, top.cell_size, xy[:-1], xy[1:]).all()
+    # Along the direction of travel, from yaw 3.0, at most max_yaw_rate x period per waypoint.
+    yaw = np.concatenate([[3.0], plan.poses[:, 5]])
+    change = np.remainder(np.diff(yaw) + math.pi, 2 * math.pi) - math.pi
+    assert np.abs(change).max() <= ROBOT.max_yaw_rate + 1e-9
+    # Each moving step turns towards its direction of travel by as much as the limit allows;
+    # standing still at the goal keeps the yaw.
+    travel = np.arctan2(np.diff(xy[:, 1]), np.diff(xy[:, 0]))
+    moving = np.linalg.norm(np.diff(xy, axis=0), axis=1) > 1e-9
+    assert moving[0] and not moving[-1]
+    wrap = lambda a: np.remainder(a + math.pi, 2 * math.pi) - math.pi  # noqa: E731
+    before = np.abs(wrap(yaw[:-1] - travel))
+    after = np.abs(wrap(yaw[1:] - travel))
+    np.testing.assert_allclose(after[moving], np.maximum(before[moving] - ROBOT.max_yaw_rate, 0.0), atol=1e-9)
+    np.testing.assert_allclose(change[~moving], 0.0, atol=1e-12)
+    np.testing.assert_allclose(plan.path_xy[-1], top.centres_of(nearest))
+    # It ends at the nearest frontier cell (within the 6 x 0.5 m horizon here).
+    assert paths.distance[nearest[0], nearest[1]] == paths.distance[goals[:, 0], goals[:, 1]].min()
+    np.testing.assert_allclose(plan.poses[-1, :2], top.centres_of(nearest), atol=1e-9)

@@ -148,3 +148,22 @@ def test_c_decays_as_the_papers_text():
         assert geometric_weight(2.0, 0.9, i + 1) / geometric_weight(2.0, 0.9, i) == pytest.approx(0.9)
     with pytest.raises(ValueError, match="replan_index"):
         geometric_weight(1.0, 0.9, -1)
+
+
+def test_sample_trajectories_collapse_equals_brute_force():
+    from tests.test_plan_paths import _maze, top_from_classes
+    from vista.plan import horizon_waypoints, sample_trajectories, shortest_paths
+
+    big = np.kron(_maze(), np.ones((3, 3), dtype=np.int8))
+    top = top_from_classes(big, radius=0.06)
+    paths = shortest_paths(top, top.centres_of(np.array([4, 16])))
+    reach = top.centres_of(np.argwhere(paths.reachable))
+    gmm = GaussianMixture2D(np.zeros(0), np.zeros((0, 2)), np.zeros((0, 2, 2)), support=reach, case="uniform")
+    got = sample_trajectories(paths, gmm, count=200, waypoints=6, spacing=0.3, seed=5)
+    # Reference: every drawn target's horizon, then unique waypoint sets in first-seen order.
+    goals = paths.snap(gmm.sample(200, np.random.default_rng(5)))
+    xy, _ = horizon_waypoints(paths, goals, 6, 0.3)
+    _, first = np.unique(np.round(xy.reshape(200, -1), 6), axis=0, return_index=True)
+    np.testing.assert_allclose(got.xy, xy[np.sort(first)], atol=1e-12)
+    assert got.duplicates == 200 - len(first) and got.drawn == 200
+    assert len(first) < 200  # targets beyond the horizon share path prefixes

@@ -9,10 +9,12 @@
 The interface (Planner, PlannerInput, Plan, TopDownMap, Frontiers, ...) is in vista/plan/types.py;
 the steps of Algorithm 1 are library functions that baselines reuse: flatten / frontiers
 (topdown.py), shortest_paths / horizon_waypoints / segments_clear (paths.py), semantic_samples /
-fit_gmm / sample_trajectories / feasible_headings / full_poses (sampling.py). docs/plan.md has
-the decisions.
+fit_gmm / sample_trajectories / feasible_headings / full_poses (sampling.py); a baseline builds
+its map with top_down_map and its Plan with plan_from_goals (common.py). docs/plan.md has the
+decisions.
 """
 
+from vista.plan.common import plan_from_goals, top_down_map
 from vista.plan.config import DetectConfig, VistaPlannerConfig
 from vista.plan.detect import confirmed, detect_targets
 from vista.plan.paths import ShortestPaths, grid_graph, horizon_waypoints, segments_clear, shortest_paths
@@ -70,8 +72,10 @@ __all__ = [
     "geometric_weight",
     "grid_graph",
     "horizon_waypoints",
+    "plan_from_goals",
     "sample_trajectories",
     "segments_clear",
     "semantic_samples",
     "shortest_paths",
+    "top_down_map",
 ]

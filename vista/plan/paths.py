@@ -209,9 +209,11 @@ class ShortestPaths:
         """[K + 1, 2] world path from the robot's position through the cell centres to `cell`."""
         return np.concatenate([self.start_xy[None], self.top.centres_of(self.path_cells(cell))])
 
-    def points_at(self, cells, arc) -> np.ndarray:
-        """[N, Q, 2] points at arc lengths arc [N, Q] (metres from the source cell's centre,
-        clipped to [0, path length]) along the paths to cells [N, 2]."""
+    def locate(self, cells, arc) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Where arc lengths arc [N, Q] (metres from the source cell's centre, clipped to
+        [0, path length]) fall on the paths to cells [N, 2]: (ids of the cell at or before,
+        ids of the next cell, fraction of the way between them), each [N, Q]; at the path's end
+        both ids are the goal's. Two paths with equal (before, after) ids agree up to that arc."""
         jumps = self._jump_tables()
         target = self._ids(cells)  # [N]
         dist = self.distance.reshape(-1)
@@ -224,13 +226,17 @@ class ShortestPaths:
         # Shallowest ancestor still beyond the arc length: its parent is at or before it.
         for level in range(jumps.shape[0] - 1, -1, -1):
             up = jumps[level][x]
-            move = beyond & (dist[up] > arc)
-            x = np.where(move, up, x)
+            x = np.where(beyond & (dist[up] > arc), up, x)
         parent = np.where(beyond, jumps[0][x], x)
-        child = x
-        d0, d1 = dist[parent], dist[child]
+        d0, d1 = dist[parent], dist[x]
         with np.errstate(invalid="ignore", divide="ignore"):
             w = np.where(d1 > d0, (arc - d0) / (d1 - d0), 0.0)
+        return parent, x, w
+
+    def points_at(self, cells, arc) -> np.ndarray:
+        """[N, Q, 2] points at arc lengths arc [N, Q] (metres from the source cell's centre,
+        clipped to [0, path length]) along the paths to cells [N, 2]."""
+        parent, child, w = self.locate(cells, arc)
         p0 = self.top.centres_of(self._cells(parent))
         p1 = self.top.centres_of(self._cells(child))
         return p0 + w[..., None] * (p1 - p0)
@@ -310,19 +316,26 @@ def horizon_waypoints(paths: ShortestPaths, goals, count: int, spacing: float) -
     previous_arc = np.zeros(n)
     out = np.zeros((n, count, 2))
     pulled = 0
+    rows = np.arange(n)
     for k in range(count):  # a fixed horizon of waypoints; every step is vectorised over paths
-        arcs = np.minimum(previous_arc[:, None] + spacing * fractions[None], length[:, None])  # [N, S]
-        points = paths.points_at(goals, arcs)  # [N, S, 2]
         mask = paths.first_segment_mask if k == 0 else paths.mask
-        clear = segments_clear(mask, top.lower, top.cell_size,
-                               np.broadcast_to(previous_xy[:, None], points.shape).reshape(-1, 2),
-                               points.reshape(-1, 2)).reshape(n, steps)
-        # Staying put is always clear; otherwise the farthest clear arc position.
-        any_clear = clear.any(axis=1)
-        first = np.argmax(clear, axis=1)
-        chosen_arc = np.where(any_clear, arcs[np.arange(n), first], previous_arc)
-        chosen = np.where(any_clear[:, None], points[np.arange(n), first], previous_xy)
-        pulled += int(((first > 0) | ~any_clear).sum())
-        out[:, k] = chosen
-        previous_xy, previous_arc = chosen, chosen_arc
+        arc = np.minimum(previous_arc + spacing, length)
+        point = paths.points_at(goals, arc[:, None])[:, 0]
+        clear = segments_clear(mask, top.lower, top.cell_size, previous_xy, point)
+        # Chords that cut a corner: the farthest clear point on a grid of shorter arcs.
+        bad = rows[~clear]
+        if len(bad):
+            arcs = np.minimum(previous_arc[bad, None] + spacing * fractions[None, 1:], length[bad, None])
+            points = paths.points_at(goals[bad], arcs)  # [B, S - 1, 2]
+            ok = segments_clear(mask, top.lower, top.cell_size,
+                                np.broadcast_to(previous_xy[bad, None], points.shape).reshape(-1, 2),
+                                points.reshape(-1, 2)).reshape(len(bad), steps - 1)
+            found = ok.any(axis=1)
+            first = np.argmax(ok, axis=1)
+            # Staying put is always clear.
+            arc[bad] = np.where(found, arcs[np.arange(len(bad)), first], previous_arc[bad])
+            point[bad] = np.where(found[:, None], points[np.arange(len(bad)), first], previous_xy[bad])
+            pulled += len(bad)
+        out[:, k] = point
+        previous_xy, previous_arc = point, arc
     return out, pulled

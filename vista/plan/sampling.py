@@ -29,6 +29,7 @@ robot's current yaw first, differ by at most `max_yaw_step` = yaw-rate limit x t
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 from dataclasses import dataclass
@@ -79,6 +80,14 @@ def semantic_samples(top: TopDownMap, m: int, n: int, seed, *, min_value: float 
     return top.centres_of(cells)
 
 
+@functools.cache
+def _blas_threads():
+    """A threadpoolctl controller, made once (threadpool_limits rescans the libraries: ~3 ms a call)."""
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()
+
+
 def _from_sklearn(model, case: str, num_points: int, converged: bool) -> GaussianMixture2D:
     return GaussianMixture2D(weights=np.asarray(model.weights_, dtype=np.float64),
                              means=np.asarray(model.means_, dtype=np.float64),
@@ -104,7 +113,6 @@ def fit_gmm(frontier_xy, semantic_xy, *, components: int = 4, bic_range=None, mi
     """
     from sklearn.exceptions import ConvergenceWarning
     from sklearn.mixture import GaussianMixture
-    from threadpoolctl import threadpool_limits
 
     frontier_xy = _finite_array(frontier_xy, "frontier_xy", (None, 2))
     semantic_xy = _finite_array(semantic_xy, "semantic_xy", (None, 2))
@@ -144,7 +152,7 @@ def fit_gmm(frontier_xy, semantic_xy, *, components: int = 4, bic_range=None, mi
                                 init_params="k-means++", random_state=random_state)
         # 2D points and 2 x 2 covariances: BLAS threads only add synchronisation (on 2 busy
         # cores one fit took 0.48 s with OpenBLAS's 2 threads against 0.02 s with one).
-        with warnings.catch_warnings(record=True) as caught, threadpool_limits(limits=1, user_api="blas"):
+        with warnings.catch_warnings(record=True) as caught, _blas_threads().limit(limits=1, user_api="blas"):
             warnings.simplefilter("always", ConvergenceWarning)
             model.fit(points)
         ok = not any(issubclass(w.category, ConvergenceWarning) for w in caught)
@@ -191,9 +199,13 @@ def sample_trajectories(paths: ShortestPaths, gmm: GaussianMixture2D, *, count: 
         raise ValueError(f"spacing: expected a positive distance, got {spacing!r}")
     drawn = gmm.sample(count, _rng(seed))
     goals = paths.snap(drawn)
+    # Paths whose horizon ends between the same two cells share every waypoint (the paths come
+    # from one shortest-path tree): compute one of each.
+    before, after, _ = paths.locate(goals, np.full((count, 1), waypoints * spacing))
+    _, first = np.unique(np.stack([before[:, 0], after[:, 0]], 1), axis=0, return_index=True)
+    goals = goals[np.sort(first)]
     xy, pulled = horizon_waypoints(paths, goals, waypoints, spacing)
-    key = np.round(xy.reshape(len(xy), -1), 6)
-    _, first = np.unique(key, axis=0, return_index=True)
+    _, first = np.unique(np.round(xy.reshape(len(xy), -1), 6), axis=0, return_index=True)
     keep = np.sort(first)
     return TrajectorySamples(xy=xy[keep], goals=goals[keep], targets=paths.top.centres_of(goals[keep]), drawn=count,
                              duplicates=int(count - len(keep)), pulled_back=pulled)

@@ -3,8 +3,9 @@
     planner = VistaPlanner(VistaPlannerConfig.load("configs/plan/vista.yaml"))
     plan = planner.plan(PlannerInput(state, voxel_map, robot, replan_index=i, time=t))
 
-One replan, each step a named library function (timed in `Plan.timings`):
-flatten -> frontiers -> semantic_samples -> shortest_paths (Dijkstra) -> fit_gmm ->
+One replan, each step a named library function (timed in `Plan.timings`): flatten (through
+vista.plan.top_down_map, the rules every planner shares) -> frontiers -> semantic_samples ->
+shortest_paths (Dijkstra) -> fit_gmm ->
 sample_trajectories -> feasible_headings -> full_poses -> trajectory_scores (one batched launch)
 -> the best trajectory.
 
@@ -37,7 +38,8 @@ import torch
 from vista.plan.config import VistaPlannerConfig
 from vista.plan.paths import shortest_paths
 from vista.plan.sampling import feasible_headings, fit_gmm, full_poses, sample_trajectories, semantic_samples
-from vista.plan.topdown import BlindSpot, flatten, frontiers
+from vista.plan.common import top_down_map
+from vista.plan.topdown import frontiers
 from vista.plan.types import Candidates, Plan, PlannerInput
 from vista.score.vista_gain import trajectory_scores
 from vista.sim.render import intrinsics_from_fov
@@ -93,13 +95,7 @@ class VistaPlanner:
 
         rng = np.random.default_rng([cfg.seed, inputs.replan_index])
         state = inputs.state
-        visited = state[None, :2] if inputs.visited_xy is None else np.concatenate([inputs.visited_xy, state[None, :2]])
-        blind = None
-        if cfg.map.blind_spot:
-            sc = cfg.score
-            blind = BlindSpot.of_camera(state[:2], inputs.camera_height, inputs.camera_pitch, sc.fov_deg, sc.width,
-                                        sc.height)
-        top = flatten(vmap, cfg.map.z_band, robot.radius, visited_xy=visited, blind_spot=blind)
+        top = top_down_map(inputs, cfg.map, cfg.score)
         lap("flatten")
         front = frontiers(top, cfg.frontiers.min_cluster_size)
         lap("frontiers")
