@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # One GPU session: CUDA variants of the kernel tests, then every benchmark on cuda:0.
 # Usage (on a CUDA machine with warp-lang importable):
-#   OUT=dir bash benchmarks/gpu_session.sh [tests|tests-tiled|bench|bench-new|stages|compare|train|semantic-targets|gsplat-build|vs-gsplat|nbv-start|nbv-wait|prepare]...
+#   OUT=dir bash benchmarks/gpu_session.sh [tests|tests-tiled|bench|bench-new|stages|compare|train|plan|semantic-targets|gsplat-build|vs-gsplat|nbv-start|nbv-wait|prepare]...
 # gsplat-build installs the gsplat wheels carried in .whl/ (optional benchmark dependency: gsplat,
 # rich, markdown-it-py, mdurl, pygments) under /tmp/gsplat-site and JIT-builds its CUDA extension
 # in the background (~70 s); vs-gsplat waits for that build, then runs bench_splat --vs-gsplat.
@@ -37,6 +37,8 @@ for part in "${@:-tests bench}"; do
         tests/test_score_vista.py tests/test_splat_render.py tests/test_splat_fisher.py \
         tests/test_sim_render.py tests/test_semantic_hashgrid.py tests/test_score_baselines_info.py \
         tests/test_splat_render_tiled.py tests/test_semantic_targets.py tests/test_semantic_field.py tests/test_splat_train.py ;;
+    plan)
+      step bench_plan 120 python -m benchmarks.bench_plan --device cuda:0 --record ;;
     semantic-targets)
       step bench_semantic_targets 90 python -m benchmarks.bench_semantic --device cuda:0 --only targets --record ;;
     tests-tiled)
