@@ -69,3 +69,43 @@ def torch_stream(device: str):
     if wp.get_device(device).stream is stream:
         return contextlib.nullcontext()
     return wp.ScopedStream(stream)
+
+
+_SCALARS = {torch.float32: wp.float32, torch.int32: wp.int32, torch.int64: wp.int64}
+
+# Warp views by (data pointer, shape, dtype, device). A view is nothing but those four values, so
+# a cached one is interchangeable with a new one; building a wp.array costs ~25 us of Python, and
+# a training step makes ~50 of them, mostly for parameters (stable pointers) and for buffers that
+# torch's caching allocator hands out at the same addresses step after step.
+_VIEWS: dict = {}
+_VIEWS_MAX = 4096
+
+
+def warp_view(tensor: torch.Tensor, dtype=None) -> wp.array:
+    """Zero-copy Warp view of a contiguous tensor (no Warp-side gradient buffer); a vector or
+    matrix `dtype` takes the last axes (default: the tensor's scalar type).
+
+    Built from the data pointer (about 2x cheaper than wp.from_torch) and cached (above). The view
+    does not own the memory: callers keep the tensor referenced until the launch is enqueued, and
+    since the kernels run on torch's current stream (`torch_stream`), memory that torch frees
+    afterwards is reused only by work ordered after them.
+    """
+    if not tensor.is_contiguous():
+        raise ValueError("internal: Warp views need contiguous tensors")
+    if dtype is None:
+        dtype = _SCALARS[tensor.dtype]
+    inner = getattr(dtype, "_shape_", ())
+    shape = tuple(tensor.shape[: tensor.ndim - len(inner)])
+    key = (tensor.data_ptr(), shape, dtype, tensor.device)
+    view = _VIEWS.get(key)
+    if view is None:
+        if len(_VIEWS) >= _VIEWS_MAX:
+            _VIEWS.clear()
+        view = _VIEWS[key] = wp.array(ptr=key[0], dtype=dtype, shape=shape, device=warp_device(tensor.device))
+    return view
+
+
+@functools.cache
+def warp_device(device: torch.device):
+    """The Warp device of a torch device."""
+    return wp.get_device("cpu" if device.type == "cpu" else f"cuda:{device.index or 0}")

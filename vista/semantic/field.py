@@ -41,7 +41,6 @@ Decisions:
 
 from __future__ import annotations
 
-import functools
 import logging
 from collections import OrderedDict
 from dataclasses import asdict, dataclass
@@ -253,30 +252,7 @@ def backproject(
 # stores on 32 neighbouring channels.
 CHANNELS_PER_THREAD = {"cpu": None, "cuda": 1}
 
-# A trainer step launches the targets kernel once per frame, and at a few thousand samples the
-# launch is host-bound: Warp views are cached by (data pointer, shape, dtype, device) instead of
-# rebuilt by wp.from_torch on every call. A view owns nothing (the caller keeps the tensor alive
-# across the launch), so a stale entry is harmless; the cache is cleared when full.
-_VIEWS: dict = {}
-_VIEWS_MAX = 1024
-
-
-def _view(tensor: torch.Tensor, dtype=wp.float32) -> wp.array:
-    """Zero-copy Warp view of a contiguous tensor; a vector `dtype` takes the last axis."""
-    inner = getattr(dtype, "_shape_", ())  # (3,) for wp.vec3, () for scalars
-    shape = tuple(tensor.shape[: tensor.ndim - len(inner)])
-    key = (tensor.data_ptr(), shape, dtype, tensor.device)
-    view = _VIEWS.get(key)
-    if view is None:
-        if len(_VIEWS) >= _VIEWS_MAX:
-            _VIEWS.clear()
-        view = _VIEWS[key] = wp.array(ptr=key[0], dtype=dtype, shape=shape, device=_warp_device(tensor.device))
-    return view
-
-
-@functools.cache
-def _warp_device(device: torch.device) -> str:
-    return vista_device.resolve(device)  # also initialises Warp
+_view = vista_device.warp_view
 
 
 def distillation_targets(
@@ -359,7 +335,7 @@ def distillation_targets(
     frame.upper = _view(upper.contiguous().view(1, 3), wp.vec3)
     pixels = pixels.to(torch.int32).contiguous()
     per_thread = min(CHANNELS_PER_THREAD[device.type] or channels, channels)
-    name = _warp_device(device)
+    name = vista_device.warp_device(device).alias
     with vista_device.torch_stream(name):
         wp.launch(
             target_kernels.gather_distillation_targets,

@@ -37,7 +37,6 @@ Decisions:
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 
 import torch
@@ -73,48 +72,7 @@ TILED_FORWARD = True
 _stream = vista_device.torch_stream
 
 
-_SCALARS = {torch.float32: wp.float32, torch.int32: wp.int32, torch.int64: wp.int64}
-
-
-# Warp views by (data pointer, shape, dtype, device). A view is nothing but those four values, so
-# a cached one is interchangeable with a new one; building a wp.array costs ~25 us of Python, and
-# a training step makes ~50 of them, mostly for parameters (stable pointers) and for buffers that
-# torch's caching allocator hands out at the same addresses step after step.
-_VIEWS: dict = {}
-_VIEWS_MAX = 4096
-
-
-def _arr(tensor: torch.Tensor, dtype=None):
-    """Zero-copy Warp view of a contiguous tensor (no Warp-side gradient buffer).
-
-    Built from the data pointer (about 2x cheaper than wp.from_torch) and cached (above). The
-    view does not own the memory: callers keep the tensor referenced until the launch is
-    enqueued, and since the kernels run on torch's current stream, memory that torch frees
-    afterwards is reused only by work ordered after them.
-    """
-    if not tensor.is_contiguous():
-        raise ValueError("internal: Warp views need contiguous tensors")
-    if dtype is None:
-        dtype = _SCALARS[tensor.dtype]
-    inner = getattr(dtype, "_shape_", ())
-    shape = tuple(tensor.shape[: tensor.ndim - len(inner)])
-    key = (tensor.data_ptr(), shape, dtype, tensor.device)
-    view = _VIEWS.get(key)
-    if view is None:
-        if len(_VIEWS) >= _VIEWS_MAX:
-            _VIEWS.clear()
-        view = _VIEWS[key] = wp.array(ptr=key[0], dtype=dtype, shape=shape, device=_wp_device(tensor.device))
-    return view
-
-
-@functools.cache
-def _wp_device_cached(name: str):
-    return wp.get_device(name)
-
-
-def _wp_device(device: torch.device):
-    name = "cpu" if device.type == "cpu" else f"cuda:{device.index or 0}"
-    return _wp_device_cached(name)
+_arr = vista_device.warp_view
 
 
 def _camera(inp: SplatInputs) -> splat_project.SplatCamera:
@@ -187,7 +145,7 @@ def _launch_value_checks(means, quats, scales, opacities, colors, features, back
     threads = _value_report_threads(means, quats, scales, opacities, colors, features)
     with _stream(str(means.device)):
         wp.launch(splat_checks.flag_invalid_inputs, dim=threads, inputs=[arrays], outputs=[_arr(report)],
-                  device=_wp_device(means.device))
+                  device=vista_device.warp_device(means.device))
     return report
 
 
