@@ -11,7 +11,9 @@ x 8 waypoints scored at 64x48 rays (configs/plan/vista.yaml). --small (CPU): 0.2
     python -m benchmarks.bench_plan --device cuda:0 --record
     python -m benchmarks.bench_plan --device cpu --small --record
 
-Target on an H100: <= 20 ms per replan.
+Target on an H100: <= 20 ms per replan. Duplicate paths (targets whose paths agree over the
+horizon) are collapsed before scoring, so a replan scores fewer than 256 trajectories; the last
+row times the score of a full batch of 256 x 8 alone.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from benchmarks.common import parser, report, table, time_median
 from vista import device as vista_device
 from vista.map.voxel_map import VoxelMap
 from vista.plan import PlannerInput, VistaPlanner, VistaPlannerConfig
+from vista.score.vista_gain import trajectory_scores
 from vista.sim.render import intrinsics_from_fov
 from vista.sim.robot import RobotModel
 
@@ -106,6 +109,15 @@ def main() -> None:
     rows = [[name, steps[name] * 1e3, f"{100 * steps[name] / step_sum:.1f} %"] for name in STEPS]
     rows.append(["replan (wall, median)", total * 1e3, "-"])
     last = timed[-1]
+    # Duplicate paths collapse before scoring; the score of a full batch of `count` drawn
+    # trajectories (candidates repeated) is the bound for maps whose paths all differ.
+    poses = torch.as_tensor(np.resize(last.candidates.poses, (count,) + last.candidates.poses.shape[1:]),
+                            dtype=torch.float32, device=device)
+    sc = config.score
+    K = intrinsics_from_fov(sc.fov_deg, sc.width, sc.height)
+    full = time_median(lambda: trajectory_scores(vmap, K, poses, sc.width, sc.height, c=1.0, gamma=sc.gamma,
+                                                 far=sc.far), device, args.repeats, args.warmup)
+    rows.append([f"score alone, {count} x 8 (no collapse)", full * 1e3, "-"])
     sizes = (f"map {'x'.join(map(str, vmap.dims))} ({voxel} m), {last.candidates.count} distinct of {count} "
              f"trajectories x 8 waypoints scored at {width}x{height} rays, {last.frontiers.count} frontier cells, "
              f"{int(last.top.traversable.sum())} traversable cells")

@@ -40,12 +40,17 @@ def flatten_twin(classes, relevance, k0, k1, radius_cells, known=None, blind=Non
     band = classes[:, :, k0:k1]
     unobserved = band == U
     if blind is not None:
-        (bx, by), height, slope = blind
+        (bx, by), height, down, up = blind
         ci = lower[0] + (np.arange(nx) + 0.5) * voxel - bx
         cj = lower[1] + (np.arange(ny) + 0.5) * voxel - by
-        d = np.sqrt(ci[:, None] ** 2 + cj[None, :] ** 2)
+        d = np.sqrt(ci[:, None] ** 2 + cj[None, :] ** 2)[:, :, None]
         z = lower[2] + (np.arange(k0, k1) + 0.5) * voxel
-        unobserved &= ~(z[None, None, :] < (height - d * slope)[:, :, None])
+        hidden = np.zeros(unobserved.shape, dtype=bool)
+        if down > 0:
+            hidden |= z[None, None, :] < height - d * down
+        if up > 0:
+            hidden |= z[None, None, :] > height + d * up
+        unobserved &= ~hidden
     col = np.full((nx, ny), F, dtype=np.int8)
     col[unobserved.any(-1)] = U
     if known is not None:
@@ -102,14 +107,15 @@ def test_flatten_matches_numpy_twin(device, radius):
     rng = np.random.default_rng(int(radius * 100))
     classes = rng.choice([U, F, O], size=(24, 20, 7), p=[0.003, 0.994, 0.003]).astype(np.int8)
     classes[:, :, 0] = O  # a floor, left out by the band
-    classes[2:9, 2:8, 1:3] = U  # low unobserved patch under the blind cone and the visited points
+    classes[2:9, 2:8, 1:3] = U  # unobserved patches under and over the blind cones, under the visited points
+    classes[4:10, 3:8, 4:6] = U
     relevance = np.where(classes == O, rng.random(classes.shape), 0.0).astype(np.float32)
     vmap = hand_built_map(classes, relevance=relevance, device=device)
     visited = np.array([[0.33, 0.41], [0.9, 0.75]])
     known = footprint_mask((24, 20), (0, 0), 0.1, visited, radius)
-    blind = BlindSpot((0.6, 0.5), 0.55, 0.9)
+    blind = BlindSpot((0.6, 0.5), 0.35, 0.9, 1.3)
     for kwargs, twin_args in (({}, {}), ({"visited_xy": visited, "blind_spot": blind},
-                                          {"known": known, "blind": ((0.6, 0.5), 0.55, 0.9)})):
+                                          {"known": known, "blind": ((0.6, 0.5), 0.35, 0.9, 1.3)})):
         top = flatten(vmap, (0.1, 0.6), robot_radius=radius, **kwargs)
         col, semantic, pess, opt = flatten_twin(classes, relevance, 1, 6, radius / 0.1, **twin_args)
         np.testing.assert_array_equal(top.classes, col)
@@ -132,22 +138,27 @@ def test_footprint_mask_brute_force():
     np.testing.assert_array_equal(mask, expected)
 
 
-def test_blind_spot_clears_only_below_the_cone():
-    # One row of columns at distance 0.05 .. 0.95 m from the camera at x = 0, band voxels 1..5.
-    classes = np.full((10, 1, 6), F, dtype=np.int8)
+def test_blind_spot_clears_only_inside_the_cones():
+    # One row of columns at distance 0.05 .. 0.95 m from the camera at x = 0, band voxels 1..8.
+    classes = np.full((10, 1, 10), F, dtype=np.int8)
     classes[:, 0, 1] = U  # z = 0.15: unobserved everywhere at the bottom of the band
-    classes[7, 0, 4] = U  # z = 0.45 in column 7 (d = 0.75): above the cone there
+    classes[7, 0, 4] = U  # z = 0.45 in column 7 (d = 0.75): between the cones there
+    classes[:, 0, 8] = U  # z = 0.85: over the camera
     vmap = hand_built_map(classes)
-    # Camera at 1 m, lowest ray 45 degrees down: visible from z = 1 - d.
-    top = flatten(vmap, (0.1, 0.6), robot_radius=0.01, blind_spot=BlindSpot((0.0, 0.05), 1.0, 1.0))
+    # Camera at 0.6 m, lowest ray 45 degrees down (visible from z = 0.6 - d), highest ray
+    # tan = 0.5 up (visible to z = 0.6 + d / 2).
+    top = flatten(vmap, (0.1, 0.9), robot_radius=0.01, blind_spot=BlindSpot((0.0, 0.05), 0.6, 1.0, 0.5))
     d = (np.arange(10) + 0.5) * 0.1
-    expected = np.where(0.15 < 1.0 - d, F, U)
+    expected = np.where((0.15 < 0.6 - d) & (0.85 > 0.6 + 0.5 * d), F, U)
     expected[7] = U
+    assert 0 < (expected == F).sum() < 10
     np.testing.assert_array_equal(top.classes[:, 0], expected)
     assert top.known_free == int((expected == F).sum())
     assert BlindSpot((0.0, 0.0), 1.0, 1.0).radius(0.2) == pytest.approx(0.8)
-    spot = BlindSpot.of_camera((0, 0), 1.0, 0.0, 90.0, 64, 64)  # square 90 degree camera: 45 degrees down
-    assert spot.slope == pytest.approx(1.0)
+    spot = BlindSpot.of_camera((0, 0), 1.0, 0.0, 90.0, 64, 64)  # square 90 degree camera: 45 degrees either way
+    assert spot.down == pytest.approx(1.0) and spot.up == pytest.approx(1.0)
+    tipped = BlindSpot.of_camera((0, 0), 1.0, 0.5, 90.0, 64, 64)
+    assert tipped.down == pytest.approx(np.tan(np.pi / 4 + 0.5)) and tipped.up == pytest.approx(np.tan(np.pi / 4 - 0.5))
 
 
 def _brute_frontiers(classes):

@@ -7,9 +7,10 @@ vista_kernels/voxel.py).
 Column class (the paper's priority): occupied if any band voxel is occupied, else unobserved if
 any band voxel is unobserved, else free. Two rules clear unobserved voxels first (the column is
 then "cleared"): a known-free column (the robot's body was there) counts all of them as free,
-and the blind cone of the camera standing at (bx, by) at height h counts as free the unobserved
-voxels whose centre lies below z = h - d * slope (d: horizontal distance of the column's centre,
-slope: tangent of the camera's lowest ray below the horizontal), which no heading of that camera
+and the blind cones of the camera standing at (bx, by) at height h count as free the unobserved
+voxels whose centre lies below z = h - d * down or above z = h + d * up (d: horizontal distance
+of the column's centre; down / up: tangents of the camera's lowest ray below and highest ray
+above the horizontal, a cone is off when its tangent is <= 0), which no heading of that camera
 can see. Traversability (bit 1: pessimistic, bit 2: optimistic) inflates the obstacles by the robot
 radius r: a column is blocked by every column whose square's nearest point lies within r of the
 column's centre, i.e. (max(|di| - 1/2, 0)^2 + max(|dj| - 1/2, 0)^2) * s^2 <= r^2 in cell offsets
@@ -39,8 +40,8 @@ class ColumnBand:
     voxels); known_free: [nx, ny] int8, 1 where unobserved band voxels count as free;
     k0, k1: band voxel range [k0, k1); radius_cells: robot radius / cell size; reach: ceil of the
     largest cell offset that can block (radius_cells + 1/2); lower / voxel_size: the grid's
-    corner and cell size (metres); blind_xy, blind_height, blind_slope: the blind cone
-    (slope 0: no cone).
+    corner and cell size (metres); blind_xy, blind_height, blind_down, blind_up: the blind
+    cones (a tangent <= 0: no cone).
     """
 
     classes: wp.array3d(dtype=wp.int8)
@@ -54,7 +55,8 @@ class ColumnBand:
     voxel_size: float
     blind_xy: wp.vec2
     blind_height: float
-    blind_slope: float
+    blind_down: float
+    blind_up: float
 
 
 @wp.func
@@ -64,7 +66,9 @@ def column_class(band: ColumnBand, i: int, j: int) -> wp.vec2i:
     s = band.voxel_size
     cx = band.lower[0] + (float(i) + 0.5) * s - band.blind_xy[0]
     cy = band.lower[1] + (float(j) + 0.5) * s - band.blind_xy[1]
-    visible_from = band.blind_height - wp.sqrt(cx * cx + cy * cy) * band.blind_slope
+    d = wp.sqrt(cx * cx + cy * cy)
+    visible_from = band.blind_height - d * band.blind_down
+    visible_to = band.blind_height + d * band.blind_up
     occupied = int(0)
     unobserved = int(0)
     cleared = int(0)
@@ -74,7 +78,7 @@ def column_class(band: ColumnBand, i: int, j: int) -> wp.vec2i:
             occupied = 1
         elif c == CLASS_UNOBSERVED:
             z = band.lower[2] + (float(k) + 0.5) * s
-            if band.blind_slope > 0.0 and z < visible_from:
+            if (band.blind_down > 0.0 and z < visible_from) or (band.blind_up > 0.0 and z > visible_to):
                 cleared = 1
             else:
                 unobserved = 1

@@ -7,7 +7,7 @@ seed: 0                       # with the replan index, seeds every draw: same in
 map:                          # flatten + search mask
   z_band: [0.2, 1.2]          # m, the robot's height band; floor and ceiling left out
   optimistic: false           # true: paths may cross unobserved cells
-  blind_spot: true            # unobserved voxels in the cone under the camera count as free
+  blind_spot: true            # unobserved voxels in the cones under and over the camera count as free
 
 frontiers:
   min_cluster_size: 3         # cells; smaller frontier clusters are dropped (and counted)

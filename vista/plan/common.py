@@ -26,7 +26,7 @@ __all__ = ["plan_from_goals", "top_down_map"]
 
 def top_down_map(inputs: PlannerInput, config: MapConfig | None = None, camera: ScoreConfig | None = None) -> TopDownMap:
     """The flattened map of `inputs` with the shared rules: the robot's current and visited
-    positions are known free, and (config.blind_spot) the blind cone of a camera with the
+    positions are known free, and (config.blind_spot) the blind cones of a camera with the
     field of view of `camera` at the robot's camera height and pitch."""
     config = config or MapConfig()
     camera = camera or ScoreConfig()

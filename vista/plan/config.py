@@ -63,8 +63,9 @@ def _integers(obj, minimum: int, *names) -> None:
 @dataclass(frozen=True)
 class MapConfig:
     """Flattening and the search mask. z_band: (low, high) metres (floor and ceiling left out);
-    optimistic: search unobserved cells too; blind_spot: unobserved voxels in the cone under the
-    robot's camera that it cannot see count as free (vista.plan.topdown)."""
+    optimistic: search unobserved cells too; blind_spot: unobserved voxels in the cones under and
+    over the robot's camera, which it cannot see from where it stands, count as free
+    (vista.plan.topdown)."""
 
     z_band: tuple[float, float] = (0.2, 1.2)
     optimistic: bool = False

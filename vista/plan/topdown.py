@@ -15,11 +15,12 @@ Decisions:
   there in its height band), unless a band voxel is occupied. The robot's camera cannot see its
   own footprint, so without this the robot's own column is usually unobserved.
 - Blind spot (`blind_spot`, a `BlindSpot`): a camera at height h whose lowest ray points
-  `angle` below the horizontal cannot see, whatever its heading, the voxels below
-  z = h - d tan(angle) at horizontal distance d (about 1.5 m around the robot for the default
-  64x48, 70 degree camera at 1 m and a band from 0.2 m). Unobserved band voxels there count as
-  free; voxels above that cone must have been observed free for the column to be free, so
-  space hidden behind an obstacle stays unobserved. An obstacle that hides entirely in the cone
+  `a` below and highest ray `b` above the horizontal cannot see, whatever its heading, the
+  voxels below z = h - d tan(a) or above z = h + d tan(b) at horizontal distance d (the lower
+  cone reaches a band from 0.2 m at 1.5 m for the default 64x48, 70 degree camera at 1 m; the
+  upper one leaves a band up to 1.2 m at 0.4 m). Unobserved band voxels there count as free;
+  voxels between the cones must have been observed free for the column to be free, so space
+  hidden behind an obstacle stays unobserved. An obstacle that hides entirely in the cone
   and was never seen from farther away is missed; the simulator's collision check catches it.
   Columns changed by either rule are counted in `TopDownMap.known_free`.
 - Traversability inflates by the distance from a cell's centre to the nearest point of an
@@ -49,33 +50,38 @@ __all__ = ["BlindSpot", "band_voxels", "flatten", "footprint_mask", "frontiers"]
 
 @dataclass(frozen=True)
 class BlindSpot:
-    """The cone under a robot's camera that it cannot see from where it stands.
+    """The cones under and over a robot's camera that it cannot see from where it stands.
 
     Attributes:
         xy: (x, y) of the camera, metres.
         height: camera height above the floor, metres.
-        slope: tangent of the lowest ray's angle below the horizontal (<= 0: no blind cone).
+        down: tangent of the lowest ray's angle below the horizontal (<= 0: no lower cone).
+        up: tangent of the highest ray's angle above the horizontal (<= 0: no upper cone).
     """
 
     xy: tuple[float, float]
     height: float
-    slope: float
+    down: float
+    up: float = 0.0
 
     @classmethod
     def of_camera(cls, xy, height: float, pitch: float, fov_deg: float, width: int, height_px: int) -> BlindSpot:
-        """The blind cone of a pinhole camera (horizontal fov_deg, width x height_px pixels)
+        """The blind cones of a pinhole camera (horizontal fov_deg, width x height_px pixels)
         pitched down by `pitch` radians at `height` metres above (x, y)."""
         f = 0.5 * width / math.tan(math.radians(fov_deg) / 2)
-        angle = math.atan(0.5 * height_px / f) + pitch
-        slope = math.tan(angle) if 0 < angle < math.pi / 2 else (0.0 if angle <= 0 else 1e6)
+        half = math.atan(0.5 * height_px / f)
         xy = _finite_array(xy, "blind_spot.xy", (2,))
-        return cls((float(xy[0]), float(xy[1])), float(height), slope)
+
+        def tangent(angle: float) -> float:  # beyond vertical the cone covers the whole column
+            return math.tan(angle) if angle < math.pi / 2 - 1e-9 else 1e9
+
+        return cls((float(xy[0]), float(xy[1])), float(height), tangent(half + pitch), tangent(half - pitch))
 
     def radius(self, z_low: float) -> float:
-        """Horizontal distance at which the cone reaches z_low (0 without a cone)."""
-        if self.slope <= 0 or self.height <= z_low:
+        """Horizontal distance at which the lower cone reaches z_low (0 without a lower cone)."""
+        if self.down <= 0 or self.height <= z_low:
             return 0.0
-        return (self.height - z_low) / self.slope
+        return (self.height - z_low) / self.down
 
 
 def band_voxels(voxel_map: VoxelMap, z_band) -> tuple[int, int]:
@@ -153,15 +159,17 @@ def flatten(voxel_map: VoxelMap, z_band, robot_radius: float, *, visited_xy=None
     band.lower = wp.vec3(*[float(v) for v in voxel_map.lower])
     band.voxel_size = float(s)
     if blind_spot is not None:
-        if not all(math.isfinite(v) for v in (*blind_spot.xy, blind_spot.height, blind_spot.slope)):
+        if not all(math.isfinite(v) for v in (*blind_spot.xy, blind_spot.height, blind_spot.down, blind_spot.up)):
             raise ValueError(f"blind_spot: expected finite values, got {blind_spot!r}")
         band.blind_xy = wp.vec2(*blind_spot.xy)
         band.blind_height = float(blind_spot.height)
-        band.blind_slope = max(float(blind_spot.slope), 0.0)
+        band.blind_down = float(blind_spot.down)
+        band.blind_up = float(blind_spot.up)
     else:
         band.blind_xy = wp.vec2(0.0, 0.0)
         band.blind_height = 0.0
-        band.blind_slope = 0.0
+        band.blind_down = 0.0
+        band.blind_up = 0.0
     with _stream(device):
         wp.launch(kp.flatten_columns, dim=(nx, ny), inputs=[band],
                   outputs=[wp.from_torch(out_classes, dtype=wp.int8), wp.from_torch(out_semantic),

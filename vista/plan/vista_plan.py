@@ -20,8 +20,8 @@ Decisions:
 - Ties between equal scores go to the first candidate in sample order (np.argmax), i.e. to a
   seeded random one.
 - The robot's current position counts as visited (its body is there: known free, see flatten).
-- The blind cone under the robot's camera (`map.blind_spot`, on by default) uses the scoring
-  camera's field of view and the robot's camera height and pitch: the robot's real camera is
+- The blind cones under and over the robot's camera (`map.blind_spot`, on by default) use the
+  scoring camera's field of view and the robot's camera height and pitch: the robot's real camera is
   assumed to have the scoring camera's field of view.
 - Waypoints are `period` seconds apart (spacing = max_speed x period); the plan's times are
   time + period x (1 .. P).
