@@ -18,6 +18,7 @@ row times the score of a full batch of 256 x 8 alone.
 
 from __future__ import annotations
 
+import os
 import statistics
 
 import numpy as np
@@ -122,9 +123,10 @@ def main() -> None:
              f"trajectories x 8 waypoints scored at {width}x{height} rays, {last.frontiers.count} frontier cells, "
              f"{int(last.top.traversable.sum())} traversable cells")
     text = table(["step", "ms (median)", "share"], rows)
+    load = "" if device.startswith("cuda") else f" Host load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores."
     report("bench_plan: one VISTA-Plan replan", device, text, args.record,
            notes=f"{sizes}. Medians of {args.repeats} replans after {args.warmup} warm-up; target on an H100 "
-                 "<= 20 ms per replan.")
+                 f"<= 20 ms per replan.{load}")
 
 
 if __name__ == "__main__":

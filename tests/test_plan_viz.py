@@ -44,3 +44,18 @@ def test_score_colors_span_viridis():
     np.testing.assert_array_equal(colours[0], [68, 1, 84])  # viridis(0)
     np.testing.assert_array_equal(colours[1], [253, 231, 37])  # viridis(1)
     assert (score_colors([2.0, 2.0]) == score_colors([0.5])).all()
+
+
+def test_relevance_layer_holds_the_relevant_cells(tmp_path):
+    vmap = room()
+    centres = vmap.voxel_centers().cpu().numpy()
+    pillar = np.all((centres[:, :2] > [0.9, 1.2]) & (centres[:, :2] < [1.2, 1.6]), axis=1)
+    vmap.set_relevance(np.where(pillar, 0.8, 0.0).astype(np.float32))
+    plan = _plan(vmap)
+    with Recorder(tmp_path / "plan.rrd") as recorder:
+        log_plan(recorder, plan, np.array([0.6, 1.4, 0.0]))
+    layer = read_recording(tmp_path / "plan.rrd")[PLAN_ENTITIES["relevance"]]
+    xy = np.asarray(layer["Points3D:positions"][0])[:, :2]
+    expected = plan.top.cell_centres()[plan.top.semantic > 0]
+    assert len(expected) == 12  # the pillar's 3 x 4 columns
+    np.testing.assert_allclose(np.sort(xy, axis=0), np.sort(expected, axis=0), atol=1e-6)

@@ -178,10 +178,9 @@ class ShortestPaths:
         steps = np.zeros_like(x)
         source = self._ids(self.source)
         for level in range(jumps.shape[0] - 1, -1, -1):
+            # Jump while the 2^level-th ancestor is still below the source (its own parent).
             up = jumps[level][x]
             move = up != source
-            move &= x != source
-            # Jump while the 2^level-th ancestor is still below the source.
             x = np.where(move, up, x)
             steps = steps + np.where(move, 1 << level, 0)
         return steps + (x != source)

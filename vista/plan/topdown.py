@@ -20,7 +20,7 @@ Decisions:
   cone reaches a band from 0.2 m at 1.5 m for the default 64x48, 70 degree camera at 1 m; the
   upper one leaves a band up to 1.2 m at 0.4 m). Unobserved band voxels there count as free;
   voxels between the cones must have been observed free for the column to be free, so space
-  hidden behind an obstacle stays unobserved. An obstacle that hides entirely in the cone
+  hidden behind an obstacle stays unobserved. An obstacle that hides entirely in a cone
   and was never seen from farther away is missed; the simulator's collision check catches it.
   Columns changed by either rule are counted in `TopDownMap.known_free`.
 - Traversability inflates by the distance from a cell's centre to the nearest point of an
@@ -132,7 +132,7 @@ def flatten(voxel_map: VoxelMap, z_band, robot_radius: float, *, visited_xy=None
         z_band: (z_low, z_high) metres: the robot's height band, floor and ceiling left out.
         robot_radius: inflation radius of the traversability masks, metres.
         visited_xy: [N, 2] positions of the robot's body so far (known free, see module docstring).
-        blind_spot: the blind cone under the robot's camera now (see module docstring), or None.
+        blind_spot: the blind cones of the robot's camera now (see module docstring), or None.
     """
     check_positive(robot_radius, "robot_radius")
     k0, k1 = band_voxels(voxel_map, z_band)
