@@ -9,7 +9,7 @@ x 8 waypoints scored at 64x48 rays (configs/plan/vista.yaml). --small (CPU): 0.2
 (64 x 64 x 16), 64 trajectories x 8 waypoints at 32x24.
 
     python -m benchmarks.bench_plan --device cuda:0 --record
-    python -m benchmarks.bench_plan --device cpu --small --record
+    python -m benchmarks.bench_plan --device cpu --small --torch-threads 1 --record
 
 Target on an H100: <= 20 ms per replan. Duplicate paths (targets whose paths agree over the
 horizon) are collapsed before scoring, so a replan scores fewer than 256 trajectories; the last
@@ -87,7 +87,12 @@ def build_map(voxel: float, device: str, rng: np.random.Generator) -> tuple[Voxe
 
 
 def main() -> None:
-    args = parser(__doc__.splitlines()[0]).parse_args()
+    options = parser(__doc__.splitlines()[0])
+    options.add_argument("--torch-threads", type=int, default=None,
+                         help="torch intra-op threads (on a busy CPU, 1 avoids OpenMP waits on tiny tensors)")
+    args = options.parse_args()
+    if args.torch_threads is not None:
+        torch.set_num_threads(args.torch_threads)
     device = vista_device.resolve(args.device)
     rng = np.random.default_rng(0)
     if args.small:
@@ -123,7 +128,8 @@ def main() -> None:
              f"trajectories x 8 waypoints scored at {width}x{height} rays, {last.frontiers.count} frontier cells, "
              f"{int(last.top.traversable.sum())} traversable cells")
     text = table(["step", "ms (median)", "share"], rows)
-    load = "" if device.startswith("cuda") else f" Host load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores."
+    load = "" if device.startswith("cuda") else (f" Host load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores, "
+                                                 f"{torch.get_num_threads()} torch thread(s).")
     report("bench_plan: one VISTA-Plan replan", device, text, args.record,
            notes=f"{sizes}. Medians of {args.repeats} replans after {args.warmup} warm-up; target on an H100 "
                  f"<= 20 ms per replan.{load}")

@@ -141,6 +141,7 @@ class VistaPlanner:
             "known_free_columns": top.known_free,
             "start_escaped": int(paths.escaped),
             "gmm_not_converged": int(not gmm.converged),
+            "gmm_points_left_out": int(len(front.xy) + len(d_s) - gmm.num_points),
         }
         return Plan(poses=poses[best].copy(), times=times, candidates=candidates, best=best, planner=self.name,
                     replan_index=inputs.replan_index, c=c, top=top, frontiers=front, gmm=gmm, path_xy=path_xy,
