@@ -42,7 +42,8 @@ from scipy import ndimage
 
 from vista_kernels import plan as kp
 from vista.checks import check_positive
-from vista.map.voxel_map import VoxelMap, _stream
+from vista.device import torch_stream
+from vista.map.voxel_map import VoxelMap
 from vista.plan.types import Frontiers, TopDownMap, _finite_array
 
 __all__ = ["BlindSpot", "band_voxels", "flatten", "footprint_mask", "frontiers"]
@@ -170,7 +171,7 @@ def flatten(voxel_map: VoxelMap, z_band, robot_radius: float, *, visited_xy=None
         band.blind_height = 0.0
         band.blind_down = 0.0
         band.blind_up = 0.0
-    with _stream(device):
+    with torch_stream(device):
         wp.launch(kp.flatten_columns, dim=(nx, ny), inputs=[band],
                   outputs=[wp.from_torch(out_classes, dtype=wp.int8), wp.from_torch(out_semantic),
                            wp.from_torch(out_flags, dtype=wp.int8)], device=device)
@@ -203,7 +204,7 @@ def frontiers(top: TopDownMap, min_cluster_size: int = 1) -> Frontiers:
     device = top.device
     classes = torch.as_tensor(np.ascontiguousarray(top.classes, dtype=np.int8), device=device)
     flags = torch.empty(top.shape, dtype=torch.int8, device=device)
-    with _stream(device):
+    with torch_stream(device):
         wp.launch(kp.find_frontiers, dim=top.shape, inputs=[wp.from_torch(classes, dtype=wp.int8)],
                   outputs=[wp.from_torch(flags, dtype=wp.int8)], device=device)
     mask = flags.cpu().numpy().astype(bool)
