@@ -9,13 +9,16 @@ x 8 waypoints scored at 64x48 rays (configs/plan/vista.yaml). --small (CPU): 0.2
 (64 x 64 x 16), 64 trajectories x 8 waypoints at 32x24.
 
     python -m benchmarks.bench_plan --device cuda:0 --record
-    python -m benchmarks.bench_plan --device cpu --small --record
+    python -m benchmarks.bench_plan --device cpu --small --torch-threads 1 --record
 
-Target on an H100: <= 20 ms per replan.
+Target on an H100: <= 20 ms per replan. Duplicate paths (targets whose paths agree over the
+horizon) are collapsed before scoring, so a replan scores fewer than 256 trajectories; the last
+row times the score of a full batch of 256 x 8 alone.
 """
 
 from __future__ import annotations
 
+import os
 import statistics
 
 import numpy as np
@@ -25,6 +28,7 @@ from benchmarks.common import parser, report, table, time_median
 from vista import device as vista_device
 from vista.map.voxel_map import VoxelMap
 from vista.plan import PlannerInput, VistaPlanner, VistaPlannerConfig
+from vista.score.vista_gain import trajectory_scores
 from vista.sim.render import intrinsics_from_fov
 from vista.sim.robot import RobotModel
 
@@ -83,7 +87,12 @@ def build_map(voxel: float, device: str, rng: np.random.Generator) -> tuple[Voxe
 
 
 def main() -> None:
-    args = parser(__doc__.splitlines()[0]).parse_args()
+    options = parser(__doc__.splitlines()[0])
+    options.add_argument("--torch-threads", type=int, default=None,
+                         help="torch intra-op threads (on a busy CPU, 1 avoids OpenMP waits on tiny tensors)")
+    args = options.parse_args()
+    if args.torch_threads is not None:
+        torch.set_num_threads(args.torch_threads)
     device = vista_device.resolve(args.device)
     rng = np.random.default_rng(0)
     if args.small:
@@ -106,13 +115,24 @@ def main() -> None:
     rows = [[name, steps[name] * 1e3, f"{100 * steps[name] / step_sum:.1f} %"] for name in STEPS]
     rows.append(["replan (wall, median)", total * 1e3, "-"])
     last = timed[-1]
+    # Duplicate paths collapse before scoring; the score of a full batch of `count` drawn
+    # trajectories (candidates repeated) is the bound for maps whose paths all differ.
+    poses = torch.as_tensor(np.resize(last.candidates.poses, (count,) + last.candidates.poses.shape[1:]),
+                            dtype=torch.float32, device=device)
+    sc = config.score
+    K = intrinsics_from_fov(sc.fov_deg, sc.width, sc.height)
+    full = time_median(lambda: trajectory_scores(vmap, K, poses, sc.width, sc.height, c=1.0, gamma=sc.gamma,
+                                                 far=sc.far), device, args.repeats, args.warmup)
+    rows.append([f"score alone, {count} x 8 (no collapse)", full * 1e3, "-"])
     sizes = (f"map {'x'.join(map(str, vmap.dims))} ({voxel} m), {last.candidates.count} distinct of {count} "
              f"trajectories x 8 waypoints scored at {width}x{height} rays, {last.frontiers.count} frontier cells, "
              f"{int(last.top.traversable.sum())} traversable cells")
     text = table(["step", "ms (median)", "share"], rows)
+    load = "" if device.startswith("cuda") else (f" Host load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores, "
+                                                 f"{torch.get_num_threads()} torch thread(s).")
     report("bench_plan: one VISTA-Plan replan", device, text, args.record,
            notes=f"{sizes}. Medians of {args.repeats} replans after {args.warmup} warm-up; target on an H100 "
-                 "<= 20 ms per replan.")
+                 f"<= 20 ms per replan.{load}")
 
 
 if __name__ == "__main__":
