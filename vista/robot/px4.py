@@ -81,7 +81,7 @@ def mavutil():
 def enu_to_ned_setpoint(position_enu, yaw_enu: float) -> tuple[np.ndarray, float]:
     """(position NED [3], yaw NED wrapped to [-pi, pi)) of an ENU position and heading."""
     ned = enu_to_ned(torch.as_tensor(np.asarray(position_enu, dtype=np.float64))).numpy()
-    return ned, wrap(float(yaw_enu_to_ned(float(yaw_enu))))
+    return ned, wrap(float(yaw_enu_to_ned(torch.tensor(float(yaw_enu), dtype=torch.float64))))
 
 
 def ned_to_enu_vector(vector_ned) -> np.ndarray:
@@ -92,7 +92,7 @@ def ned_to_enu_vector(vector_ned) -> np.ndarray:
 def attitude_frd_ned_to_flu_enu(roll: float, pitch: float, yaw: float) -> tuple[float, float, float]:
     """(roll, pitch, yaw) of an FRD body in NED (MAVLink ATTITUDE) as the project's FLU body in
     ENU: the body y and z axes flip, so pitch changes sign; yaw_enu = pi/2 - yaw_ned."""
-    return float(roll), float(-pitch), wrap(float(yaw_enu_to_ned(float(yaw))))
+    return float(roll), float(-pitch), wrap(float(yaw_enu_to_ned(torch.tensor(float(yaw), dtype=torch.float64))))
 
 
 @dataclass
