@@ -374,8 +374,8 @@ def _compressed_array(msg, topic: str, depth: bool) -> np.ndarray:
     if depth:
         if image.mode not in ("I;16", "I;16B", "I;16L", "I"):
             raise BagError(f"{topic}: expected a 16-bit png depth image (millimetres), got PIL mode {image.mode!r}")
-        return np.asarray(image).astype(np.uint16)[..., None]
-    return np.asarray(image.convert("RGB"))
+        return np.array(image).astype(np.uint16)[..., None]
+    return np.array(image.convert("RGB"))
 
 
 def decode_color(msg, topic: str, schema: str) -> torch.Tensor:
