@@ -20,6 +20,18 @@ depth_sensor:       # optional depth-camera model (off: exact depth)
   max_range: 10.0         # metres
   seed: 0
 rerun: true         # also write run.rrd (scene mesh, cameras, trajectory)
+bag:                # also write the frames as a ROS 2 bag in MCAP (vista.robot.bag), for experiments.replay
+  enabled: true
+  file: capture.mcap
+  depth_encoding: 16UC1   # 16UC1 (millimetres) | 32FC1 (metres)
+  topics:
+    image: /camera/color/image_raw
+    depth: /camera/aligned_depth_to_color/image_raw
+    camera_info: /camera/color/camera_info
+    pose: /odom                       # nav_msgs/Odometry of base_link in odom (also on /tf)
+    tf: /tf
+    tf_static: /tf_static
+    labels: /camera/labels/image_raw  # ground-truth label ids (16UC1)
 
 hydra:
   run:

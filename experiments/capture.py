@@ -7,6 +7,8 @@
 Writes into `out` (default: the Hydra run directory):
     transforms.json, images/, depth/ (16-bit mm), labels/, labels.json   (vista.data.save_nerfstudio)
     scene.json      the scene's parameters and seed (vista.sim.Scene.load regenerates it)
+    capture.mcap    the same frames as a ROS 2 bag (bag.enabled; vista.robot.bag topics, labels
+                    and the label table included), replayed by `python -m experiments.replay bag=...`
     run.rrd         Rerun recording: scene mesh, the capture cameras with images, the trajectory
     config.yaml, results.json, results.md   the configuration and a summary
 """
@@ -56,6 +58,12 @@ def run(cfg: DictConfig, out_dir: str | pathlib.Path) -> dict:
     save_nerfstudio(frames, out, label_table=scene.labels)
     scene.save(out / "scene.json")
     (out / "config.yaml").write_text(OmegaConf.to_yaml(cfg))
+    bag = None
+    if cfg.bag.enabled:
+        from vista.robot.bag import BagTopics, write_bag
+
+        bag = write_bag(out / str(cfg.bag.file), frames, BagTopics.from_dict(OmegaConf.to_container(cfg.bag.topics)),
+                        label_table=scene.labels, depth_encoding=str(cfg.bag.depth_encoding))
     if cfg.rerun:
         _record(out / "run.rrd", scene, frames)
     target = scene.target
@@ -75,6 +83,7 @@ def run(cfg: DictConfig, out_dir: str | pathlib.Path) -> dict:
         "seconds": {"generate": generated - began, "render": rendered - generated,
                     "total": time.perf_counter() - began},
         "out": str(out.resolve()),
+        "bag": None if bag is None else str(bag.resolve()),
     }
     (out / "results.json").write_text(json.dumps(summary, indent=2))
     rows = [("scene", f"{scene.name} (seed {cfg.seed})"), ("frames", f"{len(frames)} at {c.width}x{c.height}"),
@@ -115,7 +124,8 @@ def main(cfg: DictConfig) -> None:
           f"{summary['width']}x{summary['height']} on {summary['device']} in {summary['seconds']['total']:.1f} s")
     print(f"capture: target {target['name']!r} ({target['distance_class']}, path {target['path_distance']:.2f} m, "
           f"visible from start {target['visible_fraction']:.0%}); {summary['triangles']} triangles")
-    print(f"capture: wrote {summary['out']} (transforms.json, images/, depth/, labels/, scene.json, run.rrd)")
+    print(f"capture: wrote {summary['out']} (transforms.json, images/, depth/, labels/, scene.json, run.rrd"
+          + (", capture.mcap)" if summary["bag"] else ")"))
 
 
 if __name__ == "__main__":

@@ -166,6 +166,7 @@ class BagReport:
     images: int = 0
     frames: int = 0
     dropped: dict[str, int] = field(default_factory=dict)
+    unlabelled: int = 0  # frames kept without labels although the labels topic streams
     stamp_ranges: dict[str, list[float]] = field(default_factory=dict)
     error: str | None = None
 
@@ -186,6 +187,8 @@ class BagReport:
         text = f"{self.frames} frames from {self.images} images ({self.messages} messages)"
         if dropped:
             text += "; dropped " + ", ".join(f"{n} ({reason})" for reason, n in sorted(self.dropped.items()))
+        if self.unlabelled:
+            text += f"; {self.unlabelled} frames without labels within the tolerance"
         return text
 
     def to_dict(self) -> dict:
@@ -576,7 +579,9 @@ class BagReader:
                     role = roles.get(record.topic)
                     if role is not None:
                         schema = schemas.get(record.schema_id)
-                        self._check_type(record.topic, role, schema.name if schema else "")
+                        if schema is None:
+                            raise BagError(f"{record.topic}: the channel has no message schema (expected a ROS 2 bag)")
+                        self._check_type(record.topic, role, schema.name)
                         self._state.schema_names[record.topic] = schema.name
                         decoders[record.id] = factory.decoder_for(record.message_encoding, schema)
                 elif isinstance(record, Metadata) and record.name == LABELS_METADATA:
@@ -666,6 +671,8 @@ class BagReader:
         streams = [state.depth] if t.depth is not None else []
         if t.pose is not None:
             streams.append(state.pose)
+        if t.labels is not None and state.labels.stamps:
+            streams.append(state.labels)  # labels are optional, but once they stream, wait for them
         if any(stream.latest < horizon for stream in streams):
             return False
         if state.tree.dynamic and state.tf_latest < horizon:
@@ -729,6 +736,8 @@ class BagReader:
         labels = None
         if t.labels is not None:
             msg, _ = state.labels.nearest(image.stamp, t.tolerance)
+            if msg is None and state.labels.stamps:
+                report.unlabelled += 1
             if msg is not None:
                 labels = decode_labels(msg, t.labels)
                 if tuple(labels.shape) != (height, width):
