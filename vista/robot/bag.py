@@ -561,16 +561,16 @@ class BagReader:
         decoders: dict[int, object] = {}
         factory = DecoderFactory()
         with open(self.path, "rb") as stream:
-            try:
-                records = StreamReader(stream, validate_crcs=True).records
-            except Exception as error:
-                raise self._damaged(error, produced) from error
+            records = StreamReader(stream, validate_crcs=True).records
             while True:
                 try:
                     record = next(records)
                 except StopIteration:
                     break
                 except Exception as error:  # anything the MCAP layer raises on damaged bytes
+                    for frame in self._finish():  # images whose streams were complete before the damage
+                        produced.append(frame)
+                        yield frame
                     raise self._damaged(error, produced) from error
                 if isinstance(record, Schema):
                     schemas[record.id] = record
@@ -595,6 +595,9 @@ class BagReader:
                     try:
                         msg = decoders[channel.id](record.data)
                     except Exception as error:
+                        for frame in self._finish():
+                            produced.append(frame)
+                            yield frame
                         raise self._damaged(error, produced, f"cannot decode a {channel.topic} message") from error
                     for frame in self._handle(roles[channel.topic], channel.topic, msg, record.log_time):
                         produced.append(frame)
@@ -611,8 +614,6 @@ class BagReader:
             log.warning("bag %s: %s", self.path, self.report.summary())
 
     def _damaged(self, error: Exception, produced: list[PosedFrame], what: str = "truncated or corrupt file") -> BagReadError:
-        for frame in self._finish():  # images whose streams were complete before the damage
-            produced.append(frame)
         message = (f"bag {str(self.path)!r}: {what} after {self.report.messages} messages "
                    f"({len(produced)} frames kept): {type(error).__name__}: {error}")
         self.report.error = message
