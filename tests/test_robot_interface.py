@@ -124,3 +124,59 @@ def test_make_robot_runs_the_same_closed_loop(scene, name):
         assert last.time > first.time
     with pytest.raises(ValueError, match="robot.name"):
         make_robot({"name": "boat"}, scene=scene)
+
+
+def test_bosdyn_client_builds_sdk_commands_against_a_simulated_robot():
+    """BosdynSpotClient with the real SDK's protobufs and a simulated bosdyn Robot (no hardware):
+    the body pose comes from the odom -> body edge, the SE2 trajectory carries the waypoints and
+    leg times in odom, hold sends a stop. Runs where the optional `spot` extra is installed."""
+    pytest.importorskip("bosdyn.client", reason="bosdyn-client not installed (optional extra: pip install 'vista[spot]')")
+    from bosdyn.api import robot_state_pb2
+    from google.protobuf.timestamp_pb2 import Timestamp
+
+    from vista.robot import BosdynSpotClient
+
+    class Commands:
+        def __init__(self):
+            self.sent = []
+
+        def robot_command(self, command, end_time_secs=None):
+            self.sent.append((command, end_time_secs))
+
+    class States:
+        def get_robot_state(self):
+            state = robot_state_pb2.RobotState()
+            edges = state.kinematic_state.transforms_snapshot.child_to_parent_edge_map
+            edges["odom"].parent_frame_name = ""
+            body = edges["body"]
+            body.parent_frame_name = "odom"
+            body.parent_tform_child.position.x, body.parent_tform_child.position.y = 1.0, 2.0
+            body.parent_tform_child.rotation.w, body.parent_tform_child.rotation.z = math.cos(0.25), math.sin(0.25)
+            return state
+
+    class TimeSync:
+        def robot_timestamp_from_local_secs(self, secs):
+            stamp = Timestamp()
+            stamp.FromNanoseconds(int(secs * 1e9))
+            return stamp
+
+    class Robot:
+        commands, states, time_sync = Commands(), States(), TimeSync()
+
+        def ensure_client(self, name):
+            return self.commands if name == "robot-command" else self.states
+
+    robot = Robot()
+    spot = SpotAdapter(BosdynSpotClient(robot), max_speed=0.5, max_yaw_rate=0.8)
+    state = spot.state()
+    np.testing.assert_allclose(state.position[:2], [1.0, 2.0])
+    assert state.yaw == pytest.approx(0.5)
+    spot.send_trajectory([[2.0, 2.0, 0.5], [2.0, 3.0, 1.5]])
+    command, end_time = robot.commands.sent[0]
+    request = command.synchronized_command.mobility_command.se2_trajectory_request
+    points = [(p.pose.position.x, p.pose.position.y, p.pose.angle, p.time_since_reference.ToNanoseconds() * 1e-9)
+              for p in request.trajectory.points]
+    assert request.se2_frame_name == "odom"
+    np.testing.assert_allclose(points, [[2.0, 2.0, 0.5, 2.0], [2.0, 3.0, 1.5, 4.0]], atol=1e-9)
+    spot.hold()
+    assert robot.commands.sent[-1][0].full_body_command.HasField("stop_request")
