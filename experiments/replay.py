@@ -5,7 +5,8 @@
     python -m experiments.replay --help
 
 Writes into `out` (default: the Hydra run directory): config.yaml, results.json (frames, drops,
-map sizes, semantic field on/off and why, the query's best voxel), results.md and run.rrd.
+map sizes, semantic field on/off and why, the query's best voxel), results.md, topdown.png
+(occupied voxels from above, the camera path, the best voxel) and run.rrd.
 The machinery is vista.robot.replay; topics and decisions are in docs/robot.md.
 """
 
@@ -45,7 +46,7 @@ def main(cfg: DictConfig) -> None:
         print(f"replay: query {q['text']!r}: best voxel {q['best_voxel']} (relevance {q['best_relevance']:.3f})")
     if summary["bag_error"]:
         print(f"replay: the bag is damaged: {summary['bag_error']}")
-    print(f"replay: wrote {out} (config.yaml, results.json, results.md, run.rrd)")
+    print(f"replay: wrote {out} (config.yaml, results.json, results.md, topdown.png, run.rrd)")
 
 
 if __name__ == "__main__":

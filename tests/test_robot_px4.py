@@ -206,3 +206,18 @@ def test_bad_url_and_silent_vehicle():
             bridge.arm()
     finally:
         bridge.close()
+
+
+def test_udpout_bridge_connects_to_a_listening_vehicle():
+    """The other direction: the vehicle listens (udpin) and the bridge sends to it (udpout); the
+    vehicle learns the bridge's address from the bridge's first heartbeat."""
+    vehicle = FakeVehicle("udpin:127.0.0.1:0", start=(1.0, 2.0, 0.0), yaw=0.5).start()
+    port = vehicle._conn.port.getsockname()[1]
+    bridge = OffboardBridge(BridgeConfig(url=f"udpout:127.0.0.1:{port}", connect_timeout=5.0))
+    try:
+        state = bridge.connect()
+        np.testing.assert_allclose(state.position, [1.0, 2.0, 0.0], atol=1e-6)
+        assert state.yaw == pytest.approx(0.5, abs=1e-6)
+    finally:
+        bridge.close()
+        vehicle.stop()

@@ -1,23 +1,26 @@
-"""experiments.replay on a bag that experiments.capture wrote (tiny sizes): the online map
-(splat, semantic field, VoxelMap) from the bag, the query's relevance, the Rerun recording."""
+"""experiments.replay on bags the project wrote (tiny sizes): experiments.capture's capture.mcap,
+and a bag of the capture views that see the sofa most. Checks the online map (splat, semantic
+field, VoxelMap) against the capture's own depth and labels, the query's relevance, the Rerun
+recording, determinism, a truncated bag and playback at the bag's rate."""
 
 from __future__ import annotations
 
 import json
+import time
 
 import numpy as np
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
+from scipy.spatial import cKDTree
 
 from experiments import replay as replay_experiment
 
-TINY = [
-    "device=cpu", "map.extent=[9.6,6.4,3.2]", "map.voxel_size=0.2", "map.update_every=3", "map.train_pixel_stride=2",
-    "splat.streaming.iterations_per_frame=15", "semantic.field.levels=6", "semantic.field.log2_table_size=12",
-    "semantic.field.max_resolution=128", "semantic.trainer.rays_per_frame=512", "semantic.trainer.grid_lr=3e-2",
-    "semantic.trainer.mlp_lr=1e-2", "encoder.patch_size=4",
-]
+CHEAP = ["device=cpu", "map.extent=[9.6,6.4,3.2]", "map.voxel_size=0.2", "map.train_pixel_stride=2",
+         "splat.streaming.iterations_per_frame=8", "splat.streaming.train.sh_degree=0", "splat.streaming.add_stride=3"]
+SEMANTIC = ["semantic.field.levels=8", "semantic.field.log2_table_size=14", "semantic.field.base_resolution=8",
+            "semantic.field.max_resolution=256", "semantic.trainer.rays_per_frame=1024", "semantic.trainer.grid_lr=3e-2",
+            "semantic.trainer.mlp_lr=1e-2", "encoder.patch_size=4"]
 
 
 def _compose(name: str, overrides: list[str]):
@@ -25,93 +28,106 @@ def _compose(name: str, overrides: list[str]):
         return compose(config_name=name, overrides=overrides)
 
 
-@pytest.fixture(scope="module")
-def capture(tmp_path_factory):
-    from experiments.capture import run
-
-    out = tmp_path_factory.mktemp("capture")
-    cfg = _compose("capture", ["capture.num_frames=8", "capture.width=48", "capture.height=36", "device=cpu",
-                               "rerun=false", "scene.layout.target=sofa"])
-    summary = run(cfg, out)
-    return out, summary
-
-
-@pytest.fixture(scope="module")
-def replayed(capture, tmp_path_factory):
-    out, _ = capture
-    result_dir = tmp_path_factory.mktemp("replay")
-    cfg = _compose("replay", TINY + [f"bag={out / 'capture.mcap'}", "query=a couch"])
-    return result_dir, replay_experiment.run(cfg, result_dir), out
-
-
-def test_capture_writes_a_bag_that_replays_into_the_map(replayed):
-    from vista.data import load_dataset
-    from vista.viz import read_recording
-
-    out, summary, capture_dir = replayed
-    for name in ("config.yaml", "results.json", "results.md", "run.rrd"):
-        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
-    assert json.loads((out / "results.json").read_text()) == json.loads(json.dumps(summary))
-    assert summary["frames"] == 8 and summary["report"]["dropped"] == {} and summary["bag_error"] is None
-    assert summary["semantic"]["enabled"] and summary["map"]["gaussians"] > 0 and summary["splat_steps"] == 8 * 15
-    # The occupied voxels lie on the surfaces the capture saw: independent reference = the
-    # capture's own depth (nerfstudio folder) back-projected.
-    frames = load_dataset(capture_dir, split="all")
-    points = []
+def _labelled_points(frames):
+    """World points [N, 3] and label ids [N] of every valid depth pixel (the independent reference)."""
+    points, labels = [], []
     for frame in frames:
         v, u = torch.nonzero(frame.depth > 0, as_tuple=True)
         z = frame.depth[v, u]
         x = (u + 0.5 - frame.K[0, 2]) / frame.K[0, 0] * z
         y = (v + 0.5 - frame.K[1, 2]) / frame.K[1, 1] * z
-        points.append((torch.stack([x, y, z], 1) @ frame.c2w[:3, :3].T + frame.c2w[:3, 3]))
-    from scipy.spatial import cKDTree
+        points.append(torch.stack([x, y, z], 1) @ frame.c2w[:3, :3].T + frame.c2w[:3, 3])
+        labels.append(frame.labels[v, u])
+    return torch.cat(points).numpy(), torch.cat(labels).numpy()
 
-    tree = cKDTree(torch.cat(points).numpy())
-    assert summary["map"]["occupied_voxels"] > 50
+
+@pytest.fixture(scope="module")
+def capture(tmp_path_factory):
+    from experiments.capture import run
+
+    out = tmp_path_factory.mktemp("capture")
+    cfg = _compose("capture", ["capture.num_frames=6", "capture.width=32", "capture.height=24", "device=cpu", "rerun=false"])
+    run(cfg, out)
+    return out
+
+
+@pytest.fixture(scope="module")
+def sofa_run(tmp_path_factory):
+    from vista.robot.bag import BagTopics, write_bag
+    from vista.sim import capture_frames, make_scene
+
+    root = tmp_path_factory.mktemp("sofa")
+    scene = make_scene("default", seed=0, target="sofa")
+    sofa = scene.labels.by_name("sofa").id
+    frames = capture_frames(scene, num_frames=24, width=48, height=36, seed=0, device="cpu")
+    # The six views that see most of the sofa, in capture order (as tests/test_semantic_capture.py).
+    frames = [frames[i] for i in sorted(sorted(range(24), key=lambda i: -int((frames[i].labels == sofa).sum()))[:6])]
+    bag = write_bag(root / "sofa.mcap", frames, BagTopics(labels="/camera/labels/image_raw"), label_table=scene.labels)
+    summary = replay_experiment.run(_compose("replay", CHEAP + SEMANTIC + [f"bag={bag}", "query=a couch"]), root / "out")
+    return root / "out", summary, frames, sofa
+
+
+def test_replay_builds_the_semantic_map_of_a_bag(sofa_run):
+    from sklearn.metrics import roc_auc_score
+
+    from vista.viz import read_recording
+
+    out, summary, frames, sofa = sofa_run
+    for name in ("config.yaml", "results.json", "results.md", "topdown.png", "run.rrd"):
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+    assert json.loads((out / "results.json").read_text()) == json.loads(json.dumps(summary))
+    assert summary["frames"] == 6 and summary["report"]["dropped"] == {} and summary["bag_error"] is None
+    assert summary["semantic"] == {"enabled": True, "reason": None} and summary["splat_steps"] == 6 * 8
     entities = read_recording(out / "run.rrd")
     assert {"world/camera", "world/points", "world/voxels", "world/trajectory"} <= set(entities)
     voxels = np.array(entities["world/voxels"]["Points3D:positions"][-1])
-    assert len(voxels) == summary["map"]["occupied_voxels"]
-    distance, _ = tree.query(voxels)
-    assert np.mean(distance < 0.2 * np.sqrt(3)) > 0.8  # within a voxel diagonal of an observed point
-    # The query "a couch": the most relevant voxel is on an observed surface next to the sofa.
-    from vista.sim import make_scene
-
-    scene = make_scene("default", seed=0, target="sofa")
+    colors = np.array(entities["world/voxels"]["Points3D:colors"][-1])
+    assert len(voxels) == summary["map"]["occupied_voxels"] > 100
+    relevance = (colors >> 24 & 255 if colors.ndim == 1 else colors[:, 0]) / 255.0  # logged as (r, g, b) = (rel, 0, 1 - rel)
+    points, labels = _labelled_points(frames)
+    distance, nearest = cKDTree(points).query(voxels)
+    near = distance < 0.2 * np.sqrt(3)
+    assert near.mean() > 0.9  # occupied voxels sit on the surfaces the depth saw
+    is_sofa = labels[nearest] == sofa
+    assert is_sofa[near].sum() > 10 and roc_auc_score(is_sofa[near], relevance[near]) > 0.85
     best = np.array(summary["query"]["best_voxel"])
-    assert tree.query(best)[0] < 0.35
-    target = np.asarray(scene.target.position, dtype=np.float64)
-    assert np.linalg.norm(best[:2] - target[:2]) < 1.2, (best, target)
+    assert np.linalg.norm(points[labels == sofa] - best, axis=1).min() < 0.35  # "a couch" -> the sofa
 
 
-def test_replay_is_deterministic_and_keeps_a_truncated_bag(capture, tmp_path):
+def test_replay_of_the_capture_bag_is_deterministic_keeps_a_truncated_bag_and_plays_at_rate(capture, tmp_path):
     from vista.robot.bag import BagTopics, read_bag, write_bag
 
-    out, _ = capture
+    cheap = CHEAP + ["splat.streaming.iterations_per_frame=2", "semantic.enabled=false", "rerun=false"]
+    bag = capture / "capture.mcap"
+    a = replay_experiment.run(_compose("replay", cheap + [f"bag={bag}"]), tmp_path / "a")
+    b = replay_experiment.run(_compose("replay", cheap + [f"bag={bag}"]), tmp_path / "b")
+    assert a["frames"] == 6 and a["map"] == b["map"] and a["map"]["gaussians"] > 0
+    assert a["semantic"] == {"enabled": False, "reason": "semantic.enabled is false"}
     # The capture's bag is one MCAP chunk at this size; rewrite it in small chunks, then cut it.
     topics = BagTopics(labels="/camera/labels/image_raw")
-    frames, _ = read_bag(out / "capture.mcap", topics)
-    small = write_bag(tmp_path / "small.mcap", frames, topics, chunk_size=8192)
-    data = small.read_bytes()
+    frames, _ = read_bag(bag, topics)
+    data = write_bag(tmp_path / "small.mcap", frames, topics, chunk_size=4096).read_bytes()
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(data[: int(len(data) * 0.7)])
-    overrides = ["device=cpu", "map.extent=[9.6,6.4,3.2]", "map.voxel_size=0.2", "splat.streaming.iterations_per_frame=3",
-                 "semantic.enabled=false", "rerun=false"]
-    a = replay_experiment.run(_compose("replay", overrides + [f"bag={out / 'capture.mcap'}"]), tmp_path / "a")
-    b = replay_experiment.run(_compose("replay", overrides + [f"bag={out / 'capture.mcap'}"]), tmp_path / "b")
-    assert a["map"] == b["map"] and a["semantic"] == {"enabled": False, "reason": "semantic.enabled is false"}
-    truncated = replay_experiment.run(_compose("replay", overrides + [f"bag={cut}"]), tmp_path / "c")
+    truncated = replay_experiment.run(_compose("replay", cheap + [f"bag={cut}"]), tmp_path / "c")
     assert "truncated or corrupt file after" in truncated["bag_error"]
     assert 0 < truncated["frames"] < a["frames"] and truncated["map"]["gaussians"] > 0
+    # At the bag's rate (x 200 here): frames arrive on the bag's clock, the trainer on its thread.
+    began = time.monotonic()
+    paced = replay_experiment.run(_compose("replay", cheap + [f"bag={bag}", "rate=200"]), tmp_path / "d")
+    span = frames[-1].timestamp - frames[0].timestamp
+    assert time.monotonic() - began >= span / 200 and paced["frames"] == 6 and paced["splat_steps"] > 0
 
 
 def test_replay_bad_input(capture, tmp_path):
-    out, _ = capture
+    bag = capture / "capture.mcap"
     with pytest.raises(ValueError, match="bag: expected the path"):
         replay_experiment.run(_compose("replay", ["device=cpu"]), tmp_path / "x")
     with pytest.raises(FileNotFoundError, match="does not exist"):
         replay_experiment.run(_compose("replay", ["device=cpu", f"bag={tmp_path / 'none.mcap'}"]), tmp_path / "y")
     with pytest.raises(ValueError, match="plan.enabled"):
-        replay_experiment.run(_compose("replay", ["device=cpu", f"bag={out / 'capture.mcap'}", "plan.enabled=true"]), tmp_path / "z")
+        replay_experiment.run(_compose("replay", ["device=cpu", f"bag={bag}", "plan.enabled=true"]), tmp_path / "z")
     with pytest.raises(ValueError, match="rate"):
-        replay_experiment.run(_compose("replay", ["device=cpu", f"bag={out / 'capture.mcap'}", "rate=-1"]), tmp_path / "w")
+        replay_experiment.run(_compose("replay", ["device=cpu", f"bag={bag}", "rate=-1"]), tmp_path / "w")
+    with pytest.raises(Exception, match="/nope: topic not found"):
+        replay_experiment.run(_compose("replay", ["device=cpu", f"bag={bag}", "topics.depth=/nope"]), tmp_path / "v")

@@ -583,7 +583,11 @@ class BagReader:
                             raise BagError(f"{record.topic}: the channel has no message schema (expected a ROS 2 bag)")
                         self._check_type(record.topic, role, schema.name)
                         self._state.schema_names[record.topic] = schema.name
-                        decoders[record.id] = factory.decoder_for(record.message_encoding, schema)
+                        decoder = factory.decoder_for(record.message_encoding, schema)
+                        if decoder is None:
+                            raise BagError(f"{record.topic}: message encoding {record.message_encoding!r} with schema "
+                                           f"encoding {schema.encoding!r}; expected cdr messages with ros2msg schemas")
+                        decoders[record.id] = decoder
                 elif isinstance(record, Metadata) and record.name == LABELS_METADATA:
                     self.label_table = {int(key): value for key, value in json.loads(record.metadata["table"]).items()}
                 elif isinstance(record, Message):

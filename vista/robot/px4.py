@@ -140,6 +140,10 @@ class BridgeConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not (value > 0 and math.isfinite(value)):
                 raise ValueError(f"{name}: expected a positive number, got {value!r}")
+        if isinstance(self.prestream, bool) or not (isinstance(self.prestream, (int, float)) and self.prestream >= 0):
+            raise ValueError(f"prestream: expected seconds >= 0, got {self.prestream!r}")
+        if isinstance(self.command_retries, bool) or not isinstance(self.command_retries, int) or self.command_retries < 1:
+            raise ValueError(f"command_retries: expected a positive integer, got {self.command_retries!r}")
         if self.rate_hz < 2.0:
             raise ValueError(f"rate_hz: expected >= 2 Hz (PX4 leaves offboard below 2 Hz), got {self.rate_hz}")
         if self.geofence is not None:

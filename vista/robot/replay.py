@@ -117,7 +117,7 @@ def _planner_check(cfg: dict) -> None:
 
 def replay(cfg: dict, out_dir) -> dict:
     """Run the replay of configs/replay.yaml (a plain mapping) and write the outputs into out_dir:
-    config.yaml is the caller's; results.json, results.md and run.rrd are written here."""
+    config.yaml is the caller's; results.json, results.md, topdown.png and run.rrd are written here."""
     from vista import device as vista_device
     from vista.robot.bag import BagReader, BagReadError, BagTopics
     from vista.viz import Recorder, entities
@@ -176,6 +176,7 @@ def replay(cfg: dict, out_dir) -> dict:
     if recorder is not None:
         recorder.close()
     (out / "results.json").write_text(json.dumps(summary, indent=2))
+    _plot_top_down(out / "topdown.png", mapper, np.array(trajectory), summary)
     rows = [("bag", summary["bag"]), ("frames", f"{summary['frames']} ({reader.report.summary()})"),
             ("gaussians", summary["map"]["gaussians"]), ("occupied voxels", summary["map"]["occupied_voxels"]),
             ("free voxels", summary["map"]["free_voxels"]),
@@ -211,6 +212,42 @@ def _update(mapper: OnlineMapper, frame, recorder, rate) -> dict:
         recorder.log_scalar(f"{entities.METRICS}/gaussians", counts["gaussians"], step)
         recorder.log_scalar(f"{entities.METRICS}/occupied_voxels", int((vm.classes == OCCUPIED).sum()), step)
     return counts
+
+
+def _plot_top_down(path: pathlib.Path, mapper: OnlineMapper, trajectory: np.ndarray, summary: dict) -> None:
+    """Occupied voxels seen from above (coloured by relevance with a query, else by colour), the
+    camera path (blue to red over time) and the query's best voxel."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    vm = mapper.voxel_map
+    figure, axes = plt.subplots(figsize=(6, 5))
+    if vm.num_occupied:
+        centres = vm.voxel_centers().cpu().numpy()
+        order = np.argsort(centres[:, 2])
+        if summary["query"] is not None:
+            points = axes.scatter(centres[order, 0], centres[order, 1], c=vm.relevance.cpu().numpy()[order], cmap="magma",
+                                  s=6, marker="s", vmin=0, vmax=1)
+            figure.colorbar(points, ax=axes, label=f"relevance of {summary['query']['text']!r}")
+        else:
+            axes.scatter(centres[order, 0], centres[order, 1], c=vm.colors.cpu().numpy()[order].clip(0, 1), s=6, marker="s")
+    if len(trajectory):
+        axes.scatter(trajectory[:, 0], trajectory[:, 1], c=np.linspace(0, 1, len(trajectory)), cmap="coolwarm", s=12,
+                     zorder=3, label="camera path")
+        axes.plot(trajectory[:, 0], trajectory[:, 1], color="0.4", lw=0.8, zorder=2)
+    if summary["query"] is not None:
+        best = summary["query"]["best_voxel"]
+        axes.scatter([best[0]], [best[1]], marker="*", s=200, color="lime", edgecolor="k", zorder=4, label="best voxel")
+    axes.set_aspect("equal")
+    axes.set_xlabel("x (m)")
+    axes.set_ylabel("y (m)")
+    axes.set_title(f"{summary['frames']} frames, {summary['map']['occupied_voxels']} occupied voxels")
+    axes.legend(loc="best", fontsize=8)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
 
 
 def _summary(cfg, mapper: OnlineMapper, reader, counts, bag_error, device, seconds, rate) -> dict:
