@@ -1,6 +1,7 @@
 # Replay a ROS 2 bag (MCAP) through the online mapper (splat + semantic field + VoxelMap), logged to Rerun.
 #   python -m experiments.replay bag=run.mcap
 #   python -m experiments.replay bag=run.mcap query="a place to sit" rate=1.0
+#   python -m experiments.replay bag=run.mcap query="a place to sit" planner.enabled=true
 #   python -m experiments.replay bag=real.mcap topics.pose=null topics.world_frame=map encoder=clip encoder.path=/weights/clip
 # Topic defaults: a RealSense-style RGB-D camera plus odometry, as the project's writer records them
 # (python -m experiments.capture writes capture.mcap with these topics and ground-truth labels).
@@ -9,6 +10,7 @@ defaults:
   - map: default
   - semantic: default
   - encoder: label-text
+  - plan@planner: vista     # VISTA-Plan's parameters (configs/plan/vista.yaml), used with planner.enabled=true
   - _self_
 
 bag: null             # path of the .mcap bag (required)
@@ -38,8 +40,12 @@ map:
   max_cameras: 20     # training cameras integrated into the VoxelMap
 semantic:
   enabled: true       # off automatically (with the reason) when the encoder cannot run on the bag
-plan:
-  enabled: false      # the planner's output for `query` (needs vista.plan's VistaPlanner)
+planner:
+  enabled: false      # true: VISTA-Plan's plan for `query` from the last camera on the final map, plus detections
+robot_model:          # the robot the plan is for (vista.sim.RobotModel; camera height / pitch from the last camera)
+  max_speed: 0.5
+  max_yaw_rate: 1.0
+  radius: 0.25
 
 hydra:
   run:

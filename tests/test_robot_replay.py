@@ -23,6 +23,15 @@ SEMANTIC = ["semantic.field.levels=8", "semantic.field.log2_table_size=14", "sem
             "semantic.trainer.mlp_lr=1e-2", "encoder.patch_size=4"]
 
 
+@pytest.fixture(scope="module", autouse=True)
+def one_thread():
+    # Two cores shared by many processes: torch's thread pool spins; one thread is much faster.
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(previous)
+
+
 def _compose(name: str, overrides: list[str]):
     with initialize_config_dir(config_dir=str(replay_experiment.config_dir()), version_base=None):
         return compose(config_name=name, overrides=overrides)
@@ -63,7 +72,8 @@ def sofa_run(tmp_path_factory):
     # The six views that see most of the sofa, in capture order (as tests/test_semantic_capture.py).
     frames = [frames[i] for i in sorted(sorted(range(24), key=lambda i: -int((frames[i].labels == sofa).sum()))[:6])]
     bag = write_bag(root / "sofa.mcap", frames, BagTopics(labels="/camera/labels/image_raw"), label_table=scene.labels)
-    summary = replay_experiment.run(_compose("replay", CHEAP + SEMANTIC + [f"bag={bag}", "query=a couch"]), root / "out")
+    planner = ["planner.enabled=true", "planner.trajectories.count=32", "planner.score.width=16", "planner.score.height=12"]
+    summary = replay_experiment.run(_compose("replay", CHEAP + SEMANTIC + planner + [f"bag={bag}", "query=a couch"]), root / "out")
     return root / "out", summary, frames, sofa
 
 
@@ -92,6 +102,16 @@ def test_replay_builds_the_semantic_map_of_a_bag(sofa_run):
     assert is_sofa[near].sum() > 10 and roc_auc_score(is_sofa[near], relevance[near]) > 0.85
     best = np.array(summary["query"]["best_voxel"])
     assert np.linalg.norm(points[labels == sofa] - best, axis=1).min() < 0.35  # "a couch" -> the sofa
+    # VISTA-Plan from the last camera: a trajectory starting next to the robot, inside the map,
+    # logged under world/plan; the detections include one on the sofa.
+    plan = summary["plan"]
+    poses, state = np.array(plan["poses"]), np.array(plan["state"])
+    np.testing.assert_allclose(state[:2], frames[-1].c2w[:3, 3].numpy()[:2], atol=1e-5)
+    assert poses.shape[1] == 6 and np.isfinite(poses).all() and plan["candidates"] >= 1
+    assert np.linalg.norm(poses[0, :2] - state[:2]) <= 0.5 * 1.0 + 0.2  # one replan period at the speed limit
+    assert "world/plan/chosen" in entities
+    sofa_points = points[labels == sofa]
+    assert any(np.linalg.norm(sofa_points - np.array(d["centroid"]), axis=1).min() < 0.5 for d in plan["detections"])
 
 
 def test_replay_of_the_capture_bag_is_deterministic_keeps_a_truncated_bag_and_plays_at_rate(capture, tmp_path):
@@ -125,8 +145,8 @@ def test_replay_bad_input(capture, tmp_path):
         replay_experiment.run(_compose("replay", ["device=cpu"]), tmp_path / "x")
     with pytest.raises(FileNotFoundError, match="does not exist"):
         replay_experiment.run(_compose("replay", ["device=cpu", f"bag={tmp_path / 'none.mcap'}"]), tmp_path / "y")
-    with pytest.raises(ValueError, match="plan.enabled"):
-        replay_experiment.run(_compose("replay", ["device=cpu", f"bag={bag}", "plan.enabled=true"]), tmp_path / "z")
+    with pytest.raises(ValueError, match="planner.enabled: the planner needs a query"):
+        replay_experiment.run(_compose("replay", ["device=cpu", f"bag={bag}", "planner.enabled=true"]), tmp_path / "z")
     with pytest.raises(ValueError, match="rate"):
         replay_experiment.run(_compose("replay", ["device=cpu", f"bag={bag}", "rate=-1"]), tmp_path / "w")
     with pytest.raises(Exception, match="/nope: topic not found"):

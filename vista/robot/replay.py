@@ -21,8 +21,12 @@ Decisions:
   results.json. `encoder=clip` (local weights) works on any bag.
 - A truncated bag is replayed up to the damage: the map is built from the frames read, and
   results.json says how many messages were read and why it stopped (`bag_error`).
-- The planner (vista.plan, issue #11) is optional: `plan.enabled: true` needs vista.plan's
-  VistaPlanner and fails with a clear error until it is available.
+- The planner is optional: with `planner.enabled: true` and a query, VISTA-Plan (vista.plan, configs/plan
+  mounted at `planner`) plans once from the last camera on the final map, and every target
+  detection (vista.plan.detect_targets, `confirmed` by the planner's detect rule) is reported.
+  The robot it plans for is the camera on the floor below it: state (x, y, camera yaw), camera
+  height = the camera's z (the world's floor at z = 0, as a ground robot's odom frame has it),
+  camera pitch from the pose, limits and radius from `robot_model`.
 """
 
 from __future__ import annotations
@@ -85,6 +89,7 @@ class OnlineMapper:
         self.trainer = StreamingTrainer(self.dataset, StreamingConfig.from_dict(cfg["splat"]["streaming"]), device=device,
                                         seed=seed, field_trainer=field)
         self.updates = 0
+        self.snapshot = None
 
     def update_map(self, center) -> dict:
         """Snapshot -> VoxelMap (re-centred on `center`) -> relevance; returns counts."""
@@ -99,20 +104,47 @@ class OnlineMapper:
             mode = self.cfg["semantic"]["relevance"]["mode"]
             voxel_relevance(self.voxel_map, self.query, mode=mode, temperature=float(self.cfg["semantic"]["relevance"]["temperature"]))
         self.updates += 1
+        self.snapshot = snapshot
         classes = self.voxel_map.classes
         return {"gaussians": int(snapshot.means.shape[0]), "occupied_voxels": int((classes == OCCUPIED).sum()),
                 "free_voxels": int((classes == FREE).sum())}, snapshot
 
 
 def _planner_check(cfg: dict) -> None:
-    if not cfg["plan"]["enabled"]:
-        return
-    try:
-        from vista.plan import VistaPlanner  # noqa: F401
-    except ImportError as error:
-        raise ValueError("plan.enabled: vista.plan has no VistaPlanner yet (the VISTA-Plan issue); "
-                         "replay without plan.enabled=true") from error
-    raise ValueError("plan.enabled: the planner output in replay is not wired yet; replay without plan.enabled=true")
+    if cfg["planner"]["enabled"] and not cfg.get("query"):
+        raise ValueError("planner.enabled: the planner needs a query (query=\"...\") for the semantic gain")
+    if cfg["planner"]["enabled"] and not cfg["semantic"]["enabled"]:
+        raise ValueError("planner.enabled: the planner needs the semantic field (semantic.enabled=true) for the query's relevance")
+
+
+def _plan(cfg: dict, mapper: OnlineMapper, frame, trajectory: np.ndarray, recorder) -> dict:
+    """VISTA-Plan's plan from the last camera on the final map, and the target detections."""
+    from vista.geometry import c2w_to_pose6
+    from vista.plan import PlannerInput, VistaPlanner, VistaPlannerConfig, confirmed, detect_targets
+    from vista.sim.robot import RobotModel
+
+    if mapper.query is None or mapper.voxel_map.features is None:
+        raise ValueError(f"planner.enabled: no query relevance on the map ({mapper.semantic_off or 'no features'})")
+    planner_cfg = dict(cfg["planner"])
+    planner_cfg.pop("enabled")
+    config = VistaPlannerConfig.from_dict(planner_cfg)
+    pose = c2w_to_pose6(frame.c2w.double()).numpy()
+    if not pose[2] > 0:
+        raise ValueError(f"planner.enabled: the camera is at z = {pose[2]:.3f} m; the planner needs it above the floor (z = 0)")
+    pitch = float(np.clip(pose[4], -1.5, 1.5))
+    robot = RobotModel(camera_height=float(pose[2]), camera_pitch=pitch, **cfg["robot_model"])
+    state = np.array([pose[0], pose[1], pose[5]])
+    plan = VistaPlanner(config).plan(PlannerInput(state, mapper.voxel_map, robot, replan_index=0, time=frame.timestamp,
+                                                  snapshot=mapper.snapshot, visited_xy=trajectory[:, :2]))
+    detections = detect_targets(mapper.voxel_map, threshold=config.detect.threshold, view_sectors=config.detect.view_sectors)
+    if recorder is not None:
+        from vista.viz.plan import log_plan
+
+        recorder.set_time(time=frame.timestamp)
+        log_plan(recorder, plan, state)
+    return {"state": state.tolist(), "poses": plan.poses.tolist(), "times": plan.times.tolist(), "score": plan.score,
+            "candidates": plan.candidates.count, "c": plan.c, "timings": plan.timings,
+            "detections": [{**d.to_dict(), "confirmed": confirmed(d, config.detect)} for d in detections]}
 
 
 def replay(cfg: dict, out_dir) -> dict:
@@ -172,7 +204,9 @@ def replay(cfg: dict, out_dir) -> dict:
                          + (f": {bag_error}" if bag_error else ""))
     if mapper.updates == 0 or counts.get("frames") != len(mapper.dataset):
         counts = _update(mapper, last, recorder, None)
+    plan = _plan(cfg, mapper, last, np.array(trajectory), recorder) if cfg["planner"]["enabled"] else None
     summary = _summary(cfg, mapper, reader, counts, bag_error, device, time.perf_counter() - began, rate)
+    summary["plan"] = plan
     if recorder is not None:
         recorder.close()
     (out / "results.json").write_text(json.dumps(summary, indent=2))
@@ -183,6 +217,9 @@ def replay(cfg: dict, out_dir) -> dict:
             ("semantic field", "on" if summary["semantic"]["enabled"] else f"off: {summary['semantic']['reason']}"),
             ("query", "none" if summary["query"] is None else
              f"{summary['query']['text']!r}: best voxel {summary['query']['best_voxel']}, relevance {summary['query']['best_relevance']:.3f}"),
+            ("plan", "off" if plan is None else f"{len(plan['poses'])} poses to {np.round(plan['poses'][-1][:2], 2).tolist()}, "
+             f"score {plan['score']:.3f}, {len(plan['detections'])} detections "
+             f"({sum(d['confirmed'] for d in plan['detections'])} confirmed)"),
             ("bag error", summary["bag_error"] or "none"), ("time", f"{summary['seconds']:.1f} s on {device}")]
     (out / "results.md").write_text("| item | value |\n|---|---|\n" + "\n".join(f"| {k} | {v} |" for k, v in rows) + "\n")
     return summary
@@ -237,6 +274,9 @@ def _plot_top_down(path: pathlib.Path, mapper: OnlineMapper, trajectory: np.ndar
         axes.scatter(trajectory[:, 0], trajectory[:, 1], c=np.linspace(0, 1, len(trajectory)), cmap="coolwarm", s=12,
                      zorder=3, label="camera path")
         axes.plot(trajectory[:, 0], trajectory[:, 1], color="0.4", lw=0.8, zorder=2)
+    if summary.get("plan") is not None:
+        poses = np.array(summary["plan"]["poses"])
+        axes.plot(poses[:, 0], poses[:, 1], color="lime", lw=2, zorder=4, label="plan")
     if summary["query"] is not None:
         best = summary["query"]["best_voxel"]
         axes.scatter([best[0]], [best[1]], marker="*", s=200, color="lime", edgecolor="k", zorder=4, label="best voxel")
