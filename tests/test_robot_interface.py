@@ -5,6 +5,7 @@ with the fake vehicle on loopback) driven by the same episode-style loop."""
 from __future__ import annotations
 
 import math
+import pathlib
 
 import numpy as np
 import pytest
@@ -13,9 +14,9 @@ from omegaconf import OmegaConf
 
 from vista.robot import SimulatedRobot, SimulatedSpotClient, SpotAdapter, check_waypoints, make_robot
 from vista.robot.spot import leg_times, yaw_roll_pitch
-from vista.sim.robot import PathFollower, RobotModel
+from vista.sim.robot import PathFollower
 
-CONFIGS = __import__("pathlib").Path(__file__).resolve().parents[1] / "configs" / "robot"
+CONFIGS = pathlib.Path(__file__).resolve().parents[1] / "configs" / "robot"
 
 
 @pytest.fixture(scope="module")
