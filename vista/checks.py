@@ -66,3 +66,16 @@ def check_positive(value: float, name: str) -> None:
     """Raise ValueError unless `value` is a finite number > 0."""
     if not (np.isfinite(value) and value > 0):
         raise ValueError(f"{name}: expected a positive finite number, got {value!r}")
+
+
+def config_values(cls, values, what: str) -> dict:
+    """`values` (a mapping or None) as a dict of `cls`'s dataclass fields; unknown keys raise a
+    ValueError that names them, `what` (e.g. "train config") and the known fields."""
+    from dataclasses import fields
+
+    values = dict(values or {})
+    known = {f.name for f in fields(cls)}
+    unknown = set(values) - known
+    if unknown:
+        raise ValueError(f"{what}: unknown keys {sorted(unknown)}; expected some of {sorted(known)}")
+    return values

@@ -33,38 +33,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import ndimage
-from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from vista.map.voxel_map import OCCUPIED
 from vista.plan.types import TopDownMap, _finite_array
+from vista.sim.occupancy import grid_graph
 
 __all__ = ["ShortestPaths", "grid_graph", "horizon_waypoints", "segments_clear", "shortest_paths"]
 
 _SQRT2 = math.sqrt(2.0)
-
-
-def grid_graph(mask: np.ndarray, cell_size: float) -> csr_matrix:
-    """Directed CSR graph [nx * ny, nx * ny] over the cells of `mask` [nx, ny] (C-order node ids),
-    8-connected without corner cutting, edges both ways, lengths in metres."""
-    mask = np.asarray(mask, dtype=bool)
-    nx, ny = mask.shape
-    index = np.arange(nx * ny).reshape(nx, ny)
-    rows, cols, weights = [], [], []
-    for di, dj, length in ((1, 0, 1.0), (0, 1, 1.0), (1, 1, _SQRT2), (1, -1, _SQRT2)):
-        i0, i1 = 0, nx - di
-        j0, j1 = max(0, -dj), ny - max(0, dj)
-        a = mask[i0:i1, j0:j1]
-        b = mask[i0 + di:i1 + di, j0 + dj:j1 + dj]
-        ok = a & b
-        if di and dj:
-            ok &= mask[i0 + di:i1 + di, j0:j1] & mask[i0:i1, j0 + dj:j1 + dj]
-        src = index[i0:i1, j0:j1][ok]
-        dst = index[i0 + di:i1 + di, j0 + dj:j1 + dj][ok]
-        rows += [src, dst]
-        cols += [dst, src]
-        weights += [np.full(src.shape[0] * 2, length * cell_size)]
-    return csr_matrix((np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))), shape=(nx * ny, nx * ny))
 
 
 def segments_clear(mask: np.ndarray, lower, cell_size: float, a, b) -> np.ndarray:

@@ -55,13 +55,14 @@ import math
 import os
 import pathlib
 from collections.abc import Iterator
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 import torch
 
 from vista.data.frame import PosedFrame
 from vista.data.undistort import Distortion, undistort_image
+from vista import checks
 from vista.robot import ros2_msgs
 
 log = logging.getLogger(__name__)
@@ -147,11 +148,7 @@ class BagTopics:
 
     @classmethod
     def from_dict(cls, values) -> "BagTopics":
-        values = dict(values or {})
-        known = {f.name for f in fields(cls)}
-        unknown = set(values) - known
-        if unknown:
-            raise ValueError(f"bag topics: unknown keys {sorted(unknown)}; expected some of {sorted(known)}")
+        values = checks.config_values(cls, values, "bag topics")
         return cls(**values)
 
 

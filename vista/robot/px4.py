@@ -51,12 +51,13 @@ import math
 import os
 import threading
 import time
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
 
 from vista.geometry import enu_to_ned, ned_to_enu, yaw_enu_to_ned
+from vista import checks
 from vista.robot.interface import RobotInterface, RobotState, check_dt, wrap
 
 log = logging.getLogger(__name__)
@@ -156,11 +157,7 @@ class BridgeConfig:
 
     @classmethod
     def from_dict(cls, values) -> "BridgeConfig":
-        values = dict(values or {})
-        known = {f.name for f in fields(cls)}
-        unknown = set(values) - known
-        if unknown:
-            raise ValueError(f"mavlink config: unknown keys {sorted(unknown)}; expected some of {sorted(known)}")
+        values = checks.config_values(cls, values, "mavlink config")
         return cls(**values)
 
     def inside(self, points: np.ndarray) -> np.ndarray:

@@ -16,8 +16,34 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.sparse import coo_matrix
+from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
+
+_SQRT2 = float(np.sqrt(2.0))
+
+
+def grid_graph(mask: np.ndarray, cell_size: float) -> csr_matrix:
+    """Directed CSR graph [n0 * n1, n0 * n1] over the cells of `mask` [n0, n1] (C-order node
+    ids), 8-connected without corner cutting, edges both ways, lengths in metres. The planner's
+    top-down maps ([nx, ny]) and this module's floor plans ([ny, nx]) share it."""
+    mask = np.asarray(mask, dtype=bool)
+    nx, ny = mask.shape
+    index = np.arange(nx * ny).reshape(nx, ny)
+    rows, cols, weights = [], [], []
+    for di, dj, length in ((1, 0, 1.0), (0, 1, 1.0), (1, 1, _SQRT2), (1, -1, _SQRT2)):
+        i0, i1 = 0, nx - di
+        j0, j1 = max(0, -dj), ny - max(0, dj)
+        a = mask[i0:i1, j0:j1]
+        b = mask[i0 + di:i1 + di, j0 + dj:j1 + dj]
+        ok = a & b
+        if di and dj:
+            ok &= mask[i0 + di:i1 + di, j0:j1] & mask[i0:i1, j0 + dj:j1 + dj]
+        src = index[i0:i1, j0:j1][ok]
+        dst = index[i0 + di:i1 + di, j0 + dj:j1 + dj][ok]
+        rows += [src, dst]
+        cols += [dst, src]
+        weights += [np.full(src.shape[0] * 2, length * cell_size)]
+    return csr_matrix((np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))), shape=(nx * ny, nx * ny))
 
 
 @dataclass
@@ -72,26 +98,7 @@ class OccupancyGrid:
     def _build_graph(self):
         if self._graph is not None:
             return self._graph
-        free = self.free
-        ny, nx = free.shape
-        index = np.arange(ny * nx).reshape(ny, nx)
-        rows, cols, weights = [], [], []
-        steps = [(0, 1, 1.0), (1, 0, 1.0), (1, 1, np.sqrt(2.0)), (1, -1, np.sqrt(2.0))]
-        for dy, dx, length in steps:
-            y0, y1 = 0, ny - dy
-            x0, x1 = max(0, -dx), nx - max(0, dx)
-            a = free[y0:y1, x0:x1]
-            b = free[y0 + dy:y1 + dy, x0 + dx:x1 + dx]
-            ok = a & b
-            if dy and dx:
-                ok &= free[y0 + dy:y1 + dy, x0:x1] & free[y0:y1, x0 + dx:x1 + dx]
-            src = index[y0:y1, x0:x1][ok]
-            dst = index[y0 + dy:y1 + dy, x0 + dx:x1 + dx][ok]
-            rows += [src, dst]
-            cols += [dst, src]
-            weights += [np.full(len(src), length * self.resolution)] * 2
-        rows, cols, weights = np.concatenate(rows), np.concatenate(cols), np.concatenate(weights)
-        self._graph = coo_matrix((weights, (rows, cols)), shape=(ny * nx, ny * nx)).tocsr()
+        self._graph = grid_graph(self.free, self.resolution)
         return self._graph
 
     def _source(self, xy, name: str) -> int:

@@ -46,11 +46,12 @@ centre in front of `near`, 3-sigma box overlapping the image).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 import torch
 
 from vista.checks import as_tensor, check_positive
+from vista import checks
 from vista.splat.model import GaussianModel
 
 __all__ = [
@@ -87,11 +88,7 @@ class StrategyConfig:
     @classmethod
     def from_dict(cls, values: dict | None) -> "StrategyConfig":
         """Build from a (Hydra) mapping, rejecting unknown keys by name."""
-        values = dict(values or {})
-        known = {f.name for f in fields(cls)}
-        unknown = set(values) - known
-        if unknown:
-            raise ValueError(f"strategy config: unknown keys {sorted(unknown)}; expected some of {sorted(known)}")
+        values = checks.config_values(cls, values, "strategy config")
         return cls(**values)
 
     def __post_init__(self) -> None:

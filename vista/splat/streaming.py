@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import math
 import threading
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
@@ -49,6 +49,7 @@ from vista.data.streaming import StreamingDataset
 from vista.splat.model import GaussianModel, backproject_depth, rgb_to_sh
 from vista.splat.snapshot import FeatureFieldTrainer, MapSnapshot
 from vista.splat.strategy import StrategyConfig
+from vista import checks
 from vista.splat.trainer import TrainConfig, Trainer, scene_extent_of
 
 __all__ = ["StreamingConfig", "StreamingTrainer", "PollResult", "online_train_config"]
@@ -87,11 +88,7 @@ class StreamingConfig:
     @classmethod
     def from_dict(cls, values: dict | None) -> "StreamingConfig":
         """Build from a (Hydra) mapping; `train` may be a nested mapping. Unknown keys raise."""
-        values = dict(values or {})
-        known = {f.name for f in fields(cls)}
-        unknown = set(values) - known
-        if unknown:
-            raise ValueError(f"streaming config: unknown keys {sorted(unknown)}; expected some of {sorted(known)}")
+        values = checks.config_values(cls, values, "streaming config")
         if "train" in values and not isinstance(values["train"], TrainConfig):
             values["train"] = TrainConfig.from_dict(dict(values["train"]))
         return cls(**values)

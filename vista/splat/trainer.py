@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
@@ -40,6 +40,7 @@ from vista import device as vista_device
 from vista.data.frame import PosedFrame, check_same_size
 from vista.metrics.image import dssim_loss, psnr, ssim
 from vista.splat.model import GaussianModel, make_optimizer
+from vista import checks
 from vista.splat.strategy import RefineStats, Strategy, StrategyConfig
 
 __all__ = ["TrainConfig", "Trainer", "scene_extent_of", "TrainView"]
@@ -77,11 +78,7 @@ class TrainConfig:
     @classmethod
     def from_dict(cls, values: dict | None) -> "TrainConfig":
         """Build from a (Hydra) mapping; `strategy` may be a nested mapping. Unknown keys raise."""
-        values = dict(values or {})
-        known = {f.name for f in fields(cls)}
-        unknown = set(values) - known
-        if unknown:
-            raise ValueError(f"train config: unknown keys {sorted(unknown)}; expected some of {sorted(known)}")
+        values = checks.config_values(cls, values, "train config")
         if "strategy" in values and not isinstance(values["strategy"], StrategyConfig):
             values["strategy"] = StrategyConfig.from_dict(dict(values["strategy"]))
         for key in ("background", "optimize"):
