@@ -20,6 +20,8 @@ import time
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
+from vista.study.configs import VERSION_BASE, config_dir
+
 
 def _mesh_colours(scene):
     """Per-vertex colour of the scene mesh: each triangle's material colour (vertices are not shared
@@ -104,7 +106,7 @@ def _record(path: pathlib.Path, scene, frames) -> None:
                 recorder.log_trajectory(entities.TRAJECTORY, positions)
 
 
-@hydra.main(config_path="../configs", config_name="capture", version_base="1.3")
+@hydra.main(config_path=str(config_dir()), config_name="capture", version_base=VERSION_BASE)
 def main(cfg: DictConfig) -> None:
     from hydra.core.hydra_config import HydraConfig
 

@@ -81,7 +81,7 @@ def _state(cameras):
 def test_vista_scorer_matches_manual_map_and_updates_recursively(device):
     train = _ring(8, 3)
     cands = CameraBatch(_ring(10, 4, radius=2.5), torch.as_tensor(K, dtype=torch.float32), 16, 12)
-    scorer = VistaScorer(0.1, None, 1, bounds=([-1.6] * 3, [1.6] * 3), device=device)
+    scorer = VistaScorer(0.1, None, 1, bounds=([-1.6] * 3, [1.6] * 3), tie_break="index", device=device)
     state = _state(train[:4])
     first = scorer.score(state, cands)
     manual = VoxelMap([-1.6] * 3, [1.6] * 3, 0.1, device=device)
@@ -128,7 +128,7 @@ def test_vista_scorer_min_opacity_with_a_gaussian_model():
     kept.integrate_points(points[opacity.numpy() >= 0.5])
     kept.integrate_cameras(K, train, 16, 12)
     assert torch.equal(gains, kept.image_gains(K, cands.c2w, 16, 12)[0])
-    every = VistaScorer(0.1, None, 1, bounds=box, device="cpu").score(ScoringState(model=model, train=state.train), cands)
+    every = VistaScorer(0.1, None, 1, bounds=box, min_opacity=0.0, device="cpu").score(ScoringState(model=model, train=state.train), cands)
     assert not torch.equal(gains, every)
     # Nothing opaque enough: a map of free and unobserved space only, in the box of every point.
     none = VistaScorer(None, None, 1, resolution=16, padding=0.0, min_opacity=0.99, device="cpu")
@@ -172,7 +172,7 @@ def test_candidates_in_unobserved_space_tie_at_gain_one_and_ties_break_by_the_se
     inside = look_at(eyes, np.zeros((4, 3)))
     outside = _ring(4, 11)
     cands = CameraBatch(torch.cat([torch.as_tensor(outside), torch.as_tensor(inside)]).float(), train.K, 16, 12)
-    scorer = VistaScorer(0.1, None, 1, bounds=([-1.6] * 3, [1.6] * 3), device="cpu")
+    scorer = VistaScorer(0.1, None, 1, bounds=([-1.6] * 3, [1.6] * 3), tie_break="index", device="cpu")
     state = ScoringState(model=model, train=train)
     gains = scorer.score(state, cands).double()
     classes = scorer.voxel_map(state).classes

@@ -1,5 +1,6 @@
 # VISTA-Map (vista.map.VoxelMap) and VISTA-Score (vista.score.vista_gain) parameters.
-# The rolling grid is centred on the robot; a NBV study on a static scene uses the scorer block.
+# The rolling grid of the exploration map, centred on the robot. The next-best-view study's
+# VistaScorer has its own parameters in configs/method/vista.yaml (a grid over a static scene).
 voxel_size: 0.1               # m, cube side
 extent: [12.8, 12.8, 3.2]     # m, size of the rolling grid (128 x 128 x 32 voxels at 0.1 m)
 max_directions: 486           # direction bins per voxel, 6 n^2 (n = 9: worst-case gain error 0.067)
@@ -16,11 +17,3 @@ score:                        # G = sum_k gamma^(P-k) (c G_I(x_k) + G_S(x_k))
   c: 1.0                      # weight of the geometric gain
   gamma: 0.9                  # discount over waypoints
   beta: 0.95                  # decay of c over replanning steps: c_i = beta^i c_0
-
-scorer:                       # VistaScorer for next-best-view on static datasets
-  voxel_size: null            # null: the longest side of the points' box gets `resolution` voxels
-  resolution: 100             # the authors' 100^3 grid over the object's bounding box
-  padding: 0.05
-  far: null
-  pixel_stride: 1
-  semantic: false

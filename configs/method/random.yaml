@@ -1,3 +1,3 @@
-# Run only the random scorer (its parameters: scorers.random in nbv.yaml).
-name: random
-names: [random]
+# Uniformly random picks (the trial's own random stream).
+random:
+  _target_: vista.study.nbv.methods.random

@@ -1,3 +1,5 @@
-# Run only the uniform scorer (its parameters: scorers.uniform in nbv.yaml).
-name: uniform
-names: [uniform]
+# Uniform coverage: greedy farthest-point sampling of camera positions and directions
+# (NeRF Director found it hard to beat). vista.score.UniformScorer.
+uniform:
+  _target_: vista.study.nbv.methods.uniform
+  angle_weight: 1.0

@@ -23,7 +23,7 @@ splat:
     init_random_count: 100000
     strategy:
       refine_start: 500
-scorers:
+method:
   vista:
     resolution: 128
   bayesrays:

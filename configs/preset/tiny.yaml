@@ -20,7 +20,7 @@ splat:
     init_stride: 8
     init_max_points: 300
     init_random_count: 300
-scorers:
+method:
   vista:
     resolution: 16
   bayesrays:

@@ -103,9 +103,16 @@ class VistaScorer(Scorer):
             and `query`); default False scores G_I alone, as in the paper's NBV study.
         query: optional [l] query embedding for the built-in cosine relevance.
         min_opacity: drop splat points below this opacity (MapSnapshot.opacities or the model's
-            `opacities()`); 0 keeps every point. When none passes, the map has no occupied voxel
-            (free and unobserved space only, in the box of every point) and a warning says so.
+            `opacities()`); 0 keeps every point. Default 0.3: an RGB-only splat's random
+            initialisation (opacity 0.1, untouched where no training view looks) would otherwise
+            fill the grid with occupied voxels no training ray reached (docs/nbv.md). When none
+            passes, the map has no occupied voxel (free and unobserved space only, in the box of
+            every point) and a warning says so.
         bounds: optional ([3], [3]) grid box instead of the points' bounding box.
+        tie_break: "random" (default): equal gains in a seeded random order (G_I saturates at 1
+            for every candidate that sees only unobserved space, and the lowest index would mean
+            pool order, i.e. neighbouring frames); "index": the lowest index first.
+        seed: seed or numpy Generator of the random tie order.
     """
 
     name = "vista"
@@ -113,7 +120,11 @@ class VistaScorer(Scorer):
     def __init__(self, voxel_size: float | None = None, far: float | None = None, pixel_stride: int = 1, *,
                  resolution: int = 100, padding: float = 0.05, train_pixel_stride: int | None = None,
                  max_directions: int = 486, semantic: bool = False, c: float = 1.0, query=None,
-                 min_opacity: float = 0.0, bounds=None, device=None):
+                 min_opacity: float = 0.3, bounds=None, tie_break: str = "random",
+                 seed: int | np.random.Generator = 0, device=None):
+        if tie_break not in ("random", "index"):
+            raise ValueError(f"tie_break: expected 'random' or 'index', got {tie_break!r}")
+        self.tie_break = (seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)) if tie_break == "random" else None
         if voxel_size is not None:
             check_positive(voxel_size, "voxel_size")
         if far is not None:

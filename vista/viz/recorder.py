@@ -75,6 +75,8 @@ class Recorder:
         path: the .rrd file to write (parent folders are created).
         application_id: Rerun application id (blueprints are stored per application).
         spawn: also start a Rerun viewer and stream to it.
+        connect: also stream to a running viewer at this gRPC url (e.g.
+            "rerun+http://127.0.0.1:9876/proxy", the default of `rerun` started by hand).
         jpeg_quality: store colour images as JPEG of this quality (1-100) instead of raw 8-bit
             pixels: long captures shrink about tenfold. None (default) keeps them lossless.
     """
@@ -85,6 +87,7 @@ class Recorder:
         application_id: str = "vista",
         *,
         spawn: bool = False,
+        connect: str | None = None,
         jpeg_quality: int | None = None,
     ):
         import rerun as rr
@@ -98,9 +101,13 @@ class Recorder:
         # A fresh recording id per Recorder: Rerun's default is one id per process, which would
         # merge the separate runs of one process into a single recording in the viewer.
         self._stream = rr.RecordingStream(application_id, recording_id=uuid.uuid4())
-        if spawn:
-            self._stream.spawn(connect=False)
-            self._stream.set_sinks(rr.FileSink(str(self.path)), rr.GrpcSink())
+        if spawn or connect:
+            if spawn:
+                self._stream.spawn(connect=False)
+            sinks = [rr.FileSink(str(self.path))] + ([rr.GrpcSink()] if spawn else [])
+            if connect and (not spawn or connect != "rerun+http://127.0.0.1:9876/proxy"):
+                sinks.append(rr.GrpcSink(connect))
+            self._stream.set_sinks(*sinks)
         else:
             self._stream.save(self.path)
         self._cameras: dict[str, set[str]] = {}
