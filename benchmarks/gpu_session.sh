@@ -78,7 +78,8 @@ scene = memo(path, ('raycast-scene', 'hard', 0), lambda: make_scene('hard', seed
       echo "== nbv-wait: ${waited} s; running: $(pgrep -fc 'experiments.nbv' || true) jobs"
       cat "$nbv/logs/jobs.txt" 2>/dev/null; tail -n 3 "$nbv"/logs/*.log 2>/dev/null | tail -n 60
       # One archive: the device returns at most 8 files.
-      tar -C "$nbv" -czf "$out/nbv.tar.gz" --exclude='*.rrd' . ;;
+      # The splats (splat_*.ply / .pt, tens of MB per trial) stay on the GPU machine.
+      tar -C "$nbv" -czf "$out/nbv.tar.gz" --exclude='*.rrd' --exclude='splat_*.ply' --exclude='splat_*.pt' . ;;
     compare)
       step bench_splat_compare 120 python -m benchmarks.bench_splat --compare --record ${compare:+--compare-file $compare} ;;
   esac

@@ -27,4 +27,4 @@ done
 [ "$found" -gt 0 ] || { echo "ARCHIVE: no <job>/results.json in $archive" >&2; exit 2; }
 [ -f "$work/logs/jobs.txt" ] && cat "$work/logs/jobs.txt" >> "$dest/jobs.txt"
 echo "collected $found jobs into $dest"
-python -m experiments.report "$dest" --out "$dest"
+python -m experiments.report dir="$dest" out="$dest"

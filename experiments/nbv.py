@@ -24,6 +24,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from vista.study.configs import VERSION_BASE, config_dir
+from vista.study.nbv import config as _resolvers  # noqa: F401  (registers the run-directory tags)
 
 
 @hydra.main(version_base=VERSION_BASE, config_path=str(config_dir()), config_name="nbv")

@@ -1,15 +1,18 @@
 #!/usr/bin/env bash
-# The paper-sized next-best-view comparison on one CUDA GPU (README "Next-best-view results on a
-# GPU"): three simulated scenes (default, easy, hard), lego and fox, seeds 0, 1, 2; every job runs
-# all five methods with `+preset=paper` (they share the initial training phase), JOBS jobs at a
-# time, then `experiments.report` aggregates the finished trials.
+# The paper-sized next-best-view comparison on one CUDA GPU (docs/runbook_gpu.md): three simulated
+# scenes (default, easy, hard), lego and fox, seeds 0, 1, 2; every job runs all five methods with
+# `+preset=paper` (they share the initial training phase), JOBS jobs at a time, then
+# `experiments.report` aggregates the finished trials.
 #
 #   DATA=../shared/data JOBS=15 bash experiments/paper_sweep.sh [OUT_DIR [overrides...]]
 #
 # OUT_DIR (default outputs/nbv/paper) gets one run directory per job, logs/, report.md and
 # report_psnr.png. Extra arguments are Hydra overrides for every job (e.g. log.rerun=false).
-# Restarting skips the trials already complete (experiments.nbv's resume rule). Jobs that share
-# the GPU share its time: quote selection times from benchmarks/bench_selection.py, not from here.
+# Restarting skips the trials already complete (experiments.nbv's resume rule: same code, same
+# protocol, same method parameters; resume.ignore_code=true keeps trials of other code). Jobs that
+# share the GPU share its time: quote selection times from benchmarks/bench_selection.py. Each
+# finished job prints one line (name, exit code, seconds) to the terminal and logs/jobs.txt.
+# On a SLURM cluster use the submitit launcher instead (docs/sweeps.md).
 set -u
 out=${1:-outputs/nbv/paper}
 [ $# -gt 0 ] && shift
@@ -26,8 +29,8 @@ export VISTA_SWEEP_OVERRIDES="$*"
 job_list() {
   for seed in 0 1 2; do
     for scene in default easy hard; do echo "sim-$scene-seed$seed scene=$scene seed=$seed"; done
-    echo "lego-seed$seed dataset=blender path=$data/lego seed=$seed"
-    echo "fox-seed$seed dataset=nerfstudio path=$data/fox seed=$seed"
+    echo "lego-seed$seed dataset=blender dataset.path=$data/lego seed=$seed"
+    echo "fox-seed$seed dataset=nerfstudio dataset.path=$data/fox seed=$seed"
   done
 }
 
@@ -42,5 +45,7 @@ run_job() {
 }
 export -f run_job
 
-job_list | xargs -P "$jobs" -L 1 bash -c 'run_job "$@"' _ | tee "$out/logs/jobs.txt"
-python -m experiments.report "$out" --out "$out"
+total=$(job_list | wc -l)
+job_list | xargs -P "$jobs" -L 1 bash -c 'run_job "$@"' _ | awk -v total="$total" '{ print "[" NR "/" total "] " $0; fflush() }' \
+  | tee -a "$out/logs/jobs.txt"
+python -m experiments.report dir="$out" out="$out"

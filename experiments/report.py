@@ -19,11 +19,11 @@ from vista.study.configs import VERSION_BASE, config_dir
 
 @hydra.main(version_base=VERSION_BASE, config_path=str(config_dir()), config_name="report")
 def main(cfg: DictConfig) -> None:
-    from vista.study.nbv.report import report
+    from vista.study.nbv.report import write_report
 
     if cfg.dir is None:
         raise ValueError("dir: expected the folder holding results.json files: python -m experiments.report DIR")
-    print(report(cfg.dir, cfg.out, treatment=cfg.treatment, interval_method=cfg.interval, level=float(cfg.level)))
+    print(write_report(cfg.dir, cfg.out, treatment=cfg.treatment, interval_method=cfg.interval, level=float(cfg.level)))
 
 
 def _positional_dir(argv: list[str]) -> list[str]:

@@ -1,7 +1,7 @@
 """Aggregate NBV results: mean +- std over seeds, and paired differences that say when a lead is real.
 
-    from vista.study.nbv.report import report
-    text = report("outputs/nbv/sweep")        # writes report.md and report_psnr.png there
+    from vista.study.nbv.report import write_report
+    text = write_report("outputs/nbv/sweep")  # writes report.md and report_psnr.png there
 
 Reads every results.json under the folder (any depth; current and legacy schemas), keeps the
 complete trials and reports, per scene and method, the final evaluation (after the last round):
@@ -141,7 +141,7 @@ def plot(trials: dict, path: pathlib.Path) -> None:
     mean_curves(dict(panels), path, xlabel="training iteration", ylabel="test PSNR (dB)")
 
 
-def report(root: str | pathlib.Path, out: str | pathlib.Path | None = None, *, treatment: str = "vista",
+def write_report(root: str | pathlib.Path, out: str | pathlib.Path | None = None, *, treatment: str = "vista",
            interval_method: str = "t", level: float = 0.95) -> str:
     """Write report.md and report_psnr.png into `out` (default `root`); returns the report's text."""
     trials = collect(root)

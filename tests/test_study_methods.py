@@ -1,0 +1,127 @@
+"""Methods as Hydra _target_s: a new method is one module plus one YAML; the YAMLs restate the library."""
+
+from __future__ import annotations
+
+import inspect
+import textwrap
+
+import numpy as np
+import pytest
+import torch
+from omegaconf import OmegaConf
+
+from vista.study.configs import compose, config_dir, group_options
+from vista.study.nbv import methods as nbv_methods
+from vista.study.nbv import run
+
+TOY_MODULE = '''
+import torch
+
+from vista.score.base import Scorer
+
+
+class ToyScorer(Scorer):
+    """Prefers candidates far along +x (a rule simple enough to check by hand)."""
+
+    name = "toy"
+
+    def __init__(self, context, weight=1.0):
+        self.weight = float(weight)
+
+    def score(self, state, candidates):
+        return self.weight * candidates.c2w[:, 0, 3]
+'''
+
+TOY_YAML = """
+toy:
+  _target_: toy_method.ToyScorer
+  weight: 2.0
+"""
+
+
+def test_a_new_method_is_one_module_and_one_yaml(tmp_path, monkeypatch):
+    (tmp_path / "toy_method.py").write_text(TOY_MODULE)
+    (tmp_path / "configs" / "method").mkdir(parents=True)
+    (tmp_path / "configs" / "method" / "toy.yaml").write_text(TOY_YAML)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    cfg = compose("nbv", ["+preset=tiny", "device=cpu", "log.rerun=false", "log.splat=false",
+                          f"hydra.searchpath=[file://{tmp_path / 'configs'}]", "method=[vista,toy]"])
+    data = run(cfg, tmp_path / "out")
+    assert [t["method"] for t in data["trials"]] == ["vista", "toy"]
+    toy = data["trials"][1]
+    assert toy["params"] == {"_target_": "toy_method.ToyScorer", "weight": 2.0}
+    # Reference: the k remaining pool views with the largest camera x.
+    from vista.study.nbv.views import load_views
+
+    pool = load_views(cfg, "cpu").pool
+    remaining = [i for i in range(len(pool)) if i not in toy["initial_views"]]
+    x = np.array([float(pool[i].c2w[0, 3]) for i in remaining])
+    expected = [remaining[i] for i in np.argsort(-x, kind="stable")[: cfg.protocol.views_per_round]]
+    assert toy["rounds"][0]["selected"] == expected
+    assert toy["evaluations"][0] == data["trials"][0]["evaluations"][0]  # the shared initial phase
+
+
+def test_method_yamls_restate_the_library_defaults():
+    # Sizes are the CPU default's (presets change them); every other value is the library's.
+    sizes = {"vista": {"resolution"}, "bayesrays": {"lod"}}
+    assert group_options("method") == ["bayesrays", "fisherrf", "random", "uniform", "vista"]
+    from vista.score.bayesrays import BayesRaysScorer
+    from vista.score.fisherrf import FisherRFScorer
+    from vista.score.simple import UniformScorer
+    from vista.score.vista_gain import VistaScorer
+
+    library = {"vista": VistaScorer, "fisherrf": FisherRFScorer, "bayesrays": BayesRaysScorer, "uniform": UniformScorer}
+    for name in group_options("method"):
+        node = OmegaConf.load(config_dir() / "method" / f"{name}.yaml")[name]
+        factory = getattr(nbv_methods, name)
+        assert node._target_ == f"vista.study.nbv.methods.{name}"
+        own = inspect.signature(factory).parameters
+        wrapped = inspect.signature(library[name]).parameters if name in library else {}
+        for key, value in node.items():
+            if key == "_target_" or key in sizes.get(name, ()):
+                continue
+            source = own if key in own else wrapped
+            assert key in source, (name, key)
+            default = source[key].default
+            default = list(default) if isinstance(default, tuple) else default
+            assert OmegaConf.to_object(node)[key] == default, (name, key, value, default)
+    assert nbv_methods.vista(nbv_methods.NBVContext("vista", 0, "cpu")).tie_break is not None  # random ties by default
+
+
+def test_presets_size_methods_that_are_not_selected():
+    # +preset=paper sizes VISTA and Bayes' Rays; with only VISTA selected the Bayes' Rays size is no method.
+    cfg = compose("nbv", ["+preset=paper", "method=[vista]"])
+    assert list(cfg.method) == ["vista", "bayesrays"] and cfg.method.vista.resolution == 128
+    from vista.study.methods import method_configs
+
+    assert list(method_configs(cfg.method)) == ["vista"]
+    assert cfg.hydra.run.dir.endswith("sim_default_0/vista/seed0")
+    with pytest.raises(ValueError, match="no method selected"):
+        method_configs(OmegaConf.create({}))
+
+
+def test_instantiated_methods_are_scorers_with_their_streams():
+    from vista.score.base import Scorer
+    from vista.study.methods import build_method, method_configs
+
+    cfg = compose("nbv", ["device=cpu"])
+    context = nbv_methods.NBVContext("x", 3, "cpu", None)
+    built = {name: build_method(name, c, context) for name, c in method_configs(cfg.method).items()}
+    assert all(isinstance(s, Scorer) for s in built.values())
+    # random: the [seed, 7919] stream; VISTA ties: [seed, 104729].
+    assert built["random"].rng.random() == np.random.default_rng([3, 7919]).random()
+    assert np.array_equal(built["vista"].tie_break.permutation(9), np.random.default_rng([3, 104729]).permutation(9))
+    assert built["fisherrf"].damping == cfg.method.fisherrf.damping and built["bayesrays"].lod == cfg.method.bayesrays.lod
+    assert torch.is_tensor(torch.zeros(1))  # torch imported lazily by the targets
+
+
+def test_config_keys_have_one_home():
+    cfg = compose("nbv", [])
+    assert "path" not in cfg and "dataset_kind" not in cfg and "scorers" not in cfg
+    for name in group_options("dataset"):
+        node = OmegaConf.load(config_dir() / "dataset" / f"{name}.yaml")
+        assert "split" not in node and "downscale" not in node, name  # the study picks splits; sizes live in data
+    assert OmegaConf.load(config_dir() / "dataset" / "sim.yaml") == OmegaConf.create({"kind": "sim"})
+    assert "scorer" not in OmegaConf.load(config_dir() / "map" / "default.yaml")
+    text = textwrap.dedent((config_dir() / "nbv.yaml").read_text())
+    assert "launcher" not in text  # the sweep launcher is chosen per sweep (hydra/launcher=...)
