@@ -74,3 +74,6 @@ hydra:
     subdir: ${vista_tag:${dataset.kind},${scene.name},${oc.select:dataset.path,null},${data.scene_seed}}/${vista_methods:${method}}/seed${seed}
   job:
     chdir: false
+  callbacks:
+    job_status:           # one line per finished sweep job, also appended to <sweep dir>/jobs.txt
+      _target_: vista.study.callbacks.JobStatus

@@ -53,6 +53,8 @@ def dataset_path(cfg: DictConfig) -> str | None:
 def validate(cfg: DictConfig) -> None:
     """Raise ValueError / FileNotFoundError for a config that cannot run (before any work)."""
     method_configs(cfg.method)
+    if not isinstance(cfg.seed, int) or isinstance(cfg.seed, bool) or cfg.seed < 0:
+        raise ValueError(f"seed: expected an integer >= 0, got {cfg.seed!r}")
     kind = dataset_kind(cfg)
     p = cfg.protocol
     for key in PROTOCOL_INTEGERS:
