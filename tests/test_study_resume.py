@@ -85,3 +85,19 @@ def test_code_version_names_the_checkout_and_hashes_the_sources(tmp_path):
         assert code["commit"] == inside.stdout.strip()
     assert short(code).startswith((code["commit"] or "v")[:7]) and short(None) == "legacy"
     assert short({"version": "0.1.0", "commit": None, "source": "abcdef123"}) == "v0.1.0 src abcdef1"
+
+
+def test_committed_legacy_results_are_read_and_never_kept():
+    # The paper-sized sweep's files (schema vista.nbv/1, no "code") as the lead's resume meets them.
+    from vista.study.nbv.results import validate_results
+
+    files = sorted((REPO / "docs" / "nbv_paper_h100").rglob("results.json"))
+    if not files:
+        pytest.skip("no committed legacy sweep under docs/nbv_paper_h100")
+    for path in files[:3]:
+        previous = study_results.load_json(path)
+        validate_results(previous)
+        assert study_results.code_of(previous) is None
+        methods = [t["method"] for t in previous["trials"]]
+        plan = plan_resume(previous, protocol=previous["protocol"], code=CODE, params={m: {} for m in methods}, ignore_code=True)
+        assert not plan.keep and all(why.startswith("legacy results") for why in plan.rerun.values())

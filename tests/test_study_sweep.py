@@ -39,3 +39,12 @@ def test_submitit_local_sweep_resumes_and_reports(tmp_path):
     assert report.returncode == 0, report.stderr
     assert "| sim_default_0 | vista | 2 |" in report.stdout and "| sim_default_0 | random | 2 " in report.stdout
     assert "| sim_default_0 | random | 2 | " in report.stdout.split("Paired differences")[1]  # vista vs random, 2 seeds
+
+
+def test_slurm_preset_composes_with_its_defaults():
+    from vista.study.configs import compose
+
+    launcher = compose("nbv", ["hydra/launcher=slurm", "hydra.launcher.partition=gpu"]).hydra.launcher
+    assert launcher._target_.endswith("SlurmLauncher") and launcher.partition == "gpu"
+    assert (launcher.gpus_per_task, launcher.timeout_min, launcher.array_parallelism) == (1, 240, 32)
+    assert launcher.submitit_folder == "outputs/nbv/sweep/.submitit/%j"  # beside the results
