@@ -30,12 +30,13 @@ class JobStatus(Callback):
             return
         status = getattr(job_return.status, "name", str(job_return.status))
         when = datetime.datetime.now().isoformat(timespec="seconds")
-        line = f"{when} job {hydra_cfg.job.num} {status}: {' '.join(job_return.overrides or [])} -> {hydra_cfg.runtime.output_dir}"
+        folder = pathlib.Path(config.hydra.sweep.dir)
+        where = os.path.relpath(hydra_cfg.runtime.output_dir, folder.resolve())
+        line = f"{when} job {hydra_cfg.job.num} {status}: {' '.join(job_return.overrides or [])} -> {where}"
         if status != "COMPLETED":
             error = getattr(job_return, "_return_value", None)
             line += f" ({type(error).__name__}: {error})"
         print(f"sweep: {line}", flush=True)
-        folder = pathlib.Path(config.hydra.sweep.dir)
         folder.mkdir(parents=True, exist_ok=True)
         # One short append per job: whole lines even with jobs finishing side by side.
         with open(folder / "jobs.txt", "a") as handle:
