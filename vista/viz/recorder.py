@@ -21,6 +21,7 @@ Decisions:
 from __future__ import annotations
 
 import colorsys
+import logging
 import os
 import pathlib
 import uuid
@@ -101,7 +102,8 @@ class Recorder:
         # A fresh recording id per Recorder: Rerun's default is one id per process, which would
         # merge the separate runs of one process into a single recording in the viewer.
         self._stream = rr.RecordingStream(application_id, recording_id=uuid.uuid4())
-        if spawn or connect:
+        self._live = bool(spawn or connect)
+        if self._live:
             if spawn:
                 self._stream.spawn(connect=False)
             sinks = [rr.FileSink(str(self.path))] + ([rr.GrpcSink()] if spawn else [])
@@ -286,7 +288,14 @@ class Recorder:
         if self._closed:
             return
         self._closed = True
-        self._stream.flush()
+        try:
+            self._stream.flush()
+        except RuntimeError as error:
+            if not self._live:
+                raise
+            # An unreachable live viewer must not cost the recording: the file sink is flushed
+            # by disconnect() below.
+            logging.getLogger(__name__).warning("Recorder: the live viewer did not take the stream (%s); %s is written", error, self.path)
         self._stream.disconnect()
 
     def __enter__(self) -> Recorder:
