@@ -191,3 +191,89 @@ def test_candidates_in_unobserved_space_tie_at_gain_one_and_ties_break_by_the_se
     scores = torch.tensor([1.0, -torch.inf, 1.0, 0.5, -torch.inf])
     assert top_k(scores, 3) == [0, 2, 3]
     assert sorted(top_k(scores, 2, np.random.default_rng(4))) == [0, 2] and top_k(scores, 3, np.random.default_rng(4))[2] == 3
+
+
+def _hole_state(scorer_kwargs=None):
+    """The hole map of tests/test_map_pending.py as a scoring state: no Gaussian is opaque enough,
+    so the map holds the carved ring and the one unobserved centre voxel."""
+    from tests.test_map_pending import hole_map
+
+    reference = hole_map("cpu")
+    model = SimpleNamespace(means=torch.tensor([[0.2, 0.2, 0.2], [2.8, 2.8, 0.8]]), opacities=torch.zeros(2))
+    ring = [(i, j) for i in range(3) for j in range(3) if (i, j) != (1, 1)]
+    eyes = np.array([[i + 0.5, j + 0.5, 0.5] for i, j in ring])
+    train = CameraBatch(look_at(eyes, eyes + 10.0 * (eyes - [1.5, 1.5, 0.5])).float(),
+                        torch.tensor([[100.0, 0, 0.5], [0, 100.0, 0.5], [0, 0, 1]]), 1, 1)
+    scorer = VistaScorer(1.0, None, 1, bounds=([0.0] * 3, [3.0, 3.0, 1.0]), min_opacity=0.5, device="cpu",
+                         **(scorer_kwargs or {}))
+    state = ScoringState(model=model, train=train)
+    assert torch.equal(scorer.voxel_map(state).classes, reference.classes)
+    return scorer, state
+
+
+def test_batch_aware_picks_spread_where_the_paper_gain_ties():
+    """Eight candidates around one unobserved voxel, all staring at it: the paper's gain is 1 for
+    each (a tie: the index rule takes neighbours 45 deg apart); the batch-aware gain counts the
+    first pick's directions, so the second pick is the view from the opposite side."""
+    from tests.test_map_pending import HOLE_K, hole_candidates
+
+    cands = CameraBatch(hole_candidates().float(), torch.as_tensor(HOLE_K, dtype=torch.float32), 4, 4)
+    paper, state = _hole_state()
+    assert paper.select(state, cands, 2) == [0, 1]
+    assert paper.last_scores.tolist() == [1.0] * 8
+    batch, state = _hole_state({"batch_aware": True})
+    assert batch.select(state, cands, 2) == [0, 4]
+    assert batch.last_scores.tolist() == [1.0] * 8  # the first step is the paper's
+    for seed in range(4):
+        batch.tie_break = np.random.default_rng(seed)
+        first, second = batch.select(state, cands, 2)
+        assert first == int(np.argmin(np.random.default_rng(seed).permutation(8))) and second == (first + 4) % 8
+    # The map was only read: a later paper-gain score is unchanged.
+    assert paper.score(state, cands).tolist() == [1.0] * 8
+
+
+def test_batch_aware_selection_matches_brute_force():
+    from tests.test_map_pending import BruteForce
+    from tests.test_map_voxel_map import K_SMALL, _candidates, _scene
+
+    vmap, points, *_, c2w = _scene("cpu")
+    model = SimpleNamespace(means=torch.as_tensor(points, dtype=torch.float32))
+    K8 = torch.as_tensor(K_SMALL, dtype=torch.float32)
+    state = ScoringState(model=model, train=CameraBatch(torch.as_tensor(c2w).float(), K8, 8, 6))
+    scorer = VistaScorer(0.25, None, 1, bounds=([0.0] * 3, [2.0, 2.0, 1.0]), batch_aware=True, device="cpu")
+    cands = CameraBatch(torch.as_tensor(_candidates(7, 31)).float(), K8, 8, 6)
+    picks = scorer.select(state, cands, 3)
+    vmap.integrate_cameras(K_SMALL, c2w, 8, 6)
+    brute = BruteForce(scorer.voxel_map(state))
+    assert torch.equal(scorer.voxel_map(state).classes, vmap.classes)
+    stops = [brute.stops(K_SMALL, cands.c2w[b : b + 1].numpy(), 8, 6) for b in range(7)]
+    for step, pick in enumerate(picks):
+        scores = np.array([brute.gains(s).mean() for s in stops])
+        if step == 0:
+            np.testing.assert_allclose(scorer.last_scores.numpy(), scores, atol=1e-5)
+        scores[picks[:step]] = -np.inf
+        assert scores[pick] >= scores.max() - 1e-5, (step, pick, scores)
+        brute.add(stops[pick])
+    # The brute force's own greedy picks are the same views (no near ties in this scene).
+    brute = BruteForce(scorer.voxel_map(state))
+    own = []
+    for _ in range(3):
+        scores = np.array([brute.gains(s).mean() for s in stops])
+        scores[own] = -np.inf
+        own.append(int(np.argmax(scores)))
+        brute.add(stops[own[-1]])
+    assert own == picks
+    assert picks != scorer.__class__(0.25, None, 1, bounds=([0.0] * 3, [2.0, 2.0, 1.0]), device="cpu").select(
+        ScoringState(model=model, train=state.train), cands, 3)
+
+
+def test_batch_aware_with_one_pick_is_the_paper_selection():
+    cands = CameraBatch(_ring(12, 13, radius=2.5), torch.as_tensor(K, dtype=torch.float32), 16, 12)
+    picks = {}
+    for flag in (False, True):
+        scorer = VistaScorer(0.1, None, 1, bounds=([-1.6] * 3, [1.6] * 3), batch_aware=flag, device="cpu")
+        scorer.tie_break = np.random.default_rng(3)
+        picks[flag] = [scorer.select(_state(_ring(3, 1)), cands, 1) for _ in range(3)]
+    assert picks[True] == picks[False]
+    with pytest.raises(ValueError, match="batch_aware"):
+        VistaScorer(batch_aware="yes")

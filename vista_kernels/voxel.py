@@ -20,6 +20,11 @@ into n x n cells that are uniform in angle (equi-angular cube map, u -> atan(u) 
 K = 6 n^2 bins. A voxel stores one bit per bin (int32 words, atomic OR: order independent and
 race free); the stored direction of a bin is its centre. See vista/map/directions.py for the error
 bound this implies.
+
+Batch-aware scoring (vista/map/pending.py): `PendingDirections` holds, for any voxel (unobserved
+ones included), the direction bins of the views picked so far in one selection round, keyed by
+the voxel's linear index; the gain of a ray then takes the min over the voxel's stored and
+pending directions. An empty `PendingDirections` (slots of shape [0]) is the paper's gain.
 """
 
 import warp as wp
@@ -58,6 +63,19 @@ class VoxelGrid:
     relevance: wp.array(dtype=wp.float32)
     bin_centers: wp.array(dtype=wp.vec3)
     bins_per_edge: int
+
+
+@wp.struct
+class PendingDirections:
+    """Direction bins of the views picked so far in a selection round, for any voxel class.
+
+    slots: [nx*ny*nz] int32 slot of each voxel in `masks` (-1: no pending direction), or [0]
+    when there are no pending views (the paper's gain); masks: [capacity, words] int32 direction
+    bits, bins as VoxelGrid.masks.
+    """
+
+    slots: wp.array(dtype=wp.int32)
+    masks: wp.array2d(dtype=wp.int32)
 
 
 @wp.struct
@@ -113,11 +131,13 @@ class Traversal:
 
 @wp.struct
 class Hit:
-    """Where a cast ray stopped: kind (-1 nowhere, 0 unobserved, 2 occupied), slot, entry distance."""
+    """Where a cast ray stopped: kind (-1 nowhere, 0 unobserved, 2 occupied), slot, entry distance,
+    linear voxel index (-1 nowhere)."""
 
     kind: int
     slot: int
     t: float
+    lin: int
 
 
 @wp.func
@@ -287,19 +307,27 @@ def _lowest_bit(low: wp.uint32) -> int:
 
 
 @wp.func
-def voxel_gain(grid: VoxelGrid, slot: int, d: wp.vec3) -> float:
-    """g = (min_v(-d_v . d) + 1) / 2 over the voxel's stored bin directions; 1 when none is stored.
+def max_alignment(masks: wp.array2d(dtype=wp.int32), slot: int, bin_centers: wp.array(dtype=wp.vec3), d: wp.vec3,
+                  best: float) -> float:
+    """max(best, max_v d_v . d) over the bin directions set in masks[slot].
 
     Visits set bits only (cost proportional to the number of stored directions, not to K).
     """
-    best = float(-2.0)
-    words = grid.masks.shape[1]
+    out = best
+    words = masks.shape[1]
     for w in range(words):
-        bits = wp.uint32(grid.masks[slot, w])
+        bits = wp.uint32(masks[slot, w])
         while bits != wp.uint32(0):
             low = bits & (wp.uint32(0) - bits)
-            best = wp.max(best, wp.dot(grid.bin_centers[w * 32 + _lowest_bit(low)], d))
+            out = wp.max(out, wp.dot(bin_centers[w * 32 + _lowest_bit(low)], d))
             bits = bits ^ low
+    return out
+
+
+@wp.func
+def gain_from_alignment(best: float) -> float:
+    """g = (1 - best) / 2 for the largest alignment `best` of the ray with a stored direction; 1
+    when nothing is stored (best still at its start value -2)."""
     if best < -1.5:
         return 1.0
     return wp.clamp((1.0 - best) * 0.5, 0.0, 1.0)
@@ -312,6 +340,7 @@ def cast_ray(grid: VoxelGrid, origin: wp.vec3, direction: wp.vec3, far: float) -
     hit.kind = HIT_NONE
     hit.slot = -1
     hit.t = 0.0
+    hit.lin = -1
     tr = traversal_begin(grid, origin, direction, far)
     limit = grid.dims[0] + grid.dims[1] + grid.dims[2]
     for _ in range(limit):
@@ -322,6 +351,7 @@ def cast_ray(grid: VoxelGrid, origin: wp.vec3, direction: wp.vec3, far: float) -
         if cls != CLASS_FREE:
             hit.kind = cls
             hit.t = tr.t
+            hit.lin = lin
             if cls == CLASS_OCCUPIED:
                 hit.slot = grid.slots[lin]
             break
@@ -330,12 +360,19 @@ def cast_ray(grid: VoxelGrid, origin: wp.vec3, direction: wp.vec3, far: float) -
 
 
 @wp.func
-def hit_gain(grid: VoxelGrid, hit: Hit, direction: wp.vec3) -> float:
+def hit_gain(grid: VoxelGrid, pending: PendingDirections, hit: Hit, direction: wp.vec3) -> float:
+    """Pixel gain of a ray that stopped at `hit`: 0 nowhere; else from the voxel's stored directions
+    (occupied voxels) and its pending directions (any voxel), 1 when it has neither."""
+    if hit.kind == HIT_NONE:
+        return 0.0
+    best = float(-2.0)
     if hit.kind == CLASS_OCCUPIED:
-        return voxel_gain(grid, hit.slot, direction)
-    if hit.kind == CLASS_UNOBSERVED:
-        return 1.0
-    return 0.0
+        best = max_alignment(grid.masks, hit.slot, grid.bin_centers, direction, best)
+    if pending.slots.shape[0] > 0:
+        slot = pending.slots[hit.lin]
+        if slot >= 0:
+            best = max_alignment(pending.masks, slot, grid.bin_centers, direction, best)
+    return gain_from_alignment(best)
 
 
 @wp.func
@@ -448,18 +485,19 @@ class RenderImages:
 
 
 @wp.kernel
-def render_rays(grid: VoxelGrid, rays: CameraRays, images: RenderImages):
+def render_rays(grid: VoxelGrid, pending: PendingDirections, rays: CameraRays, images: RenderImages):
     """Gain, relevance, depth (ray distance to the stopping voxel's entry), colour and class per ray.
 
     Launch dim: B * rows * cols. Rays stop at the first occupied or unobserved voxel; a ray that
     leaves the grid or passes rays.far writes gain 0, relevance 0, depth 0, colour 0, class -1.
+    The gain also counts `pending` directions (empty: the paper's gain).
     """
     tid = wp.tid()
     per_camera = rays.rows * rays.cols
     camera = tid // per_camera
     d = camera_ray(rays, camera, tid % per_camera)
     hit = cast_ray(grid, camera_position(rays.c2w[camera]), d, rays.far)
-    images.gain[tid] = hit_gain(grid, hit, d)
+    images.gain[tid] = hit_gain(grid, pending, hit, d)
     images.semantic[tid] = hit_relevance(grid, hit)
     color = wp.vec3(0.0, 0.0, 0.0)
     depth = float(0.0)
@@ -473,8 +511,10 @@ def render_rays(grid: VoxelGrid, rays: CameraRays, images: RenderImages):
 
 
 @wp.kernel
-def accumulate_camera_gains(grid: VoxelGrid, rays: CameraRays, lanes: int, partial: wp.array(dtype=wp.vec2)):
-    """Partial sums of (gain, relevance) over a strided subset of each camera's rays.
+def accumulate_camera_gains(grid: VoxelGrid, pending: PendingDirections, rays: CameraRays, lanes: int,
+                            partial: wp.array(dtype=wp.vec2)):
+    """Partial sums of (gain, relevance) over a strided subset of each camera's rays (the gain
+    counting `pending` directions; empty: the paper's gain).
 
     Launch dim: B * lanes. Thread (camera, lane) sums rays lane, lane + lanes, ... of its camera
     (neighbouring threads take neighbouring pixels) and writes partial[camera * lanes + lane].
@@ -491,7 +531,7 @@ def accumulate_camera_gains(grid: VoxelGrid, rays: CameraRays, lanes: int, parti
     while r < per_camera:
         d = camera_ray(rays, camera, r)
         hit = cast_ray(grid, origin, d, rays.far)
-        total += wp.vec2(hit_gain(grid, hit, d), hit_relevance(grid, hit))
+        total += wp.vec2(hit_gain(grid, pending, hit, d), hit_relevance(grid, hit))
         r += lanes
     partial[tid] = total
 
@@ -515,6 +555,40 @@ def reduce_camera_gains(
     scale = 1.0 / float(rays_per_camera)
     gains[camera] = total[0] * scale
     semantics[camera] = total[1] * scale
+
+
+@wp.kernel
+def locate_first_hits(grid: VoxelGrid, rays: CameraRays, voxels: wp.array(dtype=wp.int32),
+                      kinds: wp.array(dtype=wp.int8)):
+    """The voxel where each ray stops (the first occupied or unobserved voxel) and its class.
+
+    Launch dim: B * rows * cols. voxels (out): [B * rows * cols] linear index, -1 where the ray
+    stopped nowhere; kinds (out): [B * rows * cols] 0 unobserved, 2 occupied, -1 nowhere.
+    """
+    tid = wp.tid()
+    per_camera = rays.rows * rays.cols
+    camera = tid // per_camera
+    hit = cast_ray(grid, camera_position(rays.c2w[camera]), camera_ray(rays, camera, tid % per_camera), rays.far)
+    voxels[tid] = hit.lin
+    kinds[tid] = wp.int8(hit.kind)
+
+
+@wp.kernel
+def register_pending_directions(grid: VoxelGrid, pending: PendingDirections, rays: CameraRays):
+    """OR the direction bin of every ray into the pending mask of the voxel where it stops.
+
+    Launch dim: B * rows * cols. Every voxel a ray can stop in must already own a pending slot
+    (VoxelMap assigns them from `locate_first_hits`); rays that stop nowhere are skipped.
+    """
+    tid = wp.tid()
+    per_camera = rays.rows * rays.cols
+    camera = tid // per_camera
+    d = camera_ray(rays, camera, tid % per_camera)
+    hit = cast_ray(grid, camera_position(rays.c2w[camera]), d, rays.far)
+    if hit.kind == HIT_NONE:
+        return
+    b = direction_bin(d, grid.bins_per_edge)
+    wp.atomic_or(pending.masks, pending.slots[hit.lin], b // 32, wp.int32(1) << wp.int32(b % 32))
 
 
 @wp.kernel

@@ -6,7 +6,9 @@ Data flow (paper Sec. IV-B): `integrate_points` registers a point cloud (the spl
 occupied voxels; `integrate_cameras` casts every training pixel ray (Amanatides-Woo, all rays of
 all cameras in one launch), marks the voxels it crosses free and registers its unit direction in
 the occupied voxel where it ends; `render` / `image_gains` cast candidate rays that stop at the
-first occupied or unobserved voxel and evaluate the VISTA pixel gain there.
+first occupied or unobserved voxel and evaluate the VISTA pixel gain there; `first_hits` says
+which voxel that is. `render` / `image_gains` take `pending=` (a `vista.map.pending.PendingViews`)
+for the batch-aware gain of a selection round.
 
 Decisions where the spec is silent:
 - Voxels are cubes of side `voxel_size`; the grid has ceil((upper - lower) / voxel_size) voxels per
@@ -141,6 +143,10 @@ class VoxelMap:
         self._feature_dim: int | None = None
         self._query: tuple[torch.Tensor, torch.Tensor | None, float] | None = None
         self.points_outside = 0
+        # Bumped by every change of classes, slots or directions: PendingViews refuses a stale map.
+        self.version = 0
+        self._no_pending = (torch.zeros(0, dtype=torch.int32, device=self.device),
+                            torch.zeros(0, self._words, dtype=torch.int32, device=self.device))
         self._allocate(max(1, int(capacity)))
 
     # ------------------------------------------------------------------ storage
@@ -277,6 +283,7 @@ class VoxelMap:
         self._slot_voxel[: self._num] = -1
         self._num = 0
         self.points_outside = 0
+        self.version += 1
 
     # ------------------------------------------------------------------ integration
 
@@ -348,6 +355,7 @@ class VoxelMap:
         n = self._num
         self._colors[:n] = self._color_sums[:n] / self._color_counts[:n].clamp(min=1).unsqueeze(1).float()
         self._update_query_relevance()
+        self.version += 1
         return int(lin.numel())
 
     def _camera_rays(self, K, c2w, width, height, pixel_stride, far):
@@ -397,16 +405,19 @@ class VoxelMap:
         with _stream(self.device):
             wp.launch(kv.integrate_rays, dim=count, inputs=[self._grid(), rays], outputs=[wp.from_torch(steps)],
                       device=self.device)
+        self.version += 1
         if return_steps:
             return steps.view(keep.shape[0], rays.rows * rays.cols)
         return None
 
     # ------------------------------------------------------------------ rendering
 
-    def render(self, K, c2w, width: int, height: int, *, far=None, pixel_stride: int = 1) -> VoxelRender:
+    def render(self, K, c2w, width: int, height: int, *, far=None, pixel_stride: int = 1,
+               pending=None) -> VoxelRender:
         """Render gain, semantic, depth, colour and class images from B cameras in one launch.
 
         Args: as `integrate_cameras`; images are [B, ceil(height / stride), ceil(width / stride)].
+            pending: a PendingViews of this map (batch-aware gain), or None (the paper's gain).
         """
         rays, keep = self._camera_rays(K, c2w, width, height, pixel_stride, far)
         b = keep.shape[0]
@@ -426,10 +437,12 @@ class VoxelMap:
         images.color = wp.from_torch(out.color.view(-1, 3), dtype=wp.vec3)
         images.hit_class = wp.from_torch(out.classes.view(-1), dtype=wp.int8)
         with _stream(self.device):
-            wp.launch(kv.render_rays, dim=count, inputs=[self._grid(), rays], outputs=[images], device=self.device)
+            wp.launch(kv.render_rays, dim=count, inputs=[self._grid(), self._pending(pending), rays], outputs=[images],
+                      device=self.device)
         return out
 
-    def camera_gain_partials(self, K, c2w, width: int, height: int, *, far=None, pixel_stride: int = 1):
+    def camera_gain_partials(self, K, c2w, width: int, height: int, *, far=None, pixel_stride: int = 1,
+                             pending=None):
         """Launch the per-camera partial sums used by `image_gains` and trajectory scoring.
 
         Returns (partial wp.array [B * lanes] of vec2 (gain, relevance) sums, lanes, rays per camera).
@@ -440,14 +453,15 @@ class VoxelMap:
         sums = torch.empty(keep.shape[0] * lanes, 2, device=self.device)
         partial = wp.from_torch(sums, dtype=wp.vec2)
         with _stream(self.device):
-            wp.launch(kv.accumulate_camera_gains, dim=keep.shape[0] * lanes, inputs=[self._grid(), rays, lanes],
-                      outputs=[partial], device=self.device)
+            wp.launch(kv.accumulate_camera_gains, dim=keep.shape[0] * lanes,
+                      inputs=[self._grid(), self._pending(pending), rays, lanes], outputs=[partial], device=self.device)
         return partial, lanes, per_camera
 
-    def image_gains(self, K, c2w, width: int, height: int, *, far=None, pixel_stride: int = 1):
-        """Mean pixel gain G_I [B] and mean relevance G_S [B] of B cameras, without images."""
+    def image_gains(self, K, c2w, width: int, height: int, *, far=None, pixel_stride: int = 1, pending=None):
+        """Mean pixel gain G_I [B] and mean relevance G_S [B] of B cameras, without images
+        (`pending`: as `render`)."""
         partial, lanes, per_camera = self.camera_gain_partials(K, c2w, width, height, far=far,
-                                                               pixel_stride=pixel_stride)
+                                                               pixel_stride=pixel_stride, pending=pending)
         b = partial.shape[0] // lanes
         gains = torch.empty(b, device=self.device)
         semantics = torch.empty(b, device=self.device)
@@ -455,6 +469,31 @@ class VoxelMap:
             wp.launch(kv.reduce_camera_gains, dim=b, inputs=[partial, lanes, per_camera],
                       outputs=[wp.from_torch(gains), wp.from_torch(semantics)], device=self.device)
         return gains, semantics
+
+    def first_hits(self, K, c2w, width: int, height: int, *, far=None, pixel_stride: int = 1):
+        """The voxel where each camera ray stops (first occupied or unobserved voxel), one launch.
+
+        Args: as `integrate_cameras`.
+        Returns:
+            (voxels [B, rows * cols] int64 linear index, -1 where the ray stopped nowhere;
+            classes [B, rows * cols] int8: 0 unobserved, 2 occupied, -1 nowhere).
+        """
+        rays, keep = self._camera_rays(K, c2w, width, height, pixel_stride, far)
+        b, per_camera = keep.shape[0], rays.rows * rays.cols
+        voxels = torch.empty(b * per_camera, dtype=torch.int32, device=self.device)
+        kinds = torch.empty(b * per_camera, dtype=torch.int8, device=self.device)
+        with _stream(self.device):
+            wp.launch(kv.locate_first_hits, dim=b * per_camera, inputs=[self._grid(), rays],
+                      outputs=[wp.from_torch(voxels), wp.from_torch(kinds, dtype=wp.int8)], device=self.device)
+        return voxels.long().view(b, per_camera), kinds.view(b, per_camera)
+
+    def _pending(self, pending) -> kv.PendingDirections:
+        """The kernels' view of `pending` (None: no pending directions, the paper's gain)."""
+        slots, masks = self._no_pending if pending is None else pending.buffers(self)
+        out = kv.PendingDirections()
+        out.slots = wp.from_torch(slots)
+        out.masks = wp.from_torch(masks)
+        return out
 
     def trace(self, origins, directions, *, far=None, max_steps: int | None = None):
         """Ordered voxels of each ray's walk through the grid (classes ignored).
@@ -583,6 +622,7 @@ class VoxelMap:
         self._slots = slots
         self._num = k
         self._offset = self._offset + shift
+        self.version += 1
         return shift
 
     # ------------------------------------------------------------------ snapshots

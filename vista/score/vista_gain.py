@@ -4,7 +4,10 @@
 launch) as G = sum_k gamma^(P-k) (c G_I(x_k) + G_S(x_k)), k = 1..P: the last waypoint has weight
 1 and earlier ones are discounted, exactly the paper's eq. (5). `VistaScorer` is the `Scorer` of
 the next-best-view study: it keeps a VoxelMap of the current splat and its training cameras in
-`state.extras` and scores candidates by G_I (plus c-weighted semantics when asked).
+`state.extras` and scores candidates by G_I (plus c-weighted semantics when asked); with
+`batch_aware=True` its `select` counts each pick of a round as seen before scoring the next
+(vista/map/pending.py); `coverage` reports how much of the test views' unobserved space a
+round's picks look at (vista/map/coverage.py).
 
 Decisions where the spec is silent:
 - The scorer's grid covers the points' bounding box grown on every side by `padding` times its
@@ -13,6 +16,11 @@ Decisions where the spec is silent:
 - The cached map is updated recursively when only new training cameras arrive (the carving and
   the direction bit masks do not depend on camera order, so this equals a rebuild exactly) and
   rebuilt when the points change (fingerprint: count, sum and sum of squares of the means).
+- Batch-aware selection (off by default: the paper scores every candidate against the training
+  views alone and takes the top k): k rounds of scoring every candidate in one launch, picking
+  the best not yet picked (ties as `tie_break`, one draw per pick) and adding it to a
+  PendingViews. Its first pick and `last_scores` equal the paper's; with k = 1 the whole
+  selection does. Only G_I changes; the semantic gain G_S is the paper's.
 """
 
 from __future__ import annotations
@@ -27,8 +35,10 @@ import warp as wp
 from vista_kernels import score as ks
 from vista.checks import as_tensor, check_positive
 from vista.geometry import pose6_to_c2w
+from vista.map.coverage import UnobservedCoverage, unobserved_coverage
+from vista.map.pending import PendingViews
 from vista.map.voxel_map import VoxelMap, _stream
-from vista.score.base import CameraBatch, Scorer, ScoringState
+from vista.score.base import CameraBatch, Scorer, ScoringState, top_k
 
 _CACHE_KEY = "vista_map"
 log = logging.getLogger(__name__)
@@ -106,6 +116,9 @@ class VistaScorer(Scorer):
             `opacities()`); 0 keeps every point. When none passes, the map has no occupied voxel
             (free and unobserved space only, in the box of every point) and a warning says so.
         bounds: optional ([3], [3]) grid box instead of the points' bounding box.
+        batch_aware: in `select`, count each pick as seen (from its rays' directions, in the voxels
+            they stop in, unobserved ones included) before scoring the next; default False is the
+            paper's top-k of the gains.
     """
 
     name = "vista"
@@ -113,7 +126,7 @@ class VistaScorer(Scorer):
     def __init__(self, voxel_size: float | None = None, far: float | None = None, pixel_stride: int = 1, *,
                  resolution: int = 100, padding: float = 0.05, train_pixel_stride: int | None = None,
                  max_directions: int = 486, semantic: bool = False, c: float = 1.0, query=None,
-                 min_opacity: float = 0.0, bounds=None, device=None):
+                 min_opacity: float = 0.0, bounds=None, batch_aware: bool = False, device=None):
         if voxel_size is not None:
             check_positive(voxel_size, "voxel_size")
         if far is not None:
@@ -132,6 +145,9 @@ class VistaScorer(Scorer):
         self.query = query
         self.min_opacity = float(min_opacity)
         self.bounds = bounds
+        if not isinstance(batch_aware, bool):
+            raise ValueError(f"batch_aware: expected true or false, got {batch_aware!r}")
+        self.batch_aware = batch_aware
         self.device = device
 
     def _config(self) -> tuple:
@@ -209,9 +225,35 @@ class VistaScorer(Scorer):
 
     def score(self, state: ScoringState, candidates: CameraBatch) -> torch.Tensor:
         """[B] G_I of each candidate (c * G_I + G_S when `semantic`)."""
-        vmap = self.voxel_map(state)
+        return self._score_map(self.voxel_map(state), candidates)
+
+    def _score_map(self, vmap: VoxelMap, candidates: CameraBatch, pending: PendingViews | None = None) -> torch.Tensor:
         gains, semantics = vmap.image_gains(candidates.K, candidates.c2w, candidates.width, candidates.height,
-                                            far=self.far, pixel_stride=self.pixel_stride)
-        if self.semantic:
-            return self.c * gains + semantics
-        return gains
+                                            far=self.far, pixel_stride=self.pixel_stride, pending=pending)
+        return self.c * gains + semantics if self.semantic else gains
+
+    def select(self, state: ScoringState, candidates: CameraBatch, k: int) -> list[int]:
+        """k candidates: the top k of `score` (paper), or batch-aware picks (`batch_aware`)."""
+        if not self.batch_aware:
+            return super().select(state, candidates, k)
+        if k > len(candidates):
+            raise ValueError(f"k: asked for {k} views from a pool of {len(candidates)}")
+        vmap = self.voxel_map(state)
+        pending = PendingViews(vmap)
+        picked: list[int] = []
+        for step in range(k):
+            scores = self._score_map(vmap, candidates, pending).detach().double().cpu()
+            if step == 0:
+                self.last_scores = scores.clone()
+            scores[picked] = -torch.inf
+            best = top_k(scores, 1, self.tie_break)[0]
+            picked.append(best)
+            if step + 1 < k:
+                pending.add(candidates.K, candidates.c2w[best : best + 1], candidates.width, candidates.height,
+                            far=self.far, pixel_stride=self.pixel_stride)
+        return picked
+
+    def coverage(self, state: ScoringState, test: CameraBatch, picks: CameraBatch) -> UnobservedCoverage:
+        """Share of the test views' pixels that end in unobserved voxels of `state`'s map, and how
+        much of it the `picks` cover (vista/map/coverage.py; the scorer's far and pixel stride)."""
+        return unobserved_coverage(self.voxel_map(state), test, picks, far=self.far, pixel_stride=self.pixel_stride)

@@ -1,0 +1,156 @@
+"""PendingViews (batch-aware gain) and unobserved_coverage against numpy brute force."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from tests.helpers import all_devices
+from tests.test_map_reference import reference_bin, reference_cast, reference_rays
+from tests.test_map_voxel_map import K_SMALL, _candidates, _scene
+from vista.geometry import look_at
+from vista.map.coverage import unobserved_coverage
+from vista.map.pending import PendingViews
+from vista.map.voxel_map import VoxelMap
+from vista.score.base import CameraBatch
+
+N_BINS = 9  # the default 486 bins
+
+
+class BruteForce:
+    """The batch-aware gain ray by ray: each pick's rays add their bin to the voxel they stop in."""
+
+    def __init__(self, vmap: VoxelMap):
+        self.lower, self.dims, self.size = vmap.lower, vmap.dims, vmap.voxel_size
+        self.classes = vmap.classes.cpu().numpy()
+        self.centers = vmap._bin_centers.cpu().numpy().astype(float)
+        masks = vmap.direction_masks().cpu().numpy()
+        self.stored = {tuple(v): set(np.flatnonzero(masks[n]).tolist())
+                       for n, v in enumerate(vmap.occupied_indices().cpu().numpy())}
+        self.pending: dict = {}
+
+    def stops(self, K, c2w, width, height):
+        origins, dirs = reference_rays(K, np.asarray(c2w, np.float32), width, height)
+        return [(reference_cast(self.lower, self.size, self.dims, self.classes, o, d), d) for o, d in zip(origins, dirs)]
+
+    def add(self, stops) -> None:
+        for stop, d in stops:
+            if stop is not None:
+                self.pending.setdefault(stop[0], set()).add(int(reference_bin(d[None], N_BINS)[0]))
+
+    def gains(self, stops) -> np.ndarray:
+        out = []
+        for stop, d in stops:
+            if stop is None:
+                out.append(0.0)
+                continue
+            bins = self.pending.get(stop[0], set()) | (self.stored.get(stop[0], set()) if self.classes[stop[0]] == 2 else set())
+            out.append(1.0 if not bins else (1.0 - (self.centers[sorted(bins)] @ d).max()) / 2.0)
+        return np.array(out)
+
+
+@all_devices
+def test_pending_gain_matches_brute_force(device):
+    vmap, *_, c2w = _scene(device)
+    vmap.integrate_cameras(K_SMALL, c2w, 8, 6)
+    cands = _candidates(5, 11)
+    brute = BruteForce(vmap)
+    stops = [brute.stops(K_SMALL, cands[b : b + 1], 8, 6) for b in range(5)]
+    pending = PendingViews(vmap)
+    # Empty pending views are the paper's gain, bit for bit.
+    assert torch.equal(vmap.render(K_SMALL, cands, 8, 6, pending=pending).gain, vmap.render(K_SMALL, cands, 8, 6).gain)
+    for pick in (3, 0):
+        pending.add(K_SMALL, cands[pick : pick + 1], 8, 6)
+        brute.add(stops[pick])
+        got = vmap.render(K_SMALL, cands, 8, 6, pending=pending).gain.reshape(5, -1).cpu().numpy()
+        expected = np.stack([brute.gains(s) for s in stops])
+        np.testing.assert_allclose(got, expected, atol=1e-5)
+        means, _ = vmap.image_gains(K_SMALL, cands, 8, 6, pending=pending)
+        np.testing.assert_allclose(means.cpu().numpy(), expected.mean(1), atol=1e-5)
+    # The picks lowered the gain of what they saw, unobserved voxels included.
+    assert got[3].max() < 0.1 and got.mean() < vmap.render(K_SMALL, cands, 8, 6).gain.mean().item()
+    assert any(brute.classes[v] == 0 for v in brute.pending)
+    # Pending storage equals the brute-force sets, voxel by voxel.
+    nx, ny, nz = vmap.dims
+    lin = pending.voxels().cpu().numpy()
+    masks = pending.direction_masks().cpu().numpy()
+    as_ijk = [(int(v // (ny * nz)), int(v // nz % ny), int(v % nz)) for v in lin]
+    assert {v: set(np.flatnonzero(masks[n]).tolist()) for n, v in enumerate(as_ijk)} == brute.pending
+    assert pending.num_views == 2 and pending.num_voxels == len(brute.pending)
+
+
+def test_pending_views_refuse_a_changed_or_foreign_map():
+    vmap, *_, c2w = _scene("cpu")
+    pending = PendingViews(vmap, capacity=1)
+    pending.add(K_SMALL, c2w[:1], 8, 6)  # grows past capacity 1
+    assert pending.num_voxels > 1
+    other, *_ = _scene("cpu")
+    with pytest.raises(ValueError, match="another VoxelMap"):
+        other.image_gains(K_SMALL, c2w, 8, 6, pending=pending)
+    vmap.integrate_cameras(K_SMALL, c2w, 8, 6)
+    with pytest.raises(ValueError, match="changed"):
+        vmap.image_gains(K_SMALL, c2w, 8, 6, pending=pending)
+    with pytest.raises(ValueError, match="vmap"):
+        PendingViews("not a map")
+
+
+@all_devices
+def test_unobserved_coverage_matches_brute_force(device):
+    vmap, *_, c2w = _scene(device)
+    vmap.integrate_cameras(K_SMALL, c2w, 8, 6)
+    brute = BruteForce(vmap)
+    test, picks = _candidates(3, 21), _candidates(2, 22)
+    test_stops = brute.stops(K_SMALL, test, 8, 6)
+    reached = {stop[0] for stop, _ in brute.stops(K_SMALL, picks, 8, 6) if stop is not None}
+    unobserved = [stop[0] for stop, _ in test_stops if stop is not None and brute.classes[stop[0]] == 0]
+    K = torch.as_tensor(K_SMALL, dtype=torch.float32)
+    cov = unobserved_coverage(vmap, CameraBatch(torch.as_tensor(test), K, 8, 6), CameraBatch(torch.as_tensor(picks), K, 8, 6))
+    assert cov.test_pixels == 3 * 48
+    assert cov.unobserved_pixels == len(unobserved) > 0
+    assert cov.covered_pixels == sum(v in reached for v in unobserved) > 0
+    assert cov.to_dict()["covered_share"] == cov.covered_pixels / cov.unobserved_pixels
+    assert cov.to_dict()["unobserved_share"] == len(unobserved) / (3 * 48)
+    # No picks: nothing covered; the test views themselves as picks cover all of it.
+    none = unobserved_coverage(vmap, CameraBatch(torch.as_tensor(test), K, 8, 6), CameraBatch(torch.zeros(0, 4, 4), K, 8, 6))
+    assert none.covered_pixels == 0 and none.unobserved_pixels == cov.unobserved_pixels
+    same = CameraBatch(torch.as_tensor(test), K, 8, 6)
+    assert unobserved_coverage(vmap, same, same).covered_share == 1.0
+
+
+def hole_map(device) -> VoxelMap:
+    """3 x 3 x 1 grid of 1 m voxels, no points: 8 one-pixel training cameras in the outer voxels
+    look outwards and carve them, so the centre voxel (1, 1, 0) is the one unobserved voxel."""
+    vmap = VoxelMap([0.0, 0.0, 0.0], [3.0, 3.0, 1.0], 1.0, device=device)
+    ring = [(i, j) for i in range(3) for j in range(3) if (i, j) != (1, 1)]
+    eyes = np.array([[i + 0.5, j + 0.5, 0.5] for i, j in ring])
+    outward = eyes + 10.0 * (eyes - [1.5, 1.5, 0.5])
+    vmap.integrate_cameras([[100.0, 0, 0.5], [0, 100.0, 0.5], [0, 0, 1]], look_at(eyes, outward), 1, 1)
+    return vmap
+
+
+HOLE_K = np.array([[100.0, 0.0, 2.0], [0.0, 100.0, 2.0], [0.0, 0.0, 1.0]])  # 4 x 4, +-1 deg
+
+
+def hole_candidates(count: int = 8) -> torch.Tensor:
+    """Cameras 10 m from the hole at azimuths 0, 45, ... deg, all looking at its centre."""
+    azimuth = np.arange(count) * 2 * np.pi / count
+    eyes = np.stack([1.5 + 10 * np.cos(azimuth), 1.5 + 10 * np.sin(azimuth), np.full(count, 0.5)], 1)
+    return look_at(eyes, np.tile([1.5, 1.5, 0.5], (count, 1)))
+
+
+@all_devices
+def test_hole_map_closed_form_pending_gain(device):
+    vmap = hole_map(device)
+    assert vmap.classes[:, :, 0].tolist() == [[1, 1, 1], [1, 0, 1], [1, 1, 1]]
+    cands = hole_candidates()
+    render = vmap.render(HOLE_K, cands, 4, 4)
+    assert (render.classes == 0).all() and (render.gain == 1.0).all()  # every ray stops in the hole
+    pending = PendingViews(vmap)
+    pending.add(HOLE_K, cands[:1], 4, 4)
+    gains, _ = vmap.image_gains(HOLE_K, cands, 4, 4, pending=pending)
+    # Seen from azimuth 0: a view from azimuth a gains (1 - cos a) / 2, up to the binning bound and
+    # the +-1 deg spread of the rays.
+    expected = (1 - np.cos(np.arange(8) * np.pi / 4)) / 2
+    np.testing.assert_allclose(gains.cpu().numpy(), expected, atol=vmap.gain_error_bound + 0.02)
+    assert gains[0] < 0.05 and gains[4] > 0.95
