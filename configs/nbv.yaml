@@ -27,7 +27,7 @@ data:
   fov_deg: 70.0
   pool_size: 40         # sim: candidate poses in the pool
   test_size: 6          # sim: held-out test poses (disjoint from the pool)
-  use_depth: true       # sim: give the trainer the rendered depth (RGB-only datasets have none)
+  use_depth: true       # train on depth where frames carry it (sim; RGB-D folders' depth_file_path)
 
 protocol:
   initial_views: 6

@@ -42,10 +42,11 @@ Decisions:
 - Candidate pool: the dataset's training split (blender: train, nerfstudio: every frame but
   every 8th, sim: `data.pool_size` generated candidate poses); test views: the test split (or
   `data.test_size` simulated poses), at most `data.max_test`, evenly spaced.
-- Growth: a selected view that carries depth (the simulator's) also adds Gaussians where the
+- Growth: a selected view that carries depth (the simulator's, or an RGB-D folder's with
+  `data.use_depth`) also adds Gaussians where the
   current splat does not cover it (`grow_from_depth`, SplaTAM's alpha < 0.5 rule), as the
   depth-initialised splat of the initial views has nothing where they never looked and the
-  short default runs do not densify; RGB-only datasets (blender, nerfstudio) start from random
+  short default runs do not densify; RGB-only datasets (lego, fox) start from random
   points and rely on Inria densification (`+preset=paper`). Growth is deterministic, so it
   does not break "same seed, same training noise".
 - VISTA's grid on simulated scenes spans the scene's box (`scorers.vista.scene_bounds`), as a
@@ -207,7 +208,7 @@ def load_views(cfg: DictConfig, device: str) -> Views:
     kind = dataset_kind(cfg)
     if kind == "sim":
         return _sim_views(cfg, device)
-    from vista.data.datasets import load_dataset
+    from vista.data.datasets import load_dataset, with_depth
 
     d = cfg.data
     path = dataset_path(cfg)
@@ -215,9 +216,9 @@ def load_views(cfg: DictConfig, device: str) -> Views:
     background = tuple(cfg.dataset.get("background") or (1.0, 1.0, 1.0))
     pool = load_dataset(path, split="train", downscale=downscale, background=background)
     test = load_dataset(path, split="test", downscale=downscale, background=background)
-    # RGB-only protocol: whatever depth a folder carries, the splat initialises without it.
-    pool = [dataclasses.replace(f, depth=None) for f in pool]
-    test = [dataclasses.replace(f, depth=None) for f in test]
+    # An RGB-D folder trains as the simulated scenes do (data.use_depth); test views are RGB only.
+    pool = with_depth(pool, d.use_depth, name=f"{path} (pool)")
+    test = with_depth(test, False)
     return Views(_tag(kind, None, path), _evenly(pool, d.max_pool), _evenly(test, d.max_test))
 
 

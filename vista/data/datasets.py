@@ -31,7 +31,10 @@ Decisions:
   default); missing_images="error" raises FileNotFoundError. The nerfstudio train/test split
   is taken over the frames whose images exist. No image at all is always an error.
 - Depth: "depth_file_path" 16-bit PNG times depth_unit_scale_factor (default 1e-3: millimetres)
-  or .npy in metres.
+  or .npy in metres. `load_dataset` returns it with the frames; `with_depth(frames, use_depth)`
+  decides whether a consumer sees it (the next-best-view study's `data.use_depth`: RGB-D
+  folders then train as the simulated scenes do, with depth initialisation, depth loss and
+  growth; RGB-only folders stay RGB-only).
 - timestamp: the frame's "timestamp" when present, else its index in file-name order.
 - Image decoding runs in a small thread pool (PIL releases the GIL while decoding).
 """
@@ -43,6 +46,7 @@ import math
 import os
 import pathlib
 import re
+import dataclasses
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
@@ -407,3 +411,37 @@ def load_dataset(
             f"{odd.name!r} is {odd.width}x{odd.height}, and the transforms give no per-frame w / h"
         )
     return result
+
+
+def with_depth(frames: list[PosedFrame], use_depth: bool, *, name: str = "frames") -> list[PosedFrame]:
+    """The frames a consumer trains on: depth kept where a frame carries it (use_depth), or none.
+
+    Args:
+        frames: PosedFrames, e.g. from `load_dataset` (depth [H, W] metres or None).
+        use_depth: True keeps every frame's depth (frames without depth stay RGB-only); False
+            drops all depth.
+        name: what the frames are, for messages.
+    Returns:
+        New PosedFrames (the tensors are shared, not copied).
+
+    Negative depth is an error (0 means "no measurement"). When only some frames carry depth,
+    or some depth images have no valid pixel, one warning gives the counts: a consumer such as
+    the splat Trainer then initialises from depth only when every initial frame has it, and the
+    depth loss and growth apply to the frames that do.
+    """
+    if not isinstance(use_depth, (bool, np.bool_)):
+        raise ValueError(f"use_depth: expected true or false, got {use_depth!r}")
+    frames = list(frames)
+    if not use_depth:
+        return [frame if frame.depth is None else dataclasses.replace(frame, depth=None) for frame in frames]
+    carrying = [frame for frame in frames if frame.depth is not None]
+    empty = 0
+    for frame in carrying:
+        low = float(frame.depth.min())
+        if low < 0 or not math.isfinite(low):
+            raise ValueError(f"{name}: frame {frame.name!r}: depth: expected values >= 0 metres (0: no depth), got min {low:.4g}")
+        empty += int(not bool((frame.depth > 0).any()))
+    if carrying and (len(carrying) < len(frames) or empty):
+        log.warning("%s: %d of %d frames carry depth (%d of them without a valid pixel); the others train RGB-only",
+                    name, len(carrying), len(frames), empty)
+    return [dataclasses.replace(frame) for frame in frames]
