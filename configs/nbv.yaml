@@ -57,6 +57,7 @@ scorers:                # parameters of every method (the `method` group picks w
     scene_bounds: true  # sim: the VoxelMap spans the scene's box (else the splat's bounding box)
     min_opacity: 0.3    # the map's point cloud: Gaussians at least this opaque (see experiments/nbv.py)
     greedy: false       # true: greedy batches (each pick integrated as a training camera, rescore)
+    batch_aware: false  # true: each pick counts as seen where its rays stop, unobserved voxels included, before the next is scored (docs/nbv_fidelity.md)
     tie_break: random   # equal gains: seeded random order (index: lowest pool index; see experiments/nbv.py)
   fisherrf:
     params: [means, sh_dc, sh_rest, log_scales, opacity_logits]

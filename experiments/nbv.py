@@ -309,6 +309,8 @@ def make_scorer(name: str, cfg: DictConfig, seed: int, device: str, bounds=None)
         if params.pop("scene_bounds", False) and bounds is not None:
             params["bounds"] = bounds
         greedy = params.pop("greedy", False)
+        if greedy and params.get("batch_aware"):
+            raise ValueError("scorers.vista: greedy and batch_aware are two batch rules; set at most one")
         tie_break = params.pop("tie_break", "index")
         if tie_break not in ("index", "random"):
             raise ValueError(f"scorers.vista.tie_break: expected 'index' or 'random', got {tie_break!r}")
@@ -417,6 +419,10 @@ class Results:
         if scorers is not None:
             for t in data.get("trials", []):
                 t.setdefault("scorer", scorers.get(t.get("method"), {}))
+        # VISTA trials written before scorers.vista.batch_aware existed ran the paper's gain.
+        for t in data.get("trials", []):
+            if t.get("method") == "vista" and isinstance(t.get("scorer"), dict):
+                t["scorer"].setdefault("batch_aware", False)
         return data
 
     def trial(self, record: dict) -> dict:
@@ -628,6 +634,7 @@ class Trial:
         self.device, self.seed = device, seed
         self.record = None
         self.train_seconds = 0.0
+        self.coverage_scorer = None
 
     def start(self, evaluations: list[dict] | None = None) -> None:
         # A trial that starts from the shared initial phase inherits its training time.
@@ -721,6 +728,7 @@ class Trial:
                 for slot, b in enumerate(order):
                     frame = self.views.pool[remaining[b]]
                     self.logger.gray(f"world/nbv/{self.method}/gain_{slot}", frame.K, frame.c2w, frame.width, frame.height, images[slot].cpu(), step)
+        coverage = self.coverage(state, candidates.subset(local))
         for i in chosen:
             if self.cfg.protocol.grow and self.views.pool[i].depth is not None:
                 grow_from_depth(self.trainer, self.views.pool[i], self.cfg)
@@ -728,10 +736,18 @@ class Trial:
         self.train_ids += chosen
         self.record["rounds"].append(
             {"round": rnd, "selected": chosen, "selected_names": [self.views.pool[i].name for i in chosen], "selection_seconds": float(seconds),
-             "top_score_ties": ties}
+             "top_score_ties": ties, "coverage": coverage}
         )
         self.results.save()
         return chosen, seconds
+
+    def coverage(self, state, picks) -> dict:
+        """Share of the test views' pixels that end in unobserved voxels of the VISTA map (scorers.vista's
+        grid, whatever the method) and how much of it the round's picks cover (vista/map/coverage.py)."""
+        if self.coverage_scorer is None:
+            scorer = make_scorer("vista", self.cfg, self.seed, self.device, self.views.bounds)
+            self.coverage_scorer = getattr(scorer, "scorer", scorer)  # a GreedyBatch wraps the VistaScorer
+        return self.coverage_scorer.coverage(state, _batch(self.views.test), picks).to_dict()
 
     def finish(self) -> None:
         self.record["complete"] = True

@@ -277,3 +277,33 @@ def test_batch_aware_with_one_pick_is_the_paper_selection():
     assert picks[True] == picks[False]
     with pytest.raises(ValueError, match="batch_aware"):
         VistaScorer(batch_aware="yes")
+
+
+def test_study_runs_the_batch_aware_option_and_records_coverage(tmp_path):
+    """experiments.nbv with scorers.vista.batch_aware: the flag reaches the trial, and every round
+    records the test pixels left unobserved and the picks' cover of them (same state in round 1,
+    so the same unobserved count with either gain)."""
+    from hydra import compose, initialize_config_dir
+
+    from experiments import nbv
+
+    def run(name, *overrides):
+        with initialize_config_dir(config_dir=str(nbv.config_dir()), version_base=None):
+            cfg = compose("nbv", overrides=["+preset=tiny", "device=cpu", "method=vista", "log.rerun=false",
+                                            "protocol.rounds=2", *overrides], return_hydra_config=True)
+        return cfg, nbv.run(cfg, tmp_path / name)
+
+    cfg, batch = run("batch", "scorers.vista.batch_aware=true")
+    _, paper = run("paper")
+    pixels = cfg.data.max_test * cfg.data.width * cfg.data.height
+    for data, flag in ((batch, True), (paper, False)):
+        trial = data["trials"][0]
+        assert trial["scorer"]["batch_aware"] is flag and len(trial["rounds"]) == 2
+        for rnd in trial["rounds"]:
+            cov = rnd["coverage"]
+            assert cov["test_pixels"] == pixels and 0 <= cov["covered_pixels"] <= cov["unobserved_pixels"] <= pixels
+            assert cov["unobserved_share"] == cov["unobserved_pixels"] / pixels
+    first = [d["trials"][0]["rounds"][0]["coverage"]["unobserved_pixels"] for d in (batch, paper)]
+    assert first[0] == first[1] > 0
+    with pytest.raises(ValueError, match="greedy and batch_aware"):
+        run("both", "scorers.vista.batch_aware=true", "scorers.vista.greedy=true")
