@@ -6,7 +6,8 @@ pool of candidate cameras. Each method's full `select(state, candidates, k)` is 
 builds its VoxelMap from the splat's means and training cameras and renders gain for every
 candidate; FisherRF accumulates the Fisher diagonal over the training views and every candidate
 and selects greedily; Bayes' Rays accumulates its Hessian over the training views and renders
-the uncertainty of every candidate. The paper claims VISTA costs "about the same or lower" than
+the uncertainty of every candidate; "vista-batch" is VISTA's batch-aware option (k scoring launches,
+each pick counted as seen before the next). The paper claims VISTA costs "about the same or lower" than
 the best competitor; the table reports each method and the ratio to VISTA.
 
     python -m benchmarks.bench_selection --device cuda:0 --record     # GPU: 100 + 100 cameras, 200x200
@@ -54,6 +55,7 @@ def main() -> None:
     model, frames, train, candidates = setup(size, device, memo_path=args.memo)
     scorers = {
         "vista": lambda: VistaScorer(resolution=size["resolution"], device=device),
+        "vista-batch": lambda: VistaScorer(resolution=size["resolution"], batch_aware=True, device=device),
         "fisherrf": FisherRFScorer,
         "bayesrays": lambda: BayesRaysScorer(lod=size["lod"]),
         "random": lambda: RandomScorer(0),

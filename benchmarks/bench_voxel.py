@@ -7,6 +7,9 @@ room at 1 to 2 m height looking at random points. Sizes (GPU defaults):
   0.025 m voxels over the same 6.4 m room): rays/s and voxel steps/s;
 - image_gains of 20,000 candidate cameras at 64x48 on the 128^3 grid: candidates/s;
 - trajectory_scores of 2,000 trajectories x 10 waypoints at 64x48 on the 128^3 grid;
+- the batch-aware gain (vista/map/pending.py): image_gains of the 20,000 candidates with 3
+  pending views, and one pick added to fresh PendingViews (slot grid, first hits, bits);
+- unobserved_coverage of 20 test views at 320x240 by 4 picks at 64x48 (the study's per-round record);
 - the authors' own check (ANCHORS.md; their torch code on an H100: integrate 0.70 s, render
   0.30 s): an object (a unit sphere of points) in a 100^3 grid over its box, 100 training and
   100 candidate cameras at 200x200 (f = 100) around it.
@@ -25,7 +28,10 @@ import torch
 from benchmarks.common import parser, report, table, time_median
 from vista import device as vista_device
 from vista.geometry import look_at
+from vista.map.coverage import unobserved_coverage
+from vista.map.pending import PendingViews
 from vista.map.voxel_map import VoxelMap
+from vista.score.base import CameraBatch
 from vista.score.vista_gain import trajectory_scores
 
 ROOM = 6.4  # m, side of the cubic grid
@@ -151,6 +157,22 @@ def main() -> None:
             rows.append([f"trajectory_scores {n_traj} x {n_way} x {cw}x{ch}", f"{n}^3", seconds * 1e3,
                          n_traj * n_way * cw * ch / seconds, "-",
                          f"{n_traj * n_way / seconds:.4g} cameras/s"])
+            pending = PendingViews(vmap)
+            pending.add(Kc, cands[:3], cw, ch)
+            seconds = time_median(lambda: vmap.image_gains(Kc, cands, cw, ch, pending=pending), device, args.repeats,
+                                  args.warmup)
+            rows.append([f"image_gains {n_cand} x {cw}x{ch}, 3 pending views", f"{n}^3", seconds * 1e3,
+                         n_cand * cw * ch / seconds, "-", f"{n_cand / seconds:.4g} candidates/s"])
+            seconds = time_median(lambda: PendingViews(vmap).add(Kc, cands[:1], cw, ch), device, args.repeats,
+                                  args.warmup)
+            rows.append([f"PendingViews + add 1 x {cw}x{ch}", f"{n}^3", seconds * 1e3, cw * ch / seconds, "-",
+                         "one batch-aware pick"])
+            tw, th = (80, 60) if args.small else (320, 240)
+            test = CameraBatch(cameras(20, rng).to(device), torch.as_tensor(intrinsics(tw, th), dtype=torch.float32), tw, th)
+            picks = CameraBatch(cands[:4], torch.as_tensor(Kc, dtype=torch.float32), cw, ch)
+            seconds = time_median(lambda: unobserved_coverage(vmap, test, picks), device, args.repeats, args.warmup)
+            rows.append([f"unobserved_coverage 20 x {tw}x{th} + 4 picks", f"{n}^3", seconds * 1e3,
+                         (20 * tw * th + 4 * cw * ch) / seconds, "-", "per-round record of the study"])
     rows += authors_check(device, args, rng)
     text = table(["operation", "grid", "ms", "rays/s", "voxel steps/s", "note"], rows)
     report("bench_voxel: VISTA-Map integration and VISTA-Score", device, text, args.record,
