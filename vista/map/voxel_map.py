@@ -36,7 +36,6 @@ Decisions where the spec is silent:
 
 from __future__ import annotations
 
-import contextlib
 import logging
 import math
 from dataclasses import dataclass
@@ -80,10 +79,9 @@ class VoxelRender:
 
 
 def _stream(device: str):
-    """Run Warp launches on torch's current stream so torch and Warp work stays ordered."""
-    if device.startswith("cuda"):
-        return wp.ScopedStream(wp.stream_from_torch(torch.cuda.current_stream(device)))
-    return contextlib.nullcontext()
+    """Run Warp launches on torch's current stream so torch and Warp work stays ordered (one cached
+    Warp view of that stream, vista.device.torch_stream)."""
+    return vista_device.torch_stream(device)
 
 
 def _positive_int(value, name: str) -> int:
