@@ -33,7 +33,7 @@ for part in "${@:-tests bench}"; do
   case $part in
     tests)
       step tests 260 python -m pytest -q -k cuda -p no:cacheprovider \
-        tests/test_map_traversal.py tests/test_map_voxel_map.py tests/test_map_directions.py \
+        tests/test_map_traversal.py tests/test_map_voxel_map.py tests/test_map_directions.py tests/test_map_pending.py \
         tests/test_score_vista.py tests/test_splat_render.py tests/test_splat_fisher.py \
         tests/test_sim_render.py tests/test_semantic_hashgrid.py tests/test_score_baselines_info.py \
         tests/test_splat_render_tiled.py tests/test_semantic_targets.py tests/test_semantic_field.py tests/test_splat_train.py ;;

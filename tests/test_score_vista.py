@@ -263,8 +263,8 @@ def test_batch_aware_selection_matches_brute_force():
         own.append(int(np.argmax(scores)))
         brute.add(stops[own[-1]])
     assert own == picks
-    assert picks != scorer.__class__(0.25, None, 1, bounds=([0.0] * 3, [2.0, 2.0, 1.0]), device="cpu").select(
-        ScoringState(model=model, train=state.train), cands, 3)
+    paper = VistaScorer(0.25, None, 1, bounds=([0.0] * 3, [2.0, 2.0, 1.0]), device="cpu")
+    assert picks != paper.select(ScoringState(model=model, train=state.train), cands, 3)  # the rule matters here
 
 
 def test_batch_aware_with_one_pick_is_the_paper_selection():

@@ -577,8 +577,9 @@ def locate_first_hits(grid: VoxelGrid, rays: CameraRays, voxels: wp.array(dtype=
 def register_pending_directions(grid: VoxelGrid, pending: PendingDirections, rays: CameraRays):
     """OR the direction bin of every ray into the pending mask of the voxel where it stops.
 
-    Launch dim: B * rows * cols. Every voxel a ray can stop in must already own a pending slot
-    (VoxelMap assigns them from `locate_first_hits`); rays that stop nowhere are skipped.
+    Launch dim: B * rows * cols. The voxels the rays stop in own pending slots already
+    (PendingViews assigns them from `locate_first_hits`); rays that stop nowhere, or in a voxel
+    without a slot, are skipped.
     """
     tid = wp.tid()
     per_camera = rays.rows * rays.cols
@@ -587,8 +588,11 @@ def register_pending_directions(grid: VoxelGrid, pending: PendingDirections, ray
     hit = cast_ray(grid, camera_position(rays.c2w[camera]), d, rays.far)
     if hit.kind == HIT_NONE:
         return
+    slot = pending.slots[hit.lin]
+    if slot < 0:
+        return
     b = direction_bin(d, grid.bins_per_edge)
-    wp.atomic_or(pending.masks, pending.slots[hit.lin], b // 32, wp.int32(1) << wp.int32(b % 32))
+    wp.atomic_or(pending.masks, slot, b // 32, wp.int32(1) << wp.int32(b % 32))
 
 
 @wp.kernel

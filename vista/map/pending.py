@@ -75,7 +75,8 @@ class PendingViews:
         """
         vmap = self.vmap
         self._check(vmap)
-        voxels, _ = vmap.first_hits(K, c2w, width, height, far=far, pixel_stride=pixel_stride)
+        rays, keep = vmap._camera_rays(K, c2w, width, height, pixel_stride, far)
+        voxels, _ = vmap._first_hits(rays, keep.shape[0])
         hit = voxels[voxels >= 0]
         new = torch.unique(hit[self._slots[hit] < 0])
         count = int(new.numel())
@@ -86,7 +87,6 @@ class PendingViews:
             self._slots[new] = torch.arange(self.num_voxels, needed, dtype=torch.int32, device=vmap.device)
             self._voxels[self.num_voxels : needed] = new
             self.num_voxels = needed
-        rays, keep = vmap._camera_rays(K, c2w, width, height, pixel_stride, far)
         with _stream(vmap.device):
             wp.launch(kv.register_pending_directions, dim=keep.shape[0] * rays.rows * rays.cols,
                       inputs=[vmap._grid(), vmap._pending(self), rays], device=vmap.device)

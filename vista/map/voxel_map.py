@@ -477,13 +477,16 @@ class VoxelMap:
             classes [B, rows * cols] int8: 0 unobserved, 2 occupied, -1 nowhere).
         """
         rays, keep = self._camera_rays(K, c2w, width, height, pixel_stride, far)
-        b, per_camera = keep.shape[0], rays.rows * rays.cols
-        voxels = torch.empty(b * per_camera, dtype=torch.int32, device=self.device)
-        kinds = torch.empty(b * per_camera, dtype=torch.int8, device=self.device)
+        return self._first_hits(rays, keep.shape[0])
+
+    def _first_hits(self, rays: kv.CameraRays, cameras: int):
+        per_camera = rays.rows * rays.cols
+        voxels = torch.empty(cameras * per_camera, dtype=torch.int32, device=self.device)
+        kinds = torch.empty(cameras * per_camera, dtype=torch.int8, device=self.device)
         with _stream(self.device):
-            wp.launch(kv.locate_first_hits, dim=b * per_camera, inputs=[self._grid(), rays],
+            wp.launch(kv.locate_first_hits, dim=cameras * per_camera, inputs=[self._grid(), rays],
                       outputs=[wp.from_torch(voxels), wp.from_torch(kinds, dtype=wp.int8)], device=self.device)
-        return voxels.long().view(b, per_camera), kinds.view(b, per_camera)
+        return voxels.long().view(cameras, per_camera), kinds.view(cameras, per_camera)
 
     def _pending(self, pending) -> kv.PendingDirections:
         """The kernels' view of `pending` (None: no pending directions, the paper's gain)."""
