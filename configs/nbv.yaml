@@ -30,7 +30,7 @@ data:
   pool_size: 40           # sim: candidate poses in the pool
   test_size: 6            # sim: held-out test poses (disjoint from the pool)
   scene_seed: 0           # sim: scene generation, candidate and test poses
-  use_depth: true         # sim: give the trainer the rendered depth (folder datasets are RGB-only)
+  use_depth: true         # train on depth where pool frames carry it (sim; RGB-D folders' depth_file_path)
 
 protocol:
   initial_views: 6
@@ -53,6 +53,11 @@ splat:
     init_random_count: 3000
     strategy:
       refine_start: 10000 # no densification in the short default runs
+
+coverage:                 # the map of rounds[].coverage (test pixels still unobserved, the picks' cover):
+  resolution: 32          #   a VISTA map of each method's splat and training views at selection time, one
+  min_opacity: 0.3        #   yardstick for every method whichever job runs it (docs/nbv_fidelity.md); the
+  scene_bounds: true      #   values of method.vista, and the presets size both
 
 lpips:
   backbone: null          # local AlexNet state dict (torchvision keys features.*); null: no LPIPS

@@ -29,6 +29,9 @@ def _doc(seed: int, scene: str, finals: dict[str, tuple[float, float, float | No
                  "rounds": [{"round": 1, "selected": [5, 6], "selected_names": ["f", "g"], "selection_seconds": seconds}],
                  "evaluations": evs, "complete": True}
         trial.update({"scorer": {}} if legacy else {"params": {}, "warmup_seconds": 0.5})
+        if not legacy:
+            trial["rounds"][0]["coverage"] = {"test_pixels": 100, "unobserved_pixels": 40, "covered_pixels": 10,
+                                              "unobserved_share": 0.4, "covered_share": 0.25}
         trials.append(trial)
     doc = {"schema": "vista.nbv/1" if legacy else SCHEMA, "scene": scene, "seed": seed, "device": "cpu", "protocol": {},
            "methods": list(finals), "complete": True, "trials": trials}
@@ -103,12 +106,16 @@ def test_report_errors(tmp_path):
 
 def test_report_entry_point_takes_a_folder_and_prints_its_config(tmp_path):
     _write(tmp_path, "s0", _doc(0, "sim_x", VALUES[0]))
-    env = {"PATH": f"{pathlib.Path(sys.executable).parent}:/usr/bin:/bin", "HOME": str(tmp_path)}
+    # From an empty working directory (PYTHONPATH: this checkout's code), which must stay empty:
+    # Hydra writes nothing of its own (no .hydra/, no report.log from its default file handler).
+    cwd = tmp_path / "cwd"
+    cwd.mkdir()
+    env = {"PATH": f"{pathlib.Path(sys.executable).parent}:/usr/bin:/bin", "HOME": str(tmp_path), "PYTHONPATH": str(REPO)}
     done = subprocess.run([sys.executable, "-m", "experiments.report", str(tmp_path), "interval=bootstrap"], capture_output=True,
-                          text=True, cwd=REPO, env=env)
+                          text=True, cwd=cwd, env=env)
     assert done.returncode == 0, done.stderr
     assert "percentile bootstrap" in done.stdout and (tmp_path / "report.md").is_file()
-    assert not (REPO / ".hydra").exists() and not list(tmp_path.glob("*.log"))  # Hydra writes nothing of its own
+    assert list(cwd.iterdir()) == [] and not list(tmp_path.glob("*.log"))
     helped = subprocess.run([sys.executable, "-m", "experiments.report", "--help"], capture_output=True, text=True, cwd=REPO, env=env)
     assert helped.returncode == 0 and "treatment: vista" in helped.stdout
 

@@ -23,6 +23,8 @@ splat:
     init_random_count: 100000
     strategy:
       refine_start: 500
+coverage:
+  resolution: 128
 method:
   vista:
     resolution: 128

@@ -20,6 +20,8 @@ splat:
     init_stride: 8
     init_max_points: 300
     init_random_count: 300
+coverage:
+  resolution: 16
 method:
   vista:
     resolution: 16

@@ -64,6 +64,13 @@ def validate(cfg: DictConfig) -> None:
             raise ValueError(f"protocol.{key}: expected an integer >= {minimum}, got {value!r}")
     if p.initial not in ("random", "spread", "first"):
         raise ValueError(f"protocol.initial: expected 'random', 'spread' or 'first', got {p.initial!r}")
+    c = cfg.coverage
+    if not isinstance(c.resolution, int) or isinstance(c.resolution, bool) or c.resolution < 1:
+        raise ValueError(f"coverage.resolution: expected an integer >= 1, got {c.resolution!r}")
+    if isinstance(c.min_opacity, bool) or not isinstance(c.min_opacity, (int, float)) or not 0 <= c.min_opacity <= 1:
+        raise ValueError(f"coverage.min_opacity: expected a number in [0, 1], got {c.min_opacity!r}")
+    if not isinstance(c.scene_bounds, bool):
+        raise ValueError(f"coverage.scene_bounds: expected true or false, got {c.scene_bounds!r}")
     if kind != "sim":
         path = dataset_path(cfg)
         if path is None:
@@ -75,8 +82,9 @@ def validate(cfg: DictConfig) -> None:
 
 def protocol_key(cfg: DictConfig, device: str) -> dict:
     """What every method's numbers depend on (compared on resume; each method's own parameters
-    are its trial's `params`). The scene counts only for simulated data."""
-    keys = ["seed", "data", "protocol", "splat", "dataset", "lpips"] + (["scene"] if dataset_kind(cfg) == "sim" else [])
+    are its trial's `params`; the coverage map is every trial's yardstick). The scene counts only
+    for simulated data."""
+    keys = ["seed", "data", "protocol", "splat", "dataset", "coverage", "lpips"] + (["scene"] if dataset_kind(cfg) == "sim" else [])
     out = {k: OmegaConf.to_container(cfg[k], resolve=True) if OmegaConf.is_config(cfg[k]) else cfg[k] for k in keys}
     out["device"] = device  # numbers are reproducible per device only
     return plain(out)

@@ -2,15 +2,20 @@
 
 One results.json per run directory holds one trial per method:
 
-    {"schema": "vista.nbv/2", "code": {version, commit, dirty, source}, "scene", "seed", "device",
+    {"schema": "vista.nbv/3", "code": {version, commit, dirty, source}, "scene", "seed", "device",
      "protocol": {...}, "methods": [...], "complete": bool,
      "trials": [{"scene", "method", "seed", "params", "initial_views", "initial_names",
-                 "init_points", "warmup_seconds", "rounds": [...], "evaluations": [...],
-                 "splat": {"ply", "checkpoint"}, "complete"}]}
+                 "init_points", "warmup_seconds", "rounds": [{..., "coverage": {...}}],
+                 "evaluations": [...], "splat": {"ply", "checkpoint"}, "complete"}]}
 
-Schema history: "vista.nbv/1" (legacy: no "code", trials keep their parameters under "scorer",
-no "warmup_seconds" / "init_points" / "splat"; early files also lack "train_seconds" and
-"num_gaussians") is read by the check and the report, never resumed from.
+Schema history, every version read by the check and the report:
+- "vista.nbv/3": every round carries `coverage` ({test_pixels, unobserved_pixels,
+  covered_pixels, unobserved_share, covered_share}, vista.map.coverage), and the protocol its
+  map (`coverage`).
+- "vista.nbv/2": code version, "params", "warmup_seconds", "init_points", "splat"; no coverage.
+- "vista.nbv/1" (legacy: no "code", trials keep their parameters under "scorer", no
+  "warmup_seconds" / "init_points" / "splat"; early files also lack "train_seconds" and
+  "num_gaussians"): never resumed from.
 """
 
 from __future__ import annotations
@@ -21,8 +26,10 @@ import pathlib
 from vista.study.results import write_json
 from vista.study.tables import markdown_table
 
-SCHEMA = "vista.nbv/2"
-LEGACY_SCHEMAS = ("vista.nbv/1",)
+SCHEMA = "vista.nbv/3"
+EARLIER_SCHEMAS = ("vista.nbv/2",)  # code version and params, no rounds[].coverage
+LEGACY_SCHEMAS = ("vista.nbv/1",)  # no code version
+COVERAGE_COUNTS = ("test_pixels", "unobserved_pixels", "covered_pixels")
 
 
 class Results:
@@ -42,7 +49,7 @@ class Results:
 
 
 def validate_results(data: dict) -> None:
-    """Schema check of a results.json document (current or legacy); ValueError names the field."""
+    """Schema check of a results.json document (current, earlier or legacy); ValueError names the field."""
 
     def need(obj, key, types, where):
         if key not in obj:
@@ -52,9 +59,10 @@ def validate_results(data: dict) -> None:
         return obj[key]
 
     schema = need(data, "schema", str, "results")
-    if schema != SCHEMA and schema not in LEGACY_SCHEMAS:
-        raise ValueError(f"results.schema: expected {SCHEMA!r} (or legacy {list(LEGACY_SCHEMAS)}), got {schema!r}")
-    legacy = schema != SCHEMA
+    if schema != SCHEMA and schema not in EARLIER_SCHEMAS + LEGACY_SCHEMAS:
+        raise ValueError(f"results.schema: expected {SCHEMA!r} (or earlier {list(EARLIER_SCHEMAS + LEGACY_SCHEMAS)}), got {schema!r}")
+    legacy = schema in LEGACY_SCHEMAS
+    covered = schema == SCHEMA
     if not legacy:
         code = need(data, "code", dict, "results")
         for key in ("version", "commit", "dirty", "source"):
@@ -82,6 +90,8 @@ def validate_results(data: dict) -> None:
             need(rnd, "selected_names", list, w)
             if need(rnd, "selection_seconds", (int, float), w) < 0:
                 raise ValueError(f"{w}.selection_seconds: negative")
+            if covered:
+                check_coverage(need(rnd, "coverage", dict, w), f"{w}.coverage")
         for e, ev in enumerate(need(trial, "evaluations", list, where)):
             w = f"{where}.evaluations[{e}]"
             for key in ("round", "num_views", "iteration"):
@@ -100,6 +110,24 @@ def validate_results(data: dict) -> None:
                     raise ValueError(f"{w}: lpips is null without lpips_reason")
             elif not isinstance(ev["lpips"], (int, float)):
                 raise ValueError(f"{w}.lpips: expected a number or null")
+
+
+def check_coverage(cov: dict, where: str) -> None:
+    """A round's coverage record: counts 0 <= covered <= unobserved <= test pixels, and the shares."""
+    for key in COVERAGE_COUNTS:
+        if not isinstance(cov.get(key), int) or isinstance(cov[key], bool):
+            raise ValueError(f"{where}.{key}: expected an integer, got {cov.get(key)!r}")
+    test, unobserved, covered = (cov[key] for key in COVERAGE_COUNTS)
+    if not 0 <= covered <= unobserved <= test:
+        raise ValueError(f"{where}: expected 0 <= covered_pixels <= unobserved_pixels <= test_pixels, got {covered}, {unobserved}, {test}")
+    shares = {"unobserved_share": unobserved / test if test else 0.0, "covered_share": covered / unobserved if unobserved else None}
+    for key, expected in shares.items():
+        value = cov.get(key, "missing")
+        if expected is None:
+            if value is not None:
+                raise ValueError(f"{where}.{key}: expected null (no unobserved pixel), got {value!r}")
+        elif isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isclose(value, expected, rel_tol=1e-9, abs_tol=1e-12):
+            raise ValueError(f"{where}.{key}: expected {expected!r} (from the counts), got {value!r}")
 
 
 def results_table(data: dict) -> str:

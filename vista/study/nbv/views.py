@@ -11,8 +11,12 @@ Decisions:
   `data.max_test`, evenly spaced. The pool and test set of a simulated scene belong to the scene
   (`data.scene_seed`), not to the trial's seed: every seed draws from the same pool and is scored
   on the same views.
-- Folder datasets are RGB-only in this study (their depth is dropped; `data.use_depth` applies to
-  the simulated scenes), so lego and fox run the authors' RGB protocol.
+- Depth: under `data.use_depth` (default true) a pool frame that carries depth keeps it, the
+  simulator's and an RGB-D folder's (nerfstudio `depth_file_path`, as `experiments.capture` and
+  robot captures write) alike, so an RGB-D folder trains as the simulated scenes do: depth
+  initialisation, depth loss, growth (`vista.data.with_depth`). RGB-only folders (lego, fox) carry
+  none and run the authors' RGB protocol. Test views are RGB only. When a folder also names SfM
+  points, the splat starts from those (below); depth still drives the loss and the growth.
 - A nerfstudio folder whose transforms.json names `ply_file_path` (COLMAP / SfM points, as
   `ns-process-data` writes) gives the initial splat those points (`dataset.points: true`, the
   default), as the authors' splats start from SfM points; without it an RGB-only splat starts
@@ -75,14 +79,14 @@ def load_views(cfg: DictConfig, device: str) -> Views:
 
 
 def folder_views(cfg: DictConfig) -> Views:
-    from vista.data.datasets import load_dataset
+    from vista.data.datasets import load_dataset, with_depth
 
     kind, path, d = dataset_kind(cfg), dataset_path(cfg), cfg.data
     background = tuple(cfg.dataset.background)
     pool = load_dataset(path, split="train", downscale=int(d.downscale), background=background)
     test = load_dataset(path, split="test", downscale=int(d.downscale), background=background)
-    pool = [dataclasses.replace(f, depth=None) for f in pool]
-    test = [dataclasses.replace(f, depth=None) for f in test]
+    pool = with_depth(pool, d.use_depth, name=f"{path} (pool)")
+    test = with_depth(test, False)
     points = initial_points(path) if cfg.dataset.get("points", False) else None
     return Views(dataset_tag(kind, path=path), evenly(pool, d.max_pool), evenly(test, d.max_test), None, points)
 
@@ -106,6 +110,7 @@ def initial_points(folder: str | pathlib.Path) -> tuple | None:
 
 
 def simulated_views(cfg: DictConfig, device: str) -> Views:
+    from vista.data.datasets import with_depth
     from vista.sim.capture import candidate_poses, render_frames, test_poses
     from vista.sim.render import intrinsics_from_fov
     from vista.sim.scene import make_scene
@@ -120,9 +125,8 @@ def simulated_views(cfg: DictConfig, device: str) -> Views:
     test_c2w = test_poses(scene, int(d.test_size), seed=scene_seed)
     pool = render_frames(scene, K, pool_c2w, int(d.width), int(d.height), device=device, prefix="pool")
     test = render_frames(scene, K, test_c2w, int(d.width), int(d.height), device=device, prefix="test")
-    if not d.use_depth:
-        pool = [dataclasses.replace(f, depth=None) for f in pool]
-    test = [dataclasses.replace(f, depth=None) for f in test]
+    pool = with_depth(pool, d.use_depth, name=f"scene {name} (pool)")
+    test = with_depth(test, False)
     lower, upper = scene.bounds
     bounds = (lower.double().cpu().numpy(), upper.double().cpu().numpy())
     return Views(dataset_tag("sim", name, scene_seed=scene_seed), list(pool), evenly(list(test), d.max_test), bounds)
