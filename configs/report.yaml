@@ -1,4 +1,8 @@
 # Aggregation of next-best-view results: python -m experiments.report DIR (or dir=DIR)
+defaults:
+  - override hydra/job_logging: stdout   # console only: the default's file handler creates report.log in the cwd
+  - _self_
+
 dir: null                 # folder holding results.json files (any depth)
 out: null                 # where report.md and report_psnr.png go (null: dir)
 treatment: vista          # the method whose paired differences against every other are reported
@@ -11,9 +15,3 @@ hydra:                    # a report writes nothing of Hydra's own: no run direc
     dir: .
   job:
     chdir: false
-  job_logging:
-    root:
-      handlers: [console]
-  hydra_logging:
-    root:
-      handlers: [console]

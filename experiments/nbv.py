@@ -8,6 +8,8 @@
     python -m experiments.nbv -m hydra/launcher=joblib seed=0,1,2       # jobs side by side
     python -m experiments.nbv -m hydra/launcher=slurm seed=0,1,2        # on a SLURM cluster (docs/sweeps.md)
     python -m experiments.nbv +preset=paper                      # the paper-sized protocol (GPU)
+    python -m experiments.nbv +preset=long                       # the paper's horizon: 50k iterations (GPU)
+    python -m experiments.nbv 'method=[vista,vista-batch]'       # beside VISTA its batch-aware option
     python -m experiments.report outputs/nbv/sweep               # mean +- std and paired statistics
 
 Writes config.yaml, results.json, results.md, psnr.png, run.rrd and splat_<method>.ply / .pt

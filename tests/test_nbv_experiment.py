@@ -12,7 +12,7 @@ import torch
 from tests.helpers import shared_data
 from vista.metrics.lpips import LPIPSWeights
 from vista.study.configs import compose as compose_config
-from vista.study.nbv import run, validate_results
+from vista.study.nbv import SCHEMA, run, validate_results
 from vista.study.nbv.methods import GreedyBatch
 from vista.study.nbv.trial import grow_from_depth
 
@@ -208,7 +208,7 @@ def test_legacy_results_are_read_and_rerun(all_run, tmp_path, caplog):
     (legacy / "results.json").write_text(json.dumps(old))
     with caplog.at_level("WARNING"):
         again = run(_compose(["method=[uniform]", f"lpips.backbone={cfg.lpips.backbone}", "log.rerun=false"]), legacy)
-    assert "legacy results" in caplog.text and again["schema"] == "vista.nbv/2"
+    assert "legacy results" in caplog.text and again["schema"] == SCHEMA
     assert _numbers(dict(again["trials"][0], splat=None)) == _numbers(dict(data["trials"][4], splat=None))
 
 
@@ -268,6 +268,26 @@ def test_schema_check_rejects_broken_documents(all_run):
     bad["trials"][0]["evaluations"][1]["train_seconds"] = -1.0
     with pytest.raises(ValueError, match=r"evaluations\[1\].train_seconds: expected a non-negative"):
         validate_results(bad)
+    bad = copy.deepcopy(good)
+    del bad["trials"][2]["rounds"][0]["coverage"]
+    with pytest.raises(ValueError, match=r"trials\[2\].rounds\[0\]: missing 'coverage'"):
+        validate_results(bad)
+    bad = copy.deepcopy(good)
+    cov = bad["trials"][0]["rounds"][0]["coverage"]
+    cov["covered_pixels"] = cov["unobserved_pixels"] + 1
+    with pytest.raises(ValueError, match="covered_pixels <= unobserved_pixels"):
+        validate_results(bad)
+    bad = copy.deepcopy(good)
+    bad["trials"][0]["rounds"][0]["coverage"]["unobserved_share"] = 0.5 + bad["trials"][0]["rounds"][0]["coverage"]["unobserved_share"]
+    with pytest.raises(ValueError, match="unobserved_share: expected"):
+        validate_results(bad)
+    # Files from before the coverage record (vista.nbv/2) pass without it.
+    earlier = copy.deepcopy(good)
+    earlier["schema"] = "vista.nbv/2"
+    for t in earlier["trials"]:
+        for rnd in t["rounds"]:
+            del rnd["coverage"]
+    validate_results(earlier)
     # Legacy files from before these fields existed still pass.
     good["schema"] = "vista.nbv/1"
     for ev in good["trials"][0]["evaluations"]:

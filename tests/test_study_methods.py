@@ -64,7 +64,7 @@ def test_a_new_method_is_one_module_and_one_yaml(tmp_path, monkeypatch):
 def test_method_yamls_restate_the_library_defaults():
     # Sizes are the CPU default's (presets change them); every other value is the library's.
     sizes = {"vista": {"resolution"}, "bayesrays": {"lod"}}
-    assert group_options("method") == ["bayesrays", "fisherrf", "random", "uniform", "vista"]
+    assert group_options("method") == ["bayesrays", "fisherrf", "random", "uniform", "vista", "vista-batch"]
     from vista.score.bayesrays import BayesRaysScorer
     from vista.score.fisherrf import FisherRFScorer
     from vista.score.simple import UniformScorer
@@ -72,6 +72,8 @@ def test_method_yamls_restate_the_library_defaults():
 
     library = {"vista": VistaScorer, "fisherrf": FisherRFScorer, "bayesrays": BayesRaysScorer, "uniform": UniformScorer}
     for name in group_options("method"):
+        if name == "vista-batch":  # a variant of vista: test_vista_batch_is_vista_with_the_batch_aware_gain
+            continue
         node = OmegaConf.load(config_dir() / "method" / f"{name}.yaml")[name]
         factory = getattr(nbv_methods, name)
         assert node._target_ == f"vista.study.nbv.methods.{name}"
@@ -86,6 +88,21 @@ def test_method_yamls_restate_the_library_defaults():
             default = list(default) if isinstance(default, tuple) else default
             assert OmegaConf.to_object(node)[key] == default, (name, key, value, default)
     assert nbv_methods.vista(nbv_methods.NBVContext("vista", 0, "cpu")).tie_break is not None  # random ties by default
+
+
+def test_vista_batch_is_vista_with_the_batch_aware_gain():
+    vista = OmegaConf.to_container(OmegaConf.load(config_dir() / "method" / "vista.yaml")["vista"])
+    alone = compose("nbv", ["method=[vista-batch]"], hydra_config=False).method
+    assert OmegaConf.to_container(alone, resolve=True) == {"vista-batch": dict(vista, batch_aware=True)}
+    # Beside vista it follows vista's values (and a preset's size of them): one grid for both rules.
+    cfg = compose("nbv", ["+preset=paper", "method=[vista,vista-batch]", "method.vista.min_opacity=0.2"], hydra_config=False)
+    both = OmegaConf.to_container(cfg.method, resolve=True)
+    assert both["vista-batch"] == dict(both["vista"], batch_aware=True) and both["vista"]["resolution"] == 128
+    assert both["vista"]["min_opacity"] == 0.2
+    built = nbv_methods.vista(nbv_methods.NBVContext("vista-batch", 0, "cpu"), **{k: v for k, v in both["vista-batch"].items() if k != "_target_"})
+    assert built.batch_aware and built.resolution == 128
+    with pytest.raises(ValueError, match="method.vista-batch: greedy and batch_aware"):
+        nbv_methods.vista(nbv_methods.NBVContext("vista-batch", 0, "cpu"), greedy=True, batch_aware=True)
 
 
 def test_presets_size_methods_that_are_not_selected():

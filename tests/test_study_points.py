@@ -75,10 +75,16 @@ def test_a_nerfstudio_folder_with_ply_file_path_starts_from_its_points(tmp_path)
                                torch.as_tensor(np.round(colors * 255) / 255, dtype=torch.float32), atol=1e-5, rtol=0)
     data = run(cfg, tmp_path / "out")
     assert data["trials"][0]["init_points"] == 120
-    # Without the switch the splat starts from random points in the cameras' box.
+    # Without the switch the splat starts from the folder's depth (these frames are RGB-D), and
+    # with data.use_depth=false too from random points in the cameras' box.
     plain = load_views(compose("nbv", overrides + ["dataset.points=false"]), "cpu")
     assert plain.points is None
-    assert len(make_trainer(cfg, plain.pool[:2], "cpu", 0, plain.points).model) == cfg.splat.train.init_random_count
+    stride = cfg.splat.train.init_stride
+    expected = sum(int((f.depth[::stride, ::stride] > 0).sum()) for f in plain.pool[:2])
+    assert 0 < len(make_trainer(cfg, plain.pool[:2], "cpu", 0, plain.points).model) == expected
+    rgb = load_views(compose("nbv", overrides + ["dataset.points=false", "data.use_depth=false"]), "cpu")
+    assert rgb.points is None and all(f.depth is None for f in rgb.pool)
+    assert len(make_trainer(cfg, rgb.pool[:2], "cpu", 0, rgb.points).model) == cfg.splat.train.init_random_count
 
 
 def test_a_pool_of_mixed_cameras_is_refused_with_the_reason():

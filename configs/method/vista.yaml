@@ -9,3 +9,4 @@ vista:
   tie_break: random       # equal gains: seeded random order | index (lowest pool index)
   scene_bounds: true      # sim: the grid spans the scene's box (else the splat's bounding box, padded)
   greedy: false           # true: each pick integrated as a training camera before rescoring
+  batch_aware: false      # true: each pick counts as seen where its rays stop before the next is scored (vista-batch)

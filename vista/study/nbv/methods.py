@@ -12,7 +12,9 @@ first) and one YAML:
 
 Random streams: each method draws from its own Generator seeded by [seed, stream] (random: 7919,
 VISTA's tie order: 104729), apart from the training noise, so adding or removing a method never
-changes another method's numbers.
+changes another method's numbers. `vista-batch` (configs/method/vista-batch.yaml: this `vista`
+target with batch_aware) draws VISTA's tie order from its own Generator on the same stream, so
+the two differ only by the batch rule (and at k = 1 pick alike).
 """
 
 from __future__ import annotations
@@ -42,9 +44,13 @@ def vista(context: NBVContext, *, scene_bounds: bool = True, greedy: bool = Fals
         parts of a room worthless); real datasets have no known box and use the splat's.
     greedy: integrate each pick as a training camera and rescore (`GreedyBatch`), k times.
     tie_break: "random" (seeded, the default) or "index" (lowest pool index).
+    `scorer["batch_aware"]` (configs/method/vista-batch.yaml) is the other batch rule: each pick
+    counts as seen where its rays stop before the next is scored; the two exclude each other.
     """
     from vista.score.vista_gain import VistaScorer
 
+    if greedy and scorer.get("batch_aware"):
+        raise ValueError(f"method.{context.name}: greedy and batch_aware are two batch rules; set at most one of them true")
     bounds = context.scene_bounds if scene_bounds else None
     made = VistaScorer(**scorer, bounds=bounds, tie_break=tie_break, seed=context.generator(TIE_STREAM), device=context.device)
     return GreedyBatch(made) if greedy else made

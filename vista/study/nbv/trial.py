@@ -17,6 +17,11 @@ Decisions:
   depth-initialised splat of the initial views has nothing where they never looked and the short
   default runs do not densify. RGB-only views rely on densification. Growth is deterministic,
   so it does not break "same seed, same training noise".
+- Each round records, besides its picks and their time, `coverage`: the share of the test views'
+  pixels whose rays end in still-unobserved voxels and how much of it the picks' rays reach first
+  (`vista.map.coverage`), measured in one VISTA map (`coverage` in configs/nbv.yaml) of the
+  method's splat and training views at selection time, after the clock stops and before the picks
+  train: the same yardstick for every method, whatever its own score (docs/nbv_fidelity.md).
 - Each evaluation records PSNR / SSIM / LPIPS, the trial's training wall time so far
   (`train_seconds`, device synchronised; a trial continuing from the shared initial phase counts
   that phase once) and the number of Gaussians.
@@ -162,6 +167,26 @@ def grow_from_depth(trainer, frame, cfg: DictConfig) -> int:
     return count
 
 
+def coverage_scorer(cfg: DictConfig, bounds, device: str):
+    """The VistaScorer whose map `rounds[].coverage` is measured in (`cfg.coverage`; bounds: the
+    simulated scene's box or None)."""
+    from vista.score.vista_gain import VistaScorer
+
+    c = cfg.coverage
+    return VistaScorer(resolution=int(c.resolution), min_opacity=float(c.min_opacity),
+                       bounds=bounds if c.scene_bounds else None, tie_break="index", device=device)
+
+
+def camera_batches(frames: list) -> list:
+    """The frames' cameras as one CameraBatch per camera model (width, height, K), in first-seen order."""
+    from vista.score.base import CameraBatch
+
+    groups: dict[tuple, list] = {}
+    for frame in frames:
+        groups.setdefault((frame.width, frame.height, tuple(frame.K.flatten().tolist())), []).append(frame)
+    return [CameraBatch(torch.stack([f.c2w for f in group]), group[0].K, group[0].width, group[0].height) for group in groups.values()]
+
+
 def scoring_state(trainer, frames: list):
     from vista.score.base import ScoringState
 
@@ -191,6 +216,7 @@ class Trial:
         self.record = None
         self.train_seconds = 0.0
         self.warmed = False
+        self.coverage_scorer = self.test_cameras = None
 
     def start(self, evaluations: list[dict] | None = None) -> None:
         # A trial that starts from the shared initial phase inherits its training time.
@@ -305,6 +331,7 @@ class Trial:
                 for slot, b in enumerate(order):
                     frame = self.views.pool[remaining[b]]
                     self.logger.gray(f"world/nbv/{self.method}/gain_{slot}", frame.K, frame.c2w, frame.width, frame.height, images[slot].cpu(), step)
+        coverage = self.coverage(state, candidates.subset(local))
         for i in chosen:
             if self.cfg.protocol.grow and self.views.pool[i].depth is not None:
                 grow_from_depth(self.trainer, self.views.pool[i], self.cfg)
@@ -312,10 +339,22 @@ class Trial:
         self.train_ids += chosen
         self.record["rounds"].append(
             {"round": rnd, "selected": chosen, "selected_names": [self.views.pool[i].name for i in chosen], "selection_seconds": float(seconds),
-             "top_score_ties": ties}
+             "top_score_ties": ties, "coverage": coverage}
         )
         self.results.save()
         return chosen, seconds
+
+    def coverage(self, state, picks) -> dict:
+        """The round's `coverage` record (module docstring): the test views' pixels that end in
+        unobserved voxels of the coverage map of `state`, and the picks' cover of them."""
+        from vista.map.coverage import UnobservedCoverage
+
+        if self.coverage_scorer is None:
+            self.coverage_scorer = coverage_scorer(self.cfg, self.views.bounds, self.device)
+            self.test_cameras = camera_batches(self.views.test)
+        parts = [self.coverage_scorer.coverage(state, test, picks) for test in self.test_cameras]
+        total = UnobservedCoverage(*(sum(getattr(p, key) for p in parts) for key in ("test_pixels", "unobserved_pixels", "covered_pixels")))
+        return total.to_dict()
 
     def finish(self, out_dir: pathlib.Path) -> None:
         if self.cfg.log.splat:
