@@ -23,7 +23,9 @@ splat:
     init_random_count: 100000
     strategy:
       refine_start: 500
-scorers:
+coverage:
+  resolution: 128
+method:
   vista:
     resolution: 128
   bayesrays:

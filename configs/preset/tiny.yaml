@@ -20,7 +20,9 @@ splat:
     init_stride: 8
     init_max_points: 300
     init_random_count: 300
-scorers:
+coverage:
+  resolution: 16
+method:
   vista:
     resolution: 16
   bayesrays:

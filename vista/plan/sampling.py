@@ -13,6 +13,7 @@ BIC compares.
 Decisions (GMM, `fit_gmm`):
 - The mixture is fitted to the frontier cells and the semantic samples together (paper), at
   most `max_points` of them (a seeded subset when there are more; the EM cost grows with them).
+- The EM runs with one BLAS thread (see the comment in fit_gmm).
 - `min_std` is added to every covariance's diagonal as variance (scikit-learn's `reg_covar`):
   no component is narrower than about one cell, so repeated points (categorical samples of the
   same cell) and collinear frontiers stay well conditioned.
@@ -28,6 +29,7 @@ robot's current yaw first, differ by at most `max_yaw_step` = yaw-rate limit x t
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 from dataclasses import dataclass
@@ -76,6 +78,14 @@ def semantic_samples(top: TopDownMap, m: int, n: int, seed, *, min_value: float 
     picks = _rng(seed).choice(len(chosen), size=n, p=probabilities)
     cells = np.stack([chosen[picks] // top.shape[1], chosen[picks] % top.shape[1]], axis=-1)
     return top.centres_of(cells)
+
+
+@functools.cache
+def _blas_threads():
+    """A threadpoolctl controller, made once (threadpool_limits rescans the libraries: ~3 ms a call)."""
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()
 
 
 def _from_sklearn(model, case: str, num_points: int, converged: bool) -> GaussianMixture2D:
@@ -140,7 +150,9 @@ def fit_gmm(frontier_xy, semantic_xy, *, components: int = 4, bic_range=None, mi
     for size in sorted(set(capped)):  # a few mixture sizes, not data
         model = GaussianMixture(n_components=size, covariance_type="full", reg_covar=min_std**2, max_iter=max_iter,
                                 init_params="k-means++", random_state=random_state)
-        with warnings.catch_warnings(record=True) as caught:
+        # 2D points and 2 x 2 covariances: BLAS threads only add synchronisation (on 2 busy
+        # cores one fit took 0.48 s with OpenBLAS's 2 threads against 0.02 s with one).
+        with warnings.catch_warnings(record=True) as caught, _blas_threads().limit(limits=1, user_api="blas"):
             warnings.simplefilter("always", ConvergenceWarning)
             model.fit(points)
         ok = not any(issubclass(w.category, ConvergenceWarning) for w in caught)
@@ -187,9 +199,13 @@ def sample_trajectories(paths: ShortestPaths, gmm: GaussianMixture2D, *, count: 
         raise ValueError(f"spacing: expected a positive distance, got {spacing!r}")
     drawn = gmm.sample(count, _rng(seed))
     goals = paths.snap(drawn)
+    # Paths whose horizon ends between the same two cells share every waypoint (the paths come
+    # from one shortest-path tree): compute one of each.
+    before, after, _ = paths.locate(goals, np.full((count, 1), waypoints * spacing))
+    _, first = np.unique(np.stack([before[:, 0], after[:, 0]], 1), axis=0, return_index=True)
+    goals = goals[np.sort(first)]
     xy, pulled = horizon_waypoints(paths, goals, waypoints, spacing)
-    key = np.round(xy.reshape(len(xy), -1), 6)
-    _, first = np.unique(key, axis=0, return_index=True)
+    _, first = np.unique(np.round(xy.reshape(len(xy), -1), 6), axis=0, return_index=True)
     keep = np.sort(first)
     return TrajectorySamples(xy=xy[keep], goals=goals[keep], targets=paths.top.centres_of(goals[keep]), drawn=count,
                              duplicates=int(count - len(keep)), pulled_back=pulled)

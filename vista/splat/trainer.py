@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
@@ -40,6 +40,7 @@ from vista import device as vista_device
 from vista.data.frame import PosedFrame, check_same_size
 from vista.metrics.image import dssim_loss, psnr, ssim
 from vista.splat.model import GaussianModel, make_optimizer
+from vista import checks
 from vista.splat.strategy import RefineStats, Strategy, StrategyConfig
 
 __all__ = ["TrainConfig", "Trainer", "scene_extent_of", "TrainView"]
@@ -77,11 +78,7 @@ class TrainConfig:
     @classmethod
     def from_dict(cls, values: dict | None) -> "TrainConfig":
         """Build from a (Hydra) mapping; `strategy` may be a nested mapping. Unknown keys raise."""
-        values = dict(values or {})
-        known = {f.name for f in fields(cls)}
-        unknown = set(values) - known
-        if unknown:
-            raise ValueError(f"train config: unknown keys {sorted(unknown)}; expected some of {sorted(known)}")
+        values = checks.config_values(cls, values, "train config")
         if "strategy" in values and not isinstance(values["strategy"], StrategyConfig):
             values["strategy"] = StrategyConfig.from_dict(dict(values["strategy"]))
         for key in ("background", "optimize"):
@@ -160,7 +157,8 @@ def look_at_box(frames: Sequence[PosedFrame]) -> tuple[list[float], list[float]]
 class TrainView:
     """A training frame moved to the trainer's device once.
 
-    rgb [H, W, 3], depth [H, W] or None, viewmat [4, 4] world-to-camera, K [3, 3].
+    rgb [H, W, 3], depth [H, W] or None, viewmat [4, 4] world-to-camera, K [3, 3] on the
+    device; viewmat_host / K_host the same on the CPU, which the rasterizer reads without a sync.
     """
 
     rgb: torch.Tensor
@@ -168,6 +166,8 @@ class TrainView:
     viewmat: torch.Tensor
     K: torch.Tensor
     frame: PosedFrame
+    viewmat_host: torch.Tensor | None = None
+    K_host: torch.Tensor | None = None
 
     @classmethod
     def of(cls, frame: PosedFrame, device: str) -> "TrainView":
@@ -177,6 +177,8 @@ class TrainView:
             viewmat=frame.w2c.to(device),
             K=frame.K.to(device),
             frame=frame,
+            viewmat_host=frame.w2c.detach().to("cpu", torch.float32).contiguous(),
+            K_host=frame.K.detach().to("cpu", torch.float32).contiguous(),
         )
 
     @property
@@ -318,7 +320,7 @@ class Trainer:
         """Render `view` and return (loss, its terms as floats, the RenderOutput)."""
         cfg = self.config
         degree = self.active_sh_degree()
-        output = self.model.render_checked(view.viewmat, view.K, view.width, view.height, background, degree)
+        output = self.model.render_checked(view.viewmat_host, view.K_host, view.width, view.height, background, degree)
         l1 = (output.rgb - view.rgb).abs().mean()
         loss = (1.0 - cfg.ssim_weight) * l1
         terms = {"l1": l1}
@@ -407,8 +409,7 @@ class Trainer:
     def render_frame(self, frame: PosedFrame):
         """Render the model at a frame's camera with the evaluation background (full SH degree)."""
         background = torch.tensor(self.config.background, dtype=torch.float32, device=self.device)
-        viewmat, K = frame.w2c.to(self.device), frame.K.to(self.device)
-        return self.model.render(viewmat, K, frame.width, frame.height, background=background)
+        return self.model.render(frame.w2c, frame.K, frame.width, frame.height, background=background)
 
     @torch.no_grad()
     def evaluate(self, frames: Sequence[PosedFrame]) -> tuple[float, float]:

@@ -21,6 +21,7 @@ Decisions:
 from __future__ import annotations
 
 import colorsys
+import logging
 import os
 import pathlib
 import uuid
@@ -75,6 +76,8 @@ class Recorder:
         path: the .rrd file to write (parent folders are created).
         application_id: Rerun application id (blueprints are stored per application).
         spawn: also start a Rerun viewer and stream to it.
+        connect: also stream to a running viewer at this gRPC url (e.g.
+            "rerun+http://127.0.0.1:9876/proxy", the default of `rerun` started by hand).
         jpeg_quality: store colour images as JPEG of this quality (1-100) instead of raw 8-bit
             pixels: long captures shrink about tenfold. None (default) keeps them lossless.
     """
@@ -85,6 +88,7 @@ class Recorder:
         application_id: str = "vista",
         *,
         spawn: bool = False,
+        connect: str | None = None,
         jpeg_quality: int | None = None,
     ):
         import rerun as rr
@@ -98,9 +102,14 @@ class Recorder:
         # A fresh recording id per Recorder: Rerun's default is one id per process, which would
         # merge the separate runs of one process into a single recording in the viewer.
         self._stream = rr.RecordingStream(application_id, recording_id=uuid.uuid4())
-        if spawn:
-            self._stream.spawn(connect=False)
-            self._stream.set_sinks(rr.FileSink(str(self.path)), rr.GrpcSink())
+        self._live = bool(spawn or connect)
+        if self._live:
+            if spawn:
+                self._stream.spawn(connect=False)
+            sinks = [rr.FileSink(str(self.path))] + ([rr.GrpcSink()] if spawn else [])
+            if connect and (not spawn or connect != "rerun+http://127.0.0.1:9876/proxy"):
+                sinks.append(rr.GrpcSink(connect))
+            self._stream.set_sinks(*sinks)
         else:
             self._stream.save(self.path)
         self._cameras: dict[str, set[str]] = {}
@@ -279,7 +288,14 @@ class Recorder:
         if self._closed:
             return
         self._closed = True
-        self._stream.flush()
+        try:
+            self._stream.flush()
+        except RuntimeError as error:
+            if not self._live:
+                raise
+            # An unreachable live viewer must not cost the recording: the file sink is flushed
+            # by disconnect() below.
+            logging.getLogger(__name__).warning("Recorder: the live viewer did not take the stream (%s); %s is written", error, self.path)
         self._stream.disconnect()
 
     def __enter__(self) -> Recorder:
