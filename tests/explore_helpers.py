@@ -7,7 +7,7 @@ import functools
 import numpy as np
 import torch
 
-TINY = ["+preset=tiny", "log.rerun=false", "device=cpu"]
+TINY = ["+preset=tiny", "log.rerun=false", "device=cpu", "scene=easy", "scene.layout.distance=close"]
 
 
 @functools.cache
@@ -87,7 +87,8 @@ def record(**fields) -> dict:
             "train_steps": 1, "gaussians": 1, "init_time": 0.0, "wall_seconds": 10.0, "real_time_factor": 4.0,
             "wall_breakdown": {"render": 0.0, "train": 5.0, "map": 2.0, "detect": 1.0, "plan": 1.0, "robot": 1.0},
             "target_room_entry": None, "min_target_distance": 1.0,
-            "trajectory": {"time": [0.0], "x": [0.0], "y": [0.0], "yaw": [0.0]}, "config": {}, "notes": [],
+            "trajectory": {"time": [0.0], "x": [0.0], "y": [0.0], "yaw": [0.0]}, "robot": "sim", "config": {},
+            "notes": [],
             "scene": {"name": "easy", "seed": 0, "layout": {}, "target": "ladder", "distance_class": "close",
                       "start": [0.0, 0.0, 0.0]}}
     scene = fields.pop("scene", None)
@@ -111,11 +112,11 @@ def detection(**fields) -> dict:
     return base
 
 
-def write_record(folder, rec: dict) -> None:
-    """A results.json holding `rec` (the layout write_episode writes)."""
-    from vista.explore.results import FORMAT, SCHEMA_VERSION
-    from vista.explore.shared import write_json
+def write_record(folder, *records: dict) -> None:
+    """A run directory's results.json holding `records` (the layout vista.explore.study writes)."""
+    from vista.explore.results import SCHEMA
+    from vista.study.results import write_json
 
     folder.mkdir(parents=True, exist_ok=True)
-    write_json(folder / "results.json", {"format": FORMAT, "schema_version": SCHEMA_VERSION, "code": None,
-                                         "device": "cpu", "protocol": {}, "complete": True, "trials": [rec]})
+    write_json(folder / "results.json", {"schema": SCHEMA, "code": None, "device": "cpu", "protocol": {},
+                                         "complete": True, "trials": list(records)})

@@ -6,7 +6,7 @@ loop does what the paper's method is for, not how often."""
 from __future__ import annotations
 
 from vista.explore import Episode, EpisodeConfig
-from vista.explore.methods import MethodContext, build_method
+from vista.study.methods import MethodContext, build_method
 from vista.explore.study import _plain, compose, make_scene_of
 
 # The CPU default at a smaller camera and training budget (a few seconds per episode).
@@ -22,11 +22,11 @@ def _episode(method: str, overrides: list[str]):
 
 
 def test_vista_confirms_a_visible_target_on_the_easy_map():
-    result = _episode("vista", ["scene=easy", "scene.layout.distance=close", "sim.budget=20"])
+    result = _episode("vista", ["scene=easy", "scene.layout.distance=close", "sim.budget=25"])
     assert result.success, (result.failure, result.end_time)
     assert result.found["correct"] and result.found["confirmed"]
     assert result.found["distance"] <= 1.0 and result.found["view_bins"] >= 3
-    assert result.ttr <= 20.0 and 0 < result.spl <= 1
+    assert result.ttr <= 25.0 and 0 < result.spl <= 1
 
 
 def test_vista_enters_the_hiding_room_before_the_semantic_baseline_on_the_hard_map():

@@ -12,7 +12,7 @@ import pytest
 import torch
 
 from tests import explore_helpers as H
-from vista.explore import Episode, EpisodeConfig, SearchTruth, read_episode, validate_episode
+from vista.explore import Episode, EpisodeConfig, SearchTruth, read_episodes, validate_episode
 from vista.explore.study import _plain, run
 from vista.explore.truth import footprint_distance
 from vista.plan import DetectConfig, VistaPlanner, VistaPlannerConfig
@@ -36,11 +36,14 @@ def tiny():
 def test_every_method_runs_a_tiny_episode_and_writes_valid_results(tmp_path):
     cfg = H.tiny_config("log.rerun=true", "log.frames_every=8")
     records = run(cfg, tmp_path)
-    assert [r["method"] for r in records] == METHODS
-    for name in METHODS:
+    saved = read_episodes(tmp_path / "results.json")  # schema-checked
+    assert [r["episode"] for r in saved] == [r["method"] for r in records] == METHODS
+    document = json.loads((tmp_path / "results.json").read_text())
+    assert document["schema"] == "vista.explore/1" and document["complete"] and document["code"]["source"]
+    for record in saved:
+        name = record["method"]
         folder = tmp_path / name
-        record = read_episode(folder / "results.json")  # schema-checked
-        assert record["method"] == name and record["query"] == "find the ladder" and record["target"] == "ladder"
+        assert record["query"] == "find the ladder" and record["target"] == "ladder" and record["robot"] == "sim"
         assert record["end_time"] <= 5.0 + 1e-9 and record["frames"] >= 1 and record["train_steps"] > 0
         assert record["replans"] and all(r["map_seconds"] >= 0 for r in record["replans"])
         assert record["real_time_factor"] > 0
@@ -56,21 +59,46 @@ def test_every_method_runs_a_tiny_episode_and_writes_valid_results(tmp_path):
         assert record["path_length"] == pytest.approx(np.linalg.norm(np.diff(xy, axis=0), axis=1).sum(), abs=1e-6)
     assert "| vista |" in (tmp_path / "results.md").read_text()
     # Planned replans come after the initialisation turn (2 rad at 1 rad/s: 2 s).
-    vista = read_episode(tmp_path / "vista" / "results.json")
+    vista = saved[0]
     assert vista["init_time"] == pytest.approx(2.0)
-    assert all(r["time"] >= 2.0 for r in vista["replans"] if r["planned"])
+    assert all(r["time"] >= 2.0 - 1e-6 for r in vista["replans"] if r["planned"])
     assert any(r["planned"] for r in vista["replans"])
 
 
 def test_rerun_keeps_finished_episodes_and_reruns_changed_ones(tmp_path):
-    cfg = H.tiny_config("method=[random]", "sim.budget=3.0")
-    first = run(cfg, tmp_path)
-    stamp = (tmp_path / "random" / "results.json").stat().st_mtime_ns
-    again = run(cfg, tmp_path)
-    assert again == first and (tmp_path / "random" / "results.json").stat().st_mtime_ns == stamp
-    changed = run(H.tiny_config("method=[random]", "sim.budget=3.0", "method.random.goal_tolerance=0.5"), tmp_path)
-    assert changed[0]["params"]["goal_tolerance"] == 0.5
-    assert (tmp_path / "random" / "results.json").stat().st_mtime_ns != stamp
+    cfg = H.tiny_config("method=[random,frontier]", "sim.budget=3.0")
+    first = {r["episode"]: r for r in run(cfg, tmp_path)}
+    again = {r["episode"]: r for r in run(cfg, tmp_path)}
+    assert again == first  # kept as they were (wall times included): nothing reran
+    changed = run(H.tiny_config("method=[random,frontier]", "sim.budget=3.0", "method.random.goal_tolerance=0.5"),
+                  tmp_path)
+    changed = {r["episode"]: r for r in changed}
+    assert changed["random"]["params"]["goal_tolerance"] == 0.5
+    assert changed["random"]["wall_seconds"] != first["random"]["wall_seconds"]  # it reran
+    assert changed["frontier"] == first["frontier"]  # its parameters did not change: kept
+    forced = {r["episode"]: r for r in run(H.tiny_config("method=[frontier]", "sim.budget=3.0", "resume.force=true"),
+                                             tmp_path)}
+    assert forced["frontier"]["wall_seconds"] != first["frontier"]["wall_seconds"]
+    assert forced["frontier"]["trajectory"] == first["frontier"]["trajectory"]  # same seed, same run
+
+
+def test_robot_over_mavlink_drives_an_episode():
+    """robot=mavlink: the planner's waypoints go to the fake PX4 vehicle over MAVLink on loopback
+    and its state comes back (wall clock)."""
+    from vista.robot import make_robot
+
+    cfg = H.tiny_config("robot=mavlink", "sim.budget=3.0", "robot.vehicle.max_speed=1.0", "robot.bridge.prestream=0.2")
+    config = EpisodeConfig.from_dict(_plain(cfg))
+    scene = H.scene()
+    with make_robot(cfg.robot, scene=scene) as robot:
+        result = Episode(scene, "find the ladder", RandomPlanner(), config, seed=0, device="cpu", robot=robot).run()
+        events = {e.kind for e in robot.events}
+    record = result.to_dict()
+    validate_episode(record)
+    assert record["robot"] == "wall" and record["end_time"] >= 3.0 - 0.2 and record["frames"] >= 4
+    yaw = np.unwrap(record["trajectory"]["yaw"])
+    assert yaw.max() - yaw.min() > 1.0  # the initialisation turn went through the vehicle
+    assert "trajectory" in events
 
 
 def _vista(seed: int = 0) -> VistaPlanner:

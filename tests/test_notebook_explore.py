@@ -11,7 +11,7 @@ from tests.helpers import REPO
 nbformat = pytest.importorskip("nbformat")
 nbclient = pytest.importorskip("nbclient")
 
-TINY = {"overrides": ["+preset=tiny", "log.rerun=false"], "device": "cpu"}
+TINY = {"overrides": ["+preset=tiny", "log.rerun=false", "scene=easy", "scene.layout.distance=close"], "device": "cpu"}
 
 
 def test_explore_walkthrough_runs(monkeypatch):

@@ -9,10 +9,11 @@
 # Decisions and the protocol: docs/explore.md.
 defaults:
   - method: [vista, rtguide, semantic, frontier, random]   # configs/explore/method; 'method=[vista,semantic]'
-  - scene: easy           # configs/scene: easy (target visible from the start) | hard (hidden)
+  - scene: hard           # configs/scene: hard (target hidden from the start) | easy (visible)
   - splat: default        # configs/splat: its `streaming` part trains the splat online
   - semantic: default     # configs/semantic: the field and the relevance of the query
   - encoder: label-text-fine   # label-text (MiniLM, offline) with 4 px patches | label-text | clip (local weights)
+  - robot: sim            # configs/robot: sim (simulated time) | mavlink (PX4 offboard, fake vehicle) | spot
   - _self_
 
 seed: 0                   # training noise, the field, the planners' draws
@@ -26,7 +27,7 @@ scene:                    # on top of configs/scene/<name>.yaml (vista.sim.Scene
     room_size: [4.0, 4.0]
     door_width: 1.2       # m (frame included): a 0.5 m robot with its 0.1 m planning margin fits a 0.1 m grid
     target: ladder        # the class placed in the scene (ladder, sofa, wagon, person, chair, ...)
-    distance: close       # close (< 2.5 m path) | medium | far (>= 5 m) | any
+    distance: medium      # close (< 2.5 m path) | medium | far (>= 5 m) | any
 
 query:
   target: ${scene.layout.target}   # the class whose instances count as success (the planner never sees it)
@@ -68,15 +69,8 @@ detect:                   # the stopping rule every method shares (vista.plan.de
 success:
   radius: 1.0             # m, a confirmed detection within this of an instance's footprint succeeds
 
-robot:                    # the simulated robot's follower (vista.explore.robot.SimRobot)
-  step: 0.05
-  tolerance: 0.1
-  gain: 2.0
-  yaw_gain: 2.0
-  yaw_tolerance: 0.05
-  planning_margin: 0.1    # m added to the robot radius when planners inflate obstacles (docs/explore.md)
-
 planning:                 # what every method shares: the map it plans on, its horizon and camera
+  margin: 0.1             # m added to the robot radius when planners inflate obstacles (docs/explore.md)
   map:
     z_band: [0.2, 1.2]    # m, the robot's height band (floor and ceiling left out)
     optimistic: false     # true: paths may cross unobserved cells
@@ -103,6 +97,7 @@ semantic:
     hidden_layers: 1
   trainer:
     rays_per_frame: 1024
+    iterations: 2         # field steps per splat step: the field is the slower learner (docs/explore.md)
     grid_lr: 3.0e-2
     mlp_lr: 1.0e-2
 resume:                   # a rerun in the same run directory keeps finished episodes
@@ -121,6 +116,9 @@ hydra:
     subdir: ${scene.name}_${scene_seed}_${scene.layout.target}_${scene.layout.distance}/${query.text}/seed${seed}
   job:
     chdir: false
+  callbacks:
+    job_status:           # one line per finished sweep job, also appended to <sweep dir>/jobs.txt
+      _target_: vista.study.callbacks.JobStatus
   job_logging:            # the rolling grid skips far points at every rebuild (INFO): keep the log readable
     loggers:
       vista.map.voxel_map:

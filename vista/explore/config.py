@@ -1,6 +1,7 @@
 """Configuration of one object-search episode: frozen dataclasses that mirror the episode part of
-configs/explore/explore.yaml (`sim`, `init`, `camera`, `map`, `detect`, `success`, `robot`) plus
-the mappings the other stages validate themselves (`splat.streaming`, `semantic`, `encoder`).
+configs/explore/explore.yaml (`sim`, `init`, `camera`, `map`, `detect`, `success`,
+`planning.margin`) plus the mappings the other stages validate themselves (`splat.streaming`,
+`semantic`, `encoder`). The robot is the study's (configs/robot, vista.robot.make_robot).
 
     cfg = EpisodeConfig.from_dict(OmegaConf.to_container(hydra_cfg, resolve=True))
     cfg = EpisodeConfig()              # the library defaults (the CPU default setting)
@@ -20,7 +21,7 @@ from dataclasses import dataclass, field
 from vista.plan.config import DetectConfig
 from vista.plan.config import from_dict as _from_dict
 
-__all__ = ["CameraConfig", "EpisodeConfig", "InitConfig", "MapConfig", "RobotConfig", "SimConfig", "SuccessConfig"]
+__all__ = ["CameraConfig", "EpisodeConfig", "InitConfig", "MapConfig", "SimConfig", "SuccessConfig"]
 
 
 def _positive(obj, *names) -> None:
@@ -136,28 +137,7 @@ class SuccessConfig:
         _positive(self, "radius")
 
 
-@dataclass(frozen=True)
-class RobotConfig:
-    """The simulated robot's path follower (vista.sim.PathFollower) and integration step, and
-    the planning margin: planners inflate obstacles by the robot radius plus `planning_margin`
-    (metres), the usual safety margin of a navigation stack. The simulator collides against
-    objects' bounding boxes while the map holds their true shape (a traffic cone's box is 0.4 m
-    wide, its body at the robot's height 0.25 m), and the follower cuts corners by up to its
-    switching tolerance."""
-
-    step: float = 0.05
-    tolerance: float = 0.1
-    gain: float = 2.0
-    yaw_gain: float = 2.0
-    yaw_tolerance: float = 0.05
-    planning_margin: float = 0.1
-
-    def __post_init__(self) -> None:
-        _positive(self, "step", "tolerance", "gain", "yaw_gain", "yaw_tolerance")
-        _non_negative(self, "planning_margin")
-
-
-_GROUPS = ("sim", "init", "camera", "map", "detect", "success", "robot")
+_GROUPS = ("sim", "init", "camera", "map", "detect", "success")
 
 
 @dataclass(frozen=True)
@@ -165,7 +145,13 @@ class EpisodeConfig:
     """Every parameter of an episode. `streaming`, `semantic` and `encoder` are the mappings of
     configs/splat (its `streaming` part), configs/semantic and configs/encoder, validated by the
     stages that use them (vista.splat.StreamingConfig, vista.semantic). `text_cache`: the path of
-    a text-embedding cache standing in for the encoder's text model (vista.explore.text_cache)."""
+    a text-embedding cache standing in for the encoder's text model (vista.explore.text_cache).
+
+    `planning_margin` (explore.yaml: `planning.margin`, metres): planners inflate obstacles by the
+    robot radius plus this, the usual safety margin of a navigation stack. The simulator collides
+    against objects' bounding boxes while the map holds their true shape (a traffic cone's box is
+    0.4 m wide, its body at the robot's height 0.25 m), and the path follower cuts corners by up to
+    its switching tolerance."""
 
     sim: SimConfig = field(default_factory=SimConfig)
     init: InitConfig = field(default_factory=InitConfig)
@@ -173,13 +159,14 @@ class EpisodeConfig:
     map: MapConfig = field(default_factory=MapConfig)
     detect: DetectConfig = field(default_factory=DetectConfig)
     success: SuccessConfig = field(default_factory=SuccessConfig)
-    robot: RobotConfig = field(default_factory=RobotConfig)
+    planning_margin: float = 0.1
     streaming: dict = field(default_factory=dict)
     semantic: dict = field(default_factory=dict)
     encoder: dict = field(default_factory=lambda: {"name": "label-text", "text": "minilm"})
     text_cache: str | None = None
 
     def __post_init__(self) -> None:
+        _non_negative(self, "planning_margin")
         iterations = self.streaming.get("iterations_per_frame", 0)
         if iterations != 0:
             raise ValueError("splat.streaming.iterations_per_frame: expected 0 in an episode (training follows "
@@ -209,6 +196,9 @@ class EpisodeConfig:
                 kwargs[name] = dict(values[name])
         if values.get("text_cache") is not None:
             kwargs["text_cache"] = values["text_cache"]
+        planning = values.get("planning") or {}
+        if "margin" in planning:
+            kwargs["planning_margin"] = planning["margin"]
         try:
             return cls(**kwargs)
         except ValueError as error:

@@ -7,10 +7,10 @@ Entities (vista.viz.entities; all on the TIME timeline in simulated seconds):
 world/scene (the mesh, static), world/camera (pose, RGB, depth, labels), world/trajectory (the
 robot's path), world/points (splat centres coloured by the query's relevance, blue to red),
 world/voxels/occupied (occupied voxels, mean colour) and world/voxels/relevant (above the
-detection threshold), world/detections (boxes; confirmed ones green), world/plan/frontiers,
-world/plan/gmm (2-sigma ellipses), world/candidates (candidate trajectories coloured by score)
-and world/plan (the chosen one), map/classes and map/relevance (the flattened map as images),
-metrics/* (plan score, Gaussians, occupied voxels).
+detection threshold), world/detections (boxes; confirmed ones green), world/plan/* (the plan as
+vista.viz.plan.log_plan draws it: the flattened map and its relevance, frontiers, GMM ellipses,
+candidates coloured by score, the chosen trajectory), metrics/* (plan score, Gaussians, occupied
+voxels).
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from vista.viz import entities
+from vista.viz.plan import log_plan
 
 __all__ = ["EpisodeRecording"]
 
@@ -63,7 +64,8 @@ class EpisodeRecording:
                                  label_table=label_table if self._frames == 0 else None, time=t)
         self._frames += 1
 
-    def update(self, update, mapper, plan, detections: list[dict], t: float, path_xy: np.ndarray) -> None:
+    def update(self, update, mapper, plan, detections: list[dict], t: float, path_xy: np.ndarray, state) -> None:
+        """One map update at time t: path so far [N, 2], the robot's state [3], the plan (or None)."""
         rr, rec = self.rr, self.recorder
         rec.set_time(time=t)
         z = 0.05
@@ -98,35 +100,9 @@ class EpisodeRecording:
         if plan is None:
             return
         rec.log_scalar(f"{entities.METRICS}/plan_score", float(plan.score), update.index)
-        cand = plan.candidates
-        heights = np.full(cand.xy.shape[:2] + (1,), z)
-        strips = np.concatenate([cand.xy, heights], axis=-1)
-        scores = cand.scores
-        span = float(scores.max() - scores.min()) if len(scores) else 0.0
-        weight = (scores - scores.min()) / span if span > 0 else np.zeros(len(scores))
-        rec.stream.log(entities.CANDIDATES, rr.LineStrips3D(list(strips), colors=_heat(weight), radii=0.005))
-        chosen = np.concatenate([plan.poses[:, :2], np.full((len(plan.poses), 1), z)], axis=1)
-        rec.stream.log(entities.PLAN, rr.LineStrips3D([chosen], colors=[(255, 215, 0)], radii=0.02))
-        if plan.frontiers is not None and plan.frontiers.count:
-            xy = plan.frontiers.xy
-            rec.log_points(f"{entities.PLAN}/frontiers", np.concatenate([xy, np.full((len(xy), 1), z)], axis=1),
-                           (0, 200, 255), radii=0.04)
-        if plan.gmm is not None and plan.gmm.num_components:
-            angle = np.linspace(0, 2 * np.pi, 33)
-            circle = np.stack([np.cos(angle), np.sin(angle)], axis=1)  # [33, 2]
-            chol = np.linalg.cholesky(plan.gmm.covariances)  # [C, 2, 2]
-            rings = plan.gmm.means[:, None] + 2.0 * np.einsum("cij,kj->cki", chol, circle)
-            rings = np.concatenate([rings, np.full(rings.shape[:2] + (1,), z)], axis=-1)
-            rec.stream.log(f"{entities.PLAN}/gmm", rr.LineStrips3D(list(rings), colors=[(200, 0, 200)], radii=0.01))
-        if plan.top is not None:
-            top = plan.top
-            palette = np.array([[90, 90, 90], [235, 235, 235], [30, 30, 30]], dtype=np.uint8)  # unobserved, free, occ
-            classes = palette[np.clip(top.classes.astype(np.int64), 0, 2)]
-            # Grid [i, j] = [x, y]: transpose and flip so that x runs right and y up in the image.
-            rec.stream.log("map/classes", rr.Image(np.ascontiguousarray(classes.transpose(1, 0, 2)[::-1])))
-            semantic = top.semantic / max(float(top.semantic.max()), 1e-6)
-            heat = _heat(semantic.reshape(-1)).reshape(semantic.shape + (3,))
-            rec.stream.log("map/relevance", rr.Image(np.ascontiguousarray(heat.transpose(1, 0, 2)[::-1])))
+        # The plan itself (flattened map, relevance, frontiers, GMM, candidates by score, the chosen
+        # one) as vista.viz draws every plan.
+        log_plan(rec, plan, np.asarray(state, dtype=np.float64))
 
     def finish(self, result) -> None:
         self.recorder.set_time(time=result.end_time)

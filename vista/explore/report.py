@@ -17,16 +17,17 @@ is the binomial test of b against b + c at 1/2 (no test without a discordant pai
 from __future__ import annotations
 
 import argparse
-import json
 import pathlib
-import sys
 from collections import defaultdict
 
 import numpy as np
 
 from vista.explore.results import validate_results
-from vista.explore.shared import markdown_table, pm, short, write_text
 from vista.metrics.search import SearchOutcome, summarize_search
+from vista.study.collect import collect_trials
+from vista.study.provenance import short
+from vista.study.results import write_text
+from vista.study.tables import markdown_table, pm
 
 __all__ = ["collect_episodes", "main", "paired_outcomes", "summary_rows", "write_report"]
 
@@ -48,29 +49,9 @@ def episode_key(record: dict) -> tuple:
 
 
 def collect_episodes(root) -> list[dict]:
-    """Every episode record under `root` (module docstring); each gains `_file` and `_code`."""
-    root = pathlib.Path(root)
-    if not root.exists():
-        raise FileNotFoundError(f"dir: {str(root)!r} does not exist")
-    files = sorted(root.rglob("results.json"), key=lambda p: (p.stat().st_mtime, str(p)))
-    if not files:
-        raise FileNotFoundError(f"dir: no results.json under {str(root)!r}")
-    episodes: dict[tuple, dict] = {}
-    for path in files:
-        try:
-            document = json.loads(path.read_text())
-        except json.JSONDecodeError as error:
-            raise ValueError(f"{path}: not valid JSON ({error})") from error
-        try:
-            validate_results(document)
-        except ValueError as error:
-            raise ValueError(f"{path}: {error}") from error
-        for record in document["trials"]:
-            key = episode_key(record)
-            if key in episodes:
-                print(f"note: {key} in {episodes[key]['_file']} and {path}; using the latter", file=sys.stderr)
-            episodes[key] = dict(record, _file=str(path), _code=document.get("code"))
-    return list(episodes.values())
+    """Every complete episode record under `root` (module docstring), each with `_file`, `_code`
+    and `_device` (vista.study.collect)."""
+    return list(collect_trials(root, validate=validate_results, key=episode_key).values())
 
 
 def _outcome(record: dict) -> SearchOutcome:

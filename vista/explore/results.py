@@ -1,13 +1,15 @@
-"""What an episode reports: `EpisodeResult`, its JSON schema, and the per-episode files.
+"""What an episode reports: `EpisodeResult`, its JSON schema, and the run's results.json.
 
     result.to_dict()                          # the episode record (JSON-ready)
     validate_episode(record)                  # jsonschema check of a record (ValueError naming the field)
-    write_episode(out_dir, result, protocol=..., code=...)   # results.json (atomic), results.md
-    read_episode(path)                        # the record of a results.json, validated
+    results = Results(out / "results.json", header)   # one document per run directory
+    results.add(record)                       # appended and rewritten atomically (vista.study.results)
+    read_episodes(path)                       # the records of a results.json, validated
 
-A results.json holds one episode in the layout every study of the project shares (vista.study:
-`code`, `device`, `protocol`, `trials`, `complete`; docs/study.md), so its collection and resume
-tools read it: `trials` is a list with this episode's record, whose `episode` field is its id.
+A run directory's results.json is the document every study of the project writes (docs/study.md):
+{"schema": "vista.explore/1", "code", "device", "protocol", "complete", "trials": [...]}, one
+trial per episode (the run's methods on its scene, query and seed), identified by its
+`episode` field (the method's name), so vista.study's resume and collection tools read it.
 
 Schema decisions: times in simulated seconds, lengths in metres; `ttr` is null unless
 `success`; `failure` is one of FAILURES (null on success); `shortest_path` null when no goal
@@ -23,11 +25,10 @@ import json
 import pathlib
 from dataclasses import dataclass, field
 
-__all__ = ["FAILURES", "SCHEMA", "SCHEMA_VERSION", "EpisodeResult", "episode_table", "read_episode",
-           "validate_episode", "validate_results", "write_episode"]
+__all__ = ["EPISODE_SCHEMA", "FAILURES", "SCHEMA", "EpisodeResult", "Results", "episode_table", "read_episodes",
+           "validate_episode", "validate_results"]
 
-SCHEMA_VERSION = 1
-FORMAT = "vista-explore-episode"
+SCHEMA = "vista.explore/1"
 FAILURES = ("timeout", "collision", "wrong_detection")
 
 _NUMBER = {"type": "number"}
@@ -62,7 +63,7 @@ _REPLAN = {
     },
 }
 
-SCHEMA = {
+EPISODE_SCHEMA = {
     "$schema": "https://json-schema.org/draft/2020-12/schema",
     "title": "VISTA object-search episode",
     "type": "object",
@@ -70,7 +71,7 @@ SCHEMA = {
                  "failure", "ttr", "end_time", "spl", "path_length", "shortest_path", "target_instances", "found",
                  "detections", "replans", "planner_errors", "collisions", "frames", "train_steps", "gaussians",
                  "init_time", "wall_seconds", "wall_breakdown", "real_time_factor", "target_room_entry", "min_target_distance",
-                 "trajectory", "config", "notes"],
+                 "trajectory", "robot", "config", "notes"],
     "properties": {
         "episode": {"type": "string", "minLength": 1},
         "complete": {"const": True},
@@ -106,6 +107,7 @@ SCHEMA = {
         "min_target_distance": {"type": ["number", "null"], "minimum": 0},
         "trajectory": {"type": "object", "required": ["time", "x", "y", "yaw"],
                        "properties": {"time": _SERIES, "x": _SERIES, "y": _SERIES, "yaw": _SERIES}},
+        "robot": {"enum": ["sim", "wall"]},
         "config": {"type": "object"},
         "notes": {"type": "array", "items": {"type": "string"}},
     },
@@ -120,7 +122,7 @@ SCHEMA = {
 
 @dataclass
 class EpisodeResult:
-    """Everything an episode reports (field meanings: SCHEMA and the module docstring)."""
+    """Everything an episode reports (field meanings: EPISODE_SCHEMA and the module docstring)."""
 
     method: str
     params: dict
@@ -152,6 +154,7 @@ class EpisodeResult:
     target_room_entry: float | None
     min_target_distance: float | None
     trajectory: dict
+    robot: str
     config: dict
     notes: list[str] = field(default_factory=list)
     episode: str = ""
@@ -169,52 +172,54 @@ def _message(error) -> str:
 
 
 def validate_episode(record: dict) -> None:
-    """Check an episode record against SCHEMA; ValueError naming the first bad field."""
+    """Check an episode record against EPISODE_SCHEMA; ValueError naming the first bad field."""
     import jsonschema
 
     if not isinstance(record, dict):
         raise ValueError(f"episode: expected a JSON object, got {type(record).__name__}")
-    validator = jsonschema.Draft202012Validator(SCHEMA)
+    validator = jsonschema.Draft202012Validator(EPISODE_SCHEMA)
     errors = sorted(validator.iter_errors(record), key=lambda e: list(e.absolute_path))
     if errors:
         raise ValueError(f"episode record: {_message(errors[0])}" + (f" (+{len(errors) - 1} more)" if len(errors) > 1 else ""))
 
 
 def validate_results(document: dict) -> None:
-    """Check a results.json document (the shared study layout with episode records)."""
+    """Check a results.json document: the study layout with episode records."""
     if not isinstance(document, dict):
         raise ValueError(f"results: expected a JSON object, got {type(document).__name__}")
-    if document.get("format") != FORMAT:
-        raise ValueError(f"results: 'format' must be {FORMAT!r}, got {document.get('format')!r}")
-    if document.get("schema_version") != SCHEMA_VERSION:
-        raise ValueError(f"results: 'schema_version' must be {SCHEMA_VERSION}, got {document.get('schema_version')!r}")
-    trials = document.get("trials")
-    if not isinstance(trials, list):
-        raise ValueError("results: 'trials' must be a list of episode records")
-    for index, record in enumerate(trials):
+    if document.get("schema") != SCHEMA:
+        raise ValueError(f"results.schema: expected {SCHEMA!r}, got {document.get('schema')!r}")
+    for key, kind in (("complete", bool), ("trials", list), ("protocol", dict)):
+        if not isinstance(document.get(key), kind):
+            raise ValueError(f"results.{key}: expected {kind.__name__}, got {type(document.get(key)).__name__}")
+    for index, record in enumerate(document["trials"]):
         try:
             validate_episode(record)
         except ValueError as error:
-            raise ValueError(f"trials[{index}]: {error}") from None
+            raise ValueError(f"results.trials[{index}]: {error}") from None
 
 
-def write_episode(out_dir, result: EpisodeResult | dict, *, protocol: dict, code: dict | None = None) -> dict:
-    """Write results.json (atomically) and results.md for one episode into `out_dir`; returns the document."""
-    from vista.explore.shared import write_json, write_text
+class Results:
+    """The results.json document of one run directory, rewritten atomically after every episode."""
 
-    out = pathlib.Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    record = result.to_dict() if isinstance(result, EpisodeResult) else dict(result)
-    validate_episode(record)
-    document = {"format": FORMAT, "schema_version": SCHEMA_VERSION, "code": code, "device": record["device"],
-                "protocol": protocol, "complete": True, "trials": [record]}
-    write_json(out / "results.json", document)
-    write_text(out / "results.md", episode_table([record]) + "\n")
-    return document
+    def __init__(self, path, header: dict):
+        self.path = pathlib.Path(path)
+        self.data = {"schema": SCHEMA, **header, "complete": False, "trials": []}
+
+    def add(self, record: dict) -> dict:
+        validate_episode(record)
+        self.data["trials"].append(record)
+        self.save()
+        return record
+
+    def save(self) -> None:
+        from vista.study.results import write_json
+
+        write_json(self.path, self.data)
 
 
-def read_episode(path) -> dict:
-    """The episode record of a results.json file (validated)."""
+def read_episodes(path) -> list[dict]:
+    """The episode records of a results.json file (validated)."""
     path = pathlib.Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"results: {path} does not exist")
@@ -226,7 +231,7 @@ def read_episode(path) -> dict:
         validate_results(document)
     except ValueError as error:
         raise ValueError(f"{path}: {error}") from error
-    return document["trials"][0]
+    return document["trials"]
 
 
 def _fmt(value, digits: int = 2, unit: str = "") -> str:
@@ -235,7 +240,7 @@ def _fmt(value, digits: int = 2, unit: str = "") -> str:
 
 def episode_table(records: list[dict]) -> str:
     """A markdown table, one row per episode record."""
-    from vista.explore.shared import markdown_table
+    from vista.study.tables import markdown_table
 
     rows = []
     for r in records:

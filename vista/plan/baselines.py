@@ -5,8 +5,9 @@
     plan = planner.plan(PlannerInput(state, voxel_map, robot, replan_index=i, time=t, snapshot=snap))
 
 Every baseline sees what VISTA-Plan sees (the same VoxelMap with the query's relevance, the robot's
-limits, the same flattening, search mask and Dijkstra: vista.plan.topdown / paths) and returns a
-Plan of `waypoints` poses `period` seconds apart along a collision-free path (horizon_waypoints).
+limits, the same flattening rules, search mask and Dijkstra: vista.plan.top_down_map /
+shortest_paths) and returns a Plan of `waypoints` poses `period` seconds apart along a
+collision-free path (vista.plan.plan_from_goals; RT-GuIDE scores its sampled candidates itself).
 
 - `rtguide` (the paper's reimplementation of RT-GuIDE, Tao et al. 2024): the uncertainty of a
   Gaussian is the magnitude of the change of its mean between consecutive map updates; the
@@ -52,10 +53,11 @@ import numpy as np
 import torch
 
 from vista.geometry import invert_rigid, pose6_to_c2w
-from vista.plan.config import FrontierConfig, GMMConfig, MapConfig, from_dict
-from vista.plan.paths import ShortestPaths, horizon_waypoints, shortest_paths
+from vista.plan.common import plan_from_goals, top_down_map
+from vista.plan.config import FrontierConfig, GMMConfig, MapConfig, ScoreConfig, from_dict
+from vista.plan.paths import ShortestPaths, shortest_paths
 from vista.plan.sampling import feasible_headings, fit_gmm, full_poses, sample_trajectories
-from vista.plan.topdown import BlindSpot, flatten, frontiers
+from vista.plan.topdown import frontiers
 from vista.plan.types import Candidates, Frontiers, Plan, PlannerInput, TopDownMap
 from vista.sim.render import intrinsics_from_fov
 
@@ -234,52 +236,38 @@ def _check_input(inputs) -> None:
 
 
 def _map_and_paths(inputs: PlannerInput, map_cfg: MapConfig, view: ViewConfig) -> tuple[TopDownMap, ShortestPaths]:
-    """VISTA-Plan's flatten (visited columns known free, the camera's blind cone) and Dijkstra."""
-    state = inputs.state
-    visited = state[None, :2] if inputs.visited_xy is None else np.concatenate([inputs.visited_xy, state[None, :2]])
-    blind = None
-    if map_cfg.blind_spot:
-        blind = BlindSpot.of_camera(state[:2], inputs.camera_height, inputs.camera_pitch, view.fov_deg, view.width,
-                                    view.height)
-    top = flatten(inputs.voxel_map, map_cfg.z_band, inputs.robot.radius, visited_xy=visited, blind_spot=blind)
-    return top, shortest_paths(top, state[:2], optimistic=map_cfg.optimistic)
-
-
-def _along_velocity(xy: np.ndarray, inputs: PlannerInput, period: float) -> np.ndarray:
-    """Headings [T, P] along the direction of travel, yaw-rate limited (no look-at point)."""
-    return feasible_headings(xy, inputs.state, np.zeros((0, 2)), max_yaw_step=inputs.robot.max_yaw_rate * period)
+    """The shared top-down map (vista.plan.top_down_map, the planning camera's blind cones) and Dijkstra."""
+    camera = ScoreConfig(width=view.width, height=view.height, fov_deg=view.fov_deg, far=view.far)
+    top = top_down_map(inputs, map_cfg, camera)
+    return top, shortest_paths(top, inputs.state[:2], optimistic=map_cfg.optimistic)
 
 
 def _single_plan(name: str, inputs: PlannerInput, paths: ShortestPaths, goal_cell: np.ndarray | None,
                  horizon: HorizonConfig, lap: _Lap, *, top: TopDownMap, front: Frontiers | None = None,
                  turn: bool = False, counters: dict | None = None) -> Plan:
-    """The Plan of one goal (None: stand still), headed along the velocity."""
-    robot = inputs.robot
+    """The Plan of one goal, headed along the velocity (vista.plan.plan_from_goals); without a
+    goal the robot stands still, turning at its yaw-rate limit when `turn`."""
+    if goal_cell is not None:
+        plan = plan_from_goals(inputs, paths, goal_cell[None], name=name, waypoints=horizon.waypoints,
+                               period=horizon.period, top=top, frontiers=front, counters=dict(counters or {}),
+                               timings=lap.timings)
+        lap("waypoints")
+        lap.done()
+        return plan
     p = horizon.waypoints
-    if goal_cell is None:
-        xy = np.broadcast_to(inputs.state[:2], (1, p, 2)).copy()
-        if turn:  # turn on the spot at the yaw-rate limit, counter-clockwise
-            step = robot.max_yaw_rate * horizon.period
-            yaw = (inputs.state[2] + step * np.arange(1, p + 1))[None]
-            yaw = np.remainder(yaw + math.pi, 2 * math.pi) - math.pi
-        else:
-            yaw = np.full((1, p), inputs.state[2])
-        target = inputs.state[None, :2].copy()
-        path_xy = inputs.state[None, :2].copy()
-        pulled = 0
-    else:
-        xy, pulled = horizon_waypoints(paths, goal_cell[None], p, robot.max_speed * horizon.period)
-        yaw = _along_velocity(xy, inputs, horizon.period)
-        target = paths.top.centres_of(goal_cell[None])
-        path_xy = paths.path_xy(goal_cell)
-    lap("waypoints")
+    xy = np.broadcast_to(inputs.state[:2], (1, p, 2)).copy()
+    yaw = np.full((1, p), inputs.state[2])
+    if turn:  # counter-clockwise at the yaw-rate limit
+        yaw = inputs.state[2] + inputs.robot.max_yaw_rate * horizon.period * np.arange(1, p + 1)[None]
+        yaw = np.remainder(yaw + math.pi, 2 * math.pi) - math.pi
     poses = full_poses(xy, yaw, inputs.camera_height, inputs.camera_pitch)
-    candidates = Candidates(xy=xy, yaw=yaw, poses=poses, scores=np.zeros(1), targets=target)
+    lap("waypoints")
+    candidates = Candidates(xy=xy, yaw=yaw, poses=poses, scores=np.zeros(1), targets=inputs.state[None, :2].copy())
     times = inputs.time + horizon.period * np.arange(1, p + 1, dtype=np.float64)
-    counts = {"waypoints_pulled_back": int(pulled), "start_escaped": int(paths.escaped), **(counters or {})}
+    counts = {"waypoints_pulled_back": 0, "start_escaped": int(paths.escaped), **(counters or {})}
     return Plan(poses=poses[0].copy(), times=times, candidates=candidates, best=0, planner=name,
-                replan_index=inputs.replan_index, top=top, frontiers=front, path_xy=path_xy, timings=lap.done(),
-                counters=counts)
+                replan_index=inputs.replan_index, top=top, frontiers=front, path_xy=inputs.state[None, :2].copy(),
+                timings=lap.done(), counters=counts)
 
 
 # ---------------------------------------------------------------------------------- goals

@@ -108,21 +108,8 @@ def paired_difference(treatment: dict, baseline: dict, *, method: str = "t", lev
     return PairedDifference(interval.mean, interval.low, interval.high, interval.n, seeds)
 
 
-def wilson_interval(successes: int, trials: int, level: float = 0.95) -> tuple[float, float, float]:
-    """(rate, low, high): the Wilson score interval of a success rate (Wilson 1927)."""
-    from scipy import stats
-
-    _check_level(level)
-    if not (isinstance(trials, (int, np.integer)) and trials > 0):
-        raise ValueError(f"trials: expected a positive count, got {trials!r}")
-    if not (0 <= successes <= trials):
-        raise ValueError(f"successes: expected 0..{trials}, got {successes!r}")
-    z = float(stats.norm.ppf(0.5 + level / 2))
-    p = successes / trials
-    denominator = 1 + z * z / trials
-    centre = (p + z * z / (2 * trials)) / denominator
-    half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denominator
-    return p, max(0.0, centre - half), min(1.0, centre + half)
+# One implementation of the Wilson interval for every study (the object-search metrics own it).
+from vista.metrics.search import wilson_interval  # noqa: E402
 
 
 def _check_level(level: float) -> None:
