@@ -292,3 +292,21 @@ def test_schema_ties_outcome_fields_together():
         bad = _valid_record()
         del bad["frames"]
         validate_episode(bad)
+
+
+def test_detections_leave_the_floor_out(tiny, encoders):
+    """A relevant floor (a blurred field can spread an object's features into it) forms detections
+    only without the episode's height band (detect_band, vista.plan.detect_targets' z_range)."""
+    from vista.explore.mapping import MapUpdate
+    from vista.plan import detect_targets
+    from vista.sim import labels as L
+
+    scene = H.scene()
+    vmap = H.truth_map(scene, H.turn_states(scene, 12), relevant_label=L.FLOOR)
+    everywhere = detect_targets(vmap, threshold=0.5)
+    assert everywhere and max(d.voxel_count for d in everywhere) > 20
+    assert all(d.centroid[2] < 0.1 for d in everywhere)
+    episode = Episode(scene, "find the ladder", RandomPlanner(), tiny, seed=0, device="cpu", encoders=encoders)
+    assert episode._detections(MapUpdate(0, None, vmap), 1.0) == ([], None)
+    with pytest.raises(ValueError, match="z_range"):
+        detect_targets(vmap, threshold=0.5, z_range=(1.0, 0.5))

@@ -60,11 +60,13 @@ map:                      # VISTA-Map rebuilt at every replan (vista.explore.con
   max_directions: 486
 
 detect:                   # the stopping rule every method shares (vista.plan.detect_targets / confirmed)
-  threshold: 0.6          # relevance a voxel must exceed to join a detection
-  confirm_relevance: 0.7  # mean relevance of a confirmed detection
+  threshold: 0.65         # relevance a voxel must exceed to join a detection
+  confirm_relevance: 0.8  # mean relevance of a confirmed detection (docs/explore.md: why 0.8)
   min_voxels: 4
   min_view_bins: 3        # seen from 3 of 12 azimuth sectors (30 degrees each)
   view_sectors: 12
+
+detect_band: [0.1, 2.3]   # m: voxels with centres in this height range form detections (not the floor's layers)
 
 success:
   radius: 1.0             # m, a confirmed detection within this of an instance's footprint succeeds
@@ -119,9 +121,11 @@ hydra:
   callbacks:
     job_status:           # one line per finished sweep job, also appended to <sweep dir>/jobs.txt
       _target_: vista.study.callbacks.JobStatus
-  job_logging:            # the rolling grid skips far points at every rebuild (INFO): keep the log readable
-    loggers:
+  job_logging:            # per-step INFO lines (the rolling grid's skipped points, every trajectory sent)
+    loggers:              # would bury the per-episode lines: warnings and above only
       vista.map.voxel_map:
+        level: WARNING
+      vista.robot.interface:
         level: WARNING
   searchpath:
     - file://${vista_configs:}

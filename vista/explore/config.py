@@ -147,6 +147,11 @@ class EpisodeConfig:
     stages that use them (vista.splat.StreamingConfig, vista.semantic). `text_cache`: the path of
     a text-embedding cache standing in for the encoder's text model (vista.explore.text_cache).
 
+    `detect_band` (explore.yaml: `detect_band`, metres): only occupied voxels whose centre lies in
+    this height range form detections (vista.plan.detect_targets' z_range): the floor's voxel
+    layers are left out, where a blurred semantic field spreads an object's features into a
+    floor "object" (two of five CPU-default episodes confirmed such a blob before this rule).
+
     `planning_margin` (explore.yaml: `planning.margin`, metres): planners inflate obstacles by the
     robot radius plus this, the usual safety margin of a navigation stack. The simulator collides
     against objects' bounding boxes while the map holds their true shape (a traffic cone's box is
@@ -160,6 +165,7 @@ class EpisodeConfig:
     detect: DetectConfig = field(default_factory=DetectConfig)
     success: SuccessConfig = field(default_factory=SuccessConfig)
     planning_margin: float = 0.1
+    detect_band: tuple[float, float] = (0.1, 2.3)
     streaming: dict = field(default_factory=dict)
     semantic: dict = field(default_factory=dict)
     encoder: dict = field(default_factory=lambda: {"name": "label-text", "text": "minilm"})
@@ -167,6 +173,10 @@ class EpisodeConfig:
 
     def __post_init__(self) -> None:
         _non_negative(self, "planning_margin")
+        band = self.detect_band
+        if len(band) != 2 or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in band) \
+                or not band[0] < band[1]:
+            raise ValueError(f"detect_band: expected (low, high) metres with low < high, got {band!r}")
         iterations = self.streaming.get("iterations_per_frame", 0)
         if iterations != 0:
             raise ValueError("splat.streaming.iterations_per_frame: expected 0 in an episode (training follows "
@@ -196,6 +206,8 @@ class EpisodeConfig:
                 kwargs[name] = dict(values[name])
         if values.get("text_cache") is not None:
             kwargs["text_cache"] = values["text_cache"]
+        if values.get("detect_band") is not None:
+            kwargs["detect_band"] = tuple(values["detect_band"])
         planning = values.get("planning") or {}
         if "margin" in planning:
             kwargs["planning_margin"] = planning["margin"]

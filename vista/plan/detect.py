@@ -46,13 +46,16 @@ def view_sector_of_bins(max_directions: int, sectors: int) -> np.ndarray:
     return np.where(horizontal > 1e-3, sector, -1)
 
 
-def detect_targets(voxel_map: VoxelMap, *, threshold: float = 0.5, view_sectors: int = 12) -> list[Detection]:
+def detect_targets(voxel_map: VoxelMap, *, threshold: float = 0.5, view_sectors: int = 12,
+                   z_range=None) -> list[Detection]:
     """Every connected cluster of occupied voxels with relevance > threshold (module docstring).
 
     Args:
         voxel_map: the VoxelMap with the query's relevance set.
         threshold: relevance a voxel must exceed.
         view_sectors: azimuth sectors for `Detection.view_bins`.
+        z_range: (low, high) metres: only voxels whose centre lies in it join detections (e.g.
+            leave the floor's voxel layers out), or None for every voxel.
     """
     if not np.isfinite(threshold):
         raise ValueError(f"threshold: expected a finite relevance, got {threshold!r}")
@@ -60,6 +63,12 @@ def detect_targets(voxel_map: VoxelMap, *, threshold: float = 0.5, view_sectors:
         raise ValueError(f"view_sectors: expected an int >= 1, got {view_sectors!r}")
     relevance_t = voxel_map.relevance
     selected_t = relevance_t > threshold
+    if z_range is not None:
+        low, high = (float(v) for v in z_range)
+        if not (np.isfinite(low) and np.isfinite(high) and low < high):
+            raise ValueError(f"z_range: expected (low, high) with low < high, got {z_range!r}")
+        z = voxel_map.voxel_centers()[:, 2]
+        selected_t = selected_t & (z >= low) & (z <= high)
     if not bool(selected_t.any()):
         return []
     indices = voxel_map.occupied_indices()[selected_t].cpu().numpy()

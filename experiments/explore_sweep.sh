@@ -1,0 +1,54 @@
+#!/usr/bin/env bash
+# The paper-sized object search (Table I in simulation) on one CUDA GPU: both maps (easy: target
+# visible from the start, hard: hidden), the paper's three targets at their distances (ladder
+# close, sofa medium, wagon far), SEEDS seeds each (a new scene per seed); every job runs all five
+# methods on its scene (`+preset=paper`), JOBS jobs side by side; then the report (SR with 95 %
+# Wilson intervals, TTR, SPL, failure counts, VISTA against each baseline on the same episodes).
+#
+#   JOBS=12 SEEDS="0 1" bash experiments/explore_sweep.sh [OUT_DIR [overrides...]]
+#
+# SEEDS="0 1" gives 2 maps x 3 targets x 2 seeds = 12 episodes per method per map (the paper had
+# 6); SEEDS="0 1 2 3 4" gives 30. Restarting keeps every finished episode (same code, protocol
+# and method parameters: vista.study.resume), so a sweep can grow over several sessions. The
+# text model is not needed: queries and labels come from vista/explore/minilm_texts.json.
+# A first job (`+preset=tiny` on cuda:0, seconds) checks the GPU path before the sweep starts.
+set -u
+out=${1:-outputs/explore/paper}
+[ $# -gt 0 ] && shift
+jobs=${JOBS:-12}
+seeds=${SEEDS:-0 1}
+device=${DEVICE:-cuda:0}
+mkdir -p "$out/logs"
+# One torch CPU thread per job: the jobs run side by side on the cores.
+export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1} PYTHONUNBUFFERED=1 VISTA_SWEEP_OUT=$out
+export VISTA_SWEEP_OVERRIDES="text_cache=vista/explore/minilm_texts.json device=$device $*"
+
+smoke=${TMPDIR:-/tmp}/explore-smoke-$$
+python -m experiments.explore +preset=tiny $VISTA_SWEEP_OVERRIDES hydra.run.dir="$smoke" > "$out/logs/smoke.log" 2>&1 \
+  || { echo "smoke run failed: see $out/logs/smoke.log" >&2; tail -n 30 "$out/logs/smoke.log" >&2; exit 1; }
+rm -rf "$smoke"
+
+job_list() {
+  for seed in $seeds; do
+    for map in easy hard; do
+      for pair in ladder:close sofa:medium wagon:far; do
+        target=${pair%%:*} distance=${pair##*:}
+        echo "$map-$target-seed$seed scene=$map scene.layout.target=$target scene.layout.distance=$distance seed=$seed"
+      done
+    done
+  done
+}
+
+run_job() {
+  local name=$1
+  shift
+  local start=$SECONDS
+  # shellcheck disable=SC2086
+  python -m experiments.explore +preset=paper "$@" $VISTA_SWEEP_OVERRIDES hydra.run.dir="$VISTA_SWEEP_OUT/$name" \
+    > "$VISTA_SWEEP_OUT/logs/$name.log" 2>&1
+  echo "$name rc=$? $((SECONDS - start)) s"
+}
+export -f run_job
+
+job_list | xargs -P "$jobs" -L 1 bash -c 'run_job "$@"' _ | tee -a "$out/logs/jobs.txt"
+python -m experiments.explore report "$out"
