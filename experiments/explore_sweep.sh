@@ -12,15 +12,27 @@
 # and method parameters: vista.study.resume), so a sweep can grow over several sessions. The
 # text model is not needed: queries and labels come from vista/explore/minilm_texts.json.
 # A first job (`+preset=tiny` on cuda:0, seconds) checks the GPU path before the sweep starts.
+# FROM=DIR copies the job folders' results.json of an earlier sweep (e.g. a committed
+# docs/explore_paper) into OUT_DIR first, so a session on a fresh machine resumes it.
+# ARCHIVE=FILE.tar.gz packs what a sweep wrote without the .rrd recordings (the device machine
+# returns few files): results.json / results.md / config.yaml per job, trajectory.png per
+# episode, logs/, report.md and sr.png.
 set -u
 out=${1:-outputs/explore/paper}
 [ $# -gt 0 ] && shift
 jobs=${JOBS:-12}
 seeds=${SEEDS:-0 1}
+preset=${PRESET:-paper}   # PRESET=tiny DEVICE=cpu SEEDS=0: the whole script in a few minutes on a CPU
 device=${DEVICE:-cuda:0}
 mkdir -p "$out/logs"
+if [ -n "${FROM:-}" ]; then
+  for job in "$FROM"/*/; do
+    [ -f "$job/results.json" ] && mkdir -p "$out/$(basename "$job")" && cp "$job/results.json" "$out/$(basename "$job")/"
+  done
+  echo "resuming from $FROM"
+fi
 # One torch CPU thread per job: the jobs run side by side on the cores.
-export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1} PYTHONUNBUFFERED=1 VISTA_SWEEP_OUT=$out
+export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1} PYTHONUNBUFFERED=1 VISTA_SWEEP_OUT=$out VISTA_SWEEP_PRESET=$preset
 export VISTA_SWEEP_OVERRIDES="text_cache=vista/explore/minilm_texts.json device=$device $*"
 
 smoke=${TMPDIR:-/tmp}/explore-smoke-$$
@@ -44,7 +56,7 @@ run_job() {
   shift
   local start=$SECONDS
   # shellcheck disable=SC2086
-  python -m experiments.explore +preset=paper "$@" $VISTA_SWEEP_OVERRIDES hydra.run.dir="$VISTA_SWEEP_OUT/$name" \
+  python -m experiments.explore +preset=$VISTA_SWEEP_PRESET "$@" $VISTA_SWEEP_OVERRIDES hydra.run.dir="$VISTA_SWEEP_OUT/$name" \
     > "$VISTA_SWEEP_OUT/logs/$name.log" 2>&1
   echo "$name rc=$? $((SECONDS - start)) s"
 }
@@ -52,3 +64,7 @@ export -f run_job
 
 job_list | xargs -P "$jobs" -L 1 bash -c 'run_job "$@"' _ | tee -a "$out/logs/jobs.txt"
 python -m experiments.explore report "$out"
+if [ -n "${ARCHIVE:-}" ]; then
+  tar -C "$out" -czf "$ARCHIVE" --exclude='*.rrd' --exclude='.hydra' .
+  echo "archive: $ARCHIVE ($(du -h "$ARCHIVE" | cut -f1))"
+fi

@@ -46,8 +46,9 @@ def truth_map(scene, states, *, width: int = 32, height: int = 24, voxel_size: f
         labels.append(views.labels[b].reshape(-1)[index])
     points, labels = torch.cat(points), torch.cat(labels)
     lower, upper = scene.bounds
-    vmap = VoxelMap([float(lower[0]) - 0.2, float(lower[1]) - 0.2, -0.1], [float(upper[0]) + 0.2, float(upper[1]) + 0.2, 2.3],
-                    voxel_size, device="cpu")
+    lo = [float(lower[0]) - 0.2, float(lower[1]) - 0.2, -0.1]
+    hi = [float(upper[0]) + 0.2, float(upper[1]) + 0.2, 2.3]
+    vmap = VoxelMap(lo, hi, voxel_size, device="cpu")
     vmap.integrate_points(points, torch.full_like(points, 0.5))
     vmap.integrate_cameras(K, c2w, width, height)
     if relevant_label is not None:

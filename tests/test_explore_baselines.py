@@ -9,7 +9,8 @@ import pytest
 import torch
 
 from tests import explore_helpers as H
-from vista.plan import FREE, OCCUPIED, UNOBSERVED, Planner, PlannerInput, TopDownMap, frontiers, segments_clear, shortest_paths
+from vista.plan import (FREE, OCCUPIED, UNOBSERVED, Planner, PlannerInput, TopDownMap, frontiers, segments_clear,
+                        shortest_paths)
 from vista.plan.baselines import (
     FrontierPlanner,
     RandomPlanner,
@@ -134,7 +135,8 @@ def _check_plan(plan, inputs):
     mask = plan.top.traversable
     ok = segments_clear(mask, plan.top.lower, plan.top.cell_size, previous[1:], plan.poses[1:, :2])
     assert ok.all()
-    step = np.abs(np.remainder(np.diff(np.concatenate([[inputs.state[2]], plan.poses[:, 5]])) + np.pi, 2 * np.pi) - np.pi)
+    yaws = np.concatenate([[inputs.state[2]], plan.poses[:, 5]])
+    step = np.abs(np.remainder(np.diff(yaws) + np.pi, 2 * np.pi) - np.pi)
     assert np.all(step <= inputs.robot.max_yaw_rate * 1.0 + 1e-9)
     speed = np.linalg.norm(np.diff(np.concatenate([inputs.state[None, :2], plan.poses[:, :2]]), axis=0), axis=1)
     # Arc lengths start at the robot's cell centre (vista.plan.paths): the first chord may be

@@ -137,19 +137,35 @@ def test_footprint_distance_against_sampled_rectangles():
 
 
 def _brute_goal_distance(scene, name: str, radius: float) -> float:
-    """l by brute force over the occupancy grid's cells: free, within `radius` of a footprint in a
-    straight line and along free space from the cells next to it, reachable from the start."""
+    """l by brute force: the free, reachable cells within `radius` of a footprint (footprint_distance,
+    checked above against sampled rectangles), nearest first by geodesic; the first whose segment to
+    the footprint's nearest point (found on a dense sampling of the rectangle) is free of other
+    obstacles at 1 cm steps."""
     grid = scene.occupancy()
     geodesic = grid.geodesic(scene.start_state[:2].numpy().astype(np.float64))
-    centres = grid.cell_centres()
+    centres = grid.cell_centres().reshape(-1, 2)
     objects = [o for o in scene.objects if o.name == name]
-    near = footprint_distance(centres.reshape(-1, 2), [o.position[:2] for o in objects], [o.yaw for o in objects],
-                              [o.half_extents[:2] for o in objects]).min(1).reshape(grid.shape)
-    along = np.full(grid.shape, np.inf)
-    for iy, ix in np.argwhere(grid.free & (near <= grid.radius + 1.5 * grid.resolution)):  # one Dijkstra per source
-        along = np.minimum(along, grid.geodesic(centres[iy, ix]))
-    goal = grid.free & (near <= radius) & (along <= radius) & np.isfinite(geodesic)
-    return float(geodesic[goal].min()) if goal.any() else math.inf
+    near = footprint_distance(centres, [o.position[:2] for o in objects], [o.yaw for o in objects],
+                              [o.half_extents[:2] for o in objects]).min(1) <= radius
+    u = np.linspace(-1, 1, 101)
+    square = np.stack(np.meshgrid(u, u), -1).reshape(-1, 2)
+    outlines = []
+    for o in objects:  # dense samples of every instance's rectangle, world frame
+        c, si = math.cos(o.yaw), math.sin(o.yaw)
+        outlines.append((square * np.asarray(o.half_extents[:2])) @ np.array([[c, si], [-si, c]]) + o.position[:2])
+    flat = geodesic.reshape(-1)
+    cells = np.flatnonzero(grid.free.reshape(-1) & np.isfinite(flat) & near)
+    for cell in cells[np.argsort(flat[cells])]:  # brute force, nearest first
+        p = centres[cell]
+        gaps = [np.linalg.norm(o - p, axis=1) for o in outlines]
+        k = int(np.argmin([g.min() for g in gaps]))
+        end = outlines[k][int(np.argmin(gaps[k]))]
+        steps = np.linspace(0, 1, max(2, int(np.linalg.norm(end - p) / 0.01) + 1))[:, None]
+        points = p + steps * (end - p)
+        own = np.array([np.linalg.norm(outlines[k] - q, axis=1).min() <= 0.03 for q in points])
+        if np.all((scene.clearance(points) > 0) | own):
+            return float(flat[cell])
+    return math.inf
 
 
 def test_truth_shortest_path_is_the_occupancy_geodesic_to_the_goal_region():
@@ -185,7 +201,7 @@ def test_goal_region_does_not_reach_through_walls():
     near = footprint_distance(grid.cell_centres().reshape(-1, 2), [ladder.position[:2]], [ladder.yaw],
                               [ladder.half_extents[:2]]).reshape(grid.shape) <= 1.0
     straight = float(geodesic[near & grid.free & np.isfinite(geodesic)].min())
-    assert truth.shortest_path > straight + 0.5  # 3.23 m around the wall against 2.58 m through it
+    assert truth.shortest_path > straight + 0.5  # around the wall against through it
 
 
 def test_success_radius_and_wrong_detection(tiny, encoders):
@@ -200,7 +216,8 @@ def test_success_radius_and_wrong_detection(tiny, encoders):
 
     ladder = scene.target_object
     def gap(o):
-        return footprint_distance([o.position[:2]], [ladder.position[:2]], [ladder.yaw], [ladder.half_extents[:2]])[0, 0]
+        ref = ([ladder.position[:2]], [ladder.yaw], [ladder.half_extents[:2]])
+        return footprint_distance([o.position[:2]], *ref)[0, 0]
 
     names = {o.name for o in scene.objects} - {"ladder"}
     far_classes = sorted(n for n in names if min(gap(o) for o in scene.objects if o.name == n) > 2.0)

@@ -182,7 +182,8 @@ class EpisodeConfig:
             raise ValueError("splat.streaming.iterations_per_frame: expected 0 in an episode (training follows "
                              f"sim.train_steps_per_second in simulated time), got {iterations!r}")
         if self.text_cache is not None and not (isinstance(self.text_cache, str) and self.text_cache):
-            raise ValueError(f"text_cache: expected null or the path of a text-embedding cache, got {self.text_cache!r}")
+            raise ValueError("text_cache: expected null or the path of a text-embedding cache, "
+                             f"got {self.text_cache!r}")
         if not isinstance(self.encoder, typing.Mapping) or "name" not in self.encoder:
             raise ValueError(f"encoder: expected a mapping with a 'name' (configs/encoder), got {self.encoder!r}")
 

@@ -32,7 +32,8 @@ def draw_trajectory(ax, scene, record: dict, *, colorbar: bool = True) -> None:
 
     grid = scene.occupancy()
     ny, nx = grid.shape
-    extent = (grid.origin[0], grid.origin[0] + nx * grid.resolution, grid.origin[1], grid.origin[1] + ny * grid.resolution)
+    x0, y0 = grid.origin
+    extent = (x0, x0 + nx * grid.resolution, y0, y0 + ny * grid.resolution)
     blocked = (grid.clearance <= 0).astype(np.float32)
     ax.imshow(blocked, origin="lower", extent=extent, cmap="Greys", vmin=0, vmax=1.6, interpolation="nearest")
     for obj in scene.objects:

@@ -70,8 +70,8 @@ EPISODE_SCHEMA = {
     "required": ["episode", "complete", "method", "params", "scene", "query", "target", "seed", "device", "success",
                  "failure", "ttr", "end_time", "spl", "path_length", "shortest_path", "target_instances", "found",
                  "detections", "replans", "planner_errors", "collisions", "frames", "train_steps", "gaussians",
-                 "init_time", "wall_seconds", "wall_breakdown", "real_time_factor", "target_room_entry", "min_target_distance",
-                 "trajectory", "robot", "config", "notes"],
+                 "init_time", "wall_seconds", "wall_breakdown", "real_time_factor", "target_room_entry",
+                 "min_target_distance", "trajectory", "robot", "config", "notes"],
     "properties": {
         "episode": {"type": "string", "minLength": 1},
         "complete": {"const": True},
@@ -180,7 +180,8 @@ def validate_episode(record: dict) -> None:
     validator = jsonschema.Draft202012Validator(EPISODE_SCHEMA)
     errors = sorted(validator.iter_errors(record), key=lambda e: list(e.absolute_path))
     if errors:
-        raise ValueError(f"episode record: {_message(errors[0])}" + (f" (+{len(errors) - 1} more)" if len(errors) > 1 else ""))
+        more = f" (+{len(errors) - 1} more)" if len(errors) > 1 else ""
+        raise ValueError(f"episode record: {_message(errors[0])}{more}")
 
 
 def validate_results(document: dict) -> None:
@@ -247,6 +248,7 @@ def episode_table(records: list[dict]) -> str:
         outcome = "success" if r["success"] else r["failure"]
         rows.append([r["method"], r["scene"]["name"], r["target"], r["query"], r["seed"], outcome, _fmt(r["ttr"], 1),
                      _fmt(100 * r["spl"], 1), _fmt(r["path_length"]), _fmt(r["shortest_path"]), r["collisions"],
-                     sum(1 for d in r["detections"] if d["confirmed"] and not d["correct"]), _fmt(r["real_time_factor"])])
+                     sum(1 for d in r["detections"] if d["confirmed"] and not d["correct"]),
+                     _fmt(r["real_time_factor"])])
     return markdown_table(["method", "scene", "target", "query", "seed", "outcome", "TTR s", "SPL %", "path m",
                            "shortest m", "collisions", "wrong confirmed", "real-time x"], rows)

@@ -12,11 +12,12 @@ Decisions:
   is still that sofa.
 - The goal region of SPL is every free cell of the simulator's occupancy grid (vista.sim.
   OccupancyGrid: robot radius, 8-connected, no corner cutting) within `radius` of an instance's
-  footprint both in a straight line and along free space: its geodesic distance from the cells
-  next to the instance (free cells within robot radius + 1.5 cells of the footprint) is at most
-  `radius` too, so a cell behind a wall from the instance is not in it. l is the smallest
-  geodesic distance from the start to the region; None when the class has no instance or the
-  region is empty or unreachable (the episode can then only fail).
+  footprint with a clear line to it: the segment from the cell's centre to the nearest point of
+  that footprint crosses no other obstacle (the scene's footprints in the robot's height band,
+  sampled every 2 cm), so a cell behind a wall from the instance is not in it (Habitat's
+  ObjectNav counts view points the same way). l is the smallest geodesic distance from the
+  start to the region; None when the class has no instance or the region is empty or
+  unreachable (the episode can then only fail).
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["SearchTruth", "footprint_distance"]
+__all__ = ["SearchTruth", "clear_lines", "footprint_distance", "nearest_footprint_points"]
 
 
 def footprint_distance(xy, centres, yaws, halves) -> np.ndarray:
@@ -43,25 +44,52 @@ def footprint_distance(xy, centres, yaws, halves) -> np.ndarray:
     return np.linalg.norm(outside, axis=-1)
 
 
-def _goal_distance(grid, geodesic: np.ndarray, xy, yaw, half, radius: float) -> float | None:
+# Line-of-sight samples along a segment: every 2 cm (walls are 10 cm thick).
+_LINE_STEP = 0.02
+
+
+def nearest_footprint_points(xy, centres, yaws, halves) -> tuple[np.ndarray, np.ndarray]:
+    """(index [N] of the nearest rectangle, its nearest point [N, 2]) for points xy [N, 2]."""
+    xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+    centres = np.asarray(centres, dtype=np.float64).reshape(-1, 2)
+    yaws = np.asarray(yaws, dtype=np.float64).reshape(-1)
+    halves = np.asarray(halves, dtype=np.float64).reshape(-1, 2)
+    nearest = np.argmin(footprint_distance(xy, centres, yaws, halves), axis=1)
+    c, s = np.cos(yaws[nearest]), np.sin(yaws[nearest])
+    offset = xy - centres[nearest]
+    local = np.stack([c * offset[:, 0] + s * offset[:, 1], -s * offset[:, 0] + c * offset[:, 1]], axis=1)
+    local = np.clip(local, -halves[nearest], halves[nearest])
+    world = np.stack([c * local[:, 0] - s * local[:, 1], s * local[:, 0] + c * local[:, 1]], axis=1)
+    return nearest, centres[nearest] + world
+
+
+def clear_lines(scene, xy, centres, yaws, halves) -> np.ndarray:
+    """[N] bool: the segment from each point xy [N, 2] to the nearest of the rectangles crosses no
+    obstacle of `scene` but that rectangle's own object (samples every _LINE_STEP)."""
+    xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+    if len(xy) == 0:
+        return np.zeros(0, dtype=bool)
+    index, ends = nearest_footprint_points(xy, centres, yaws, halves)
+    length = np.linalg.norm(ends - xy, axis=1)
+    count = int(np.ceil(length.max() / _LINE_STEP)) + 1
+    t = np.linspace(0.0, 1.0, count)
+    samples = xy[:, None] + t[None, :, None] * (ends - xy)[:, None]  # [N, K, 2]
+    flat = samples.reshape(-1, 2)
+    free = scene.clearance(flat) > 0
+    # The object itself: samples within a sample step of its footprint belong to the target.
+    own = footprint_distance(flat, centres, yaws, halves)[np.arange(len(flat)), np.repeat(index, count)] <= _LINE_STEP
+    return np.all((free | own).reshape(len(xy), count), axis=1)
+
+
+def _goal_distance(scene, grid, geodesic: np.ndarray, xy, yaw, half, radius: float) -> float | None:
     """l of the module docstring: geodesic [ny * nx] from the start; instances' footprints."""
-    from scipy.sparse.csgraph import dijkstra
-
-    from vista.plan.paths import grid_graph
-
-    free = grid.free.reshape(-1)
     centres = grid.cell_centres().reshape(-1, 2)
-    distance = footprint_distance(centres, xy, yaw, half).min(axis=1)
-    sources = np.flatnonzero(free & (distance <= grid.radius + 1.5 * grid.resolution))
-    if len(sources) == 0:
+    candidates = np.flatnonzero(grid.free.reshape(-1) & np.isfinite(geodesic)
+                                & (footprint_distance(centres, xy, yaw, half).min(axis=1) <= radius))
+    if len(candidates) == 0:
         return None
-    # The occupancy grid is [ny, nx] with ids iy * nx + ix: its graph is grid_graph of that layout.
-    graph = grid_graph(grid.free, grid.resolution)
-    along = dijkstra(graph, directed=True, indices=sources, min_only=True)
-    goal = free & (distance <= radius) & (along <= radius)
-    reach = geodesic[goal]
-    reach = reach[np.isfinite(reach)]
-    return float(reach.min()) if len(reach) else None
+    goal = candidates[clear_lines(scene, centres[candidates], xy, yaw, half)]
+    return float(geodesic[goal].min()) if len(goal) else None
 
 
 @dataclass(frozen=True)
@@ -98,7 +126,7 @@ class SearchTruth:
             grid = scene.occupancy()
             start = scene.start_state[:2].numpy().astype(np.float64)
             geodesic = grid.geodesic(start).reshape(-1)
-            shortest = _goal_distance(grid, geodesic, xy, yaw, half, radius)
+            shortest = _goal_distance(scene, grid, geodesic, xy, yaw, half, radius)
             inside = np.all((xy[0] > rooms[:, 0]) & (xy[0] < rooms[:, 1]), axis=1)
             room = int(np.argmax(inside)) if inside.any() else None
         return cls(target, float(radius), xy, yaw, half, shortest, room, rooms)

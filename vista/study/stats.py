@@ -109,7 +109,7 @@ def paired_difference(treatment: dict, baseline: dict, *, method: str = "t", lev
 
 
 # One implementation of the Wilson interval for every study (the object-search metrics own it).
-from vista.metrics.search import wilson_interval  # noqa: E402
+from vista.metrics.search import wilson_interval  # noqa: E402, F401  (re-exported)
 
 
 def _check_level(level: float) -> None:
