@@ -15,9 +15,13 @@
 # FROM=DIR copies the job folders' results.json of an earlier sweep (e.g. a committed
 # docs/explore_paper) into OUT_DIR first, so a session on a fresh machine resumes it.
 # ARCHIVE=FILE.tar.gz packs what a sweep wrote without the .rrd recordings (the device machine
-# returns few files): results.json / results.md / config.yaml per job, trajectory.png per
-# episode, logs/, report.md and sr.png.
+# returns few files): results.json / results.md / config.yaml / trajectories.png per job,
+# trajectory.png per episode, logs/, report.md and sr.png; it is written however the script
+# ends. LIMIT=SECONDS stops the jobs that long after the script started (their finished
+# episodes are kept: rerun to go on) and still reports and archives.
 set -u
+# The deadline counts from here: the smoke run's kernel compilation included.
+export VISTA_SWEEP_DEADLINE=${LIMIT:+$(($(date +%s) + LIMIT))}
 out=${1:-outputs/explore/paper}
 [ $# -gt 0 ] && shift
 jobs=${JOBS:-12}
@@ -54,17 +58,25 @@ job_list() {
 run_job() {
   local name=$1
   shift
-  local start=$SECONDS
+  local start=$SECONDS left=""
+  if [ -n "$VISTA_SWEEP_DEADLINE" ]; then
+    left=$((VISTA_SWEEP_DEADLINE - $(date +%s)))
+    [ "$left" -gt 20 ] || { echo "$name skipped (LIMIT reached)"; return; }
+  fi
   # shellcheck disable=SC2086
-  python -m experiments.explore +preset=$VISTA_SWEEP_PRESET "$@" $VISTA_SWEEP_OVERRIDES hydra.run.dir="$VISTA_SWEEP_OUT/$name" \
-    > "$VISTA_SWEEP_OUT/logs/$name.log" 2>&1
+  ${left:+timeout --signal=INT $left} python -m experiments.explore +preset=$VISTA_SWEEP_PRESET "$@" \
+    $VISTA_SWEEP_OVERRIDES hydra.run.dir="$VISTA_SWEEP_OUT/$name" > "$VISTA_SWEEP_OUT/logs/$name.log" 2>&1
   echo "$name rc=$? $((SECONDS - start)) s"
 }
 export -f run_job
 
+pack() {
+  if [ -n "${ARCHIVE:-}" ]; then
+    tar -C "$out" -czf "$ARCHIVE" --exclude='*.rrd' --exclude='.hydra' .
+    echo "archive: $ARCHIVE ($(du -h "$ARCHIVE" | cut -f1))"
+  fi
+}
+trap pack EXIT
+
 job_list | xargs -P "$jobs" -L 1 bash -c 'run_job "$@"' _ | tee -a "$out/logs/jobs.txt"
-python -m experiments.explore report "$out"
-if [ -n "${ARCHIVE:-}" ]; then
-  tar -C "$out" -czf "$ARCHIVE" --exclude='*.rrd' --exclude='.hydra' .
-  echo "archive: $ARCHIVE ($(du -h "$ARCHIVE" | cut -f1))"
-fi
+python -m experiments.explore report "$out" || echo "report: no finished episode yet" >&2

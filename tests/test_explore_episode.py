@@ -58,6 +58,7 @@ def test_every_method_runs_a_tiny_episode_and_writes_valid_results(tmp_path):
         xy = np.stack([traj["x"], traj["y"]], 1)
         assert record["path_length"] == pytest.approx(np.linalg.norm(np.diff(xy, axis=0), axis=1).sum(), abs=1e-6)
     assert "| vista |" in (tmp_path / "results.md").read_text()
+    assert (tmp_path / "trajectories.png").stat().st_size > 5000
     # Planned replans come after the initialisation turn (2 rad at 1 rad/s: 2 s).
     vista = saved[0]
     assert vista["init_time"] == pytest.approx(2.0)

@@ -112,10 +112,10 @@ log:
 
 hydra:
   run:
-    dir: outputs/explore/${scene.name}_${scene_seed}_${query.target}/seed${seed}
+    dir: outputs/explore/${scene.name}_${scene_seed}_${scene.layout.target}_${scene.layout.distance}/${vista_slug:${query.text}}/seed${seed}
   sweep:
     dir: outputs/explore/sweep
-    subdir: ${scene.name}_${scene_seed}_${scene.layout.target}_${scene.layout.distance}/${query.text}/seed${seed}
+    subdir: ${scene.name}_${scene_seed}_${scene.layout.target}_${scene.layout.distance}/${vista_slug:${query.text}}/seed${seed}
   job:
     chdir: false
   callbacks:

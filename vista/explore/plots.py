@@ -2,6 +2,7 @@
 figure (blue at the start, red at the end), and the success rates with their intervals.
 
     plot_trajectory(scene, record, "trajectory.png")      # record: an episode's results.json record
+    plot_trajectories(scene, records, "trajectories.png")  # a run's episodes side by side
     plot_success_rates(rows, "sr.png")                   # rows: vista.explore.report summaries
 
 Rendered with matplotlib's object API (no pyplot), so a notebook's backend is left alone.
@@ -13,7 +14,7 @@ import pathlib
 
 import numpy as np
 
-__all__ = ["BLUE_TO_RED", "draw_trajectory", "plot_success_rates", "plot_trajectory"]
+__all__ = ["BLUE_TO_RED", "draw_trajectory", "plot_success_rates", "plot_trajectories", "plot_trajectory"]
 
 BLUE_TO_RED = ("#1f3fff", "#ff1f1f")
 
@@ -58,13 +59,13 @@ def draw_trajectory(ax, scene, record: dict, *, colorbar: bool = True) -> None:
         if colorbar:
             ax.figure.colorbar(lines, ax=ax, label="time (s)", fraction=0.046, pad=0.04)
     ax.plot(xy[0, 0], xy[0, 1], "o", color=BLUE_TO_RED[0], ms=7, label="start")
-    wrong = [d for d in record["detections"] if d["confirmed"] and not d["correct"]]
-    if wrong:
-        w = np.array([d["centroid"][:2] for d in wrong])
-        ax.plot(w[:, 0], w[:, 1], "x", color="k", ms=8, label="wrong detection")
-    if record.get("found"):
-        f = record["found"]["centroid"]
-        ax.plot(f[0], f[1], "*", color="gold", mec="k", ms=14, label="confirmed detection")
+    found = record.get("found")
+    if found:  # the detection the robot reported: the one that ended the episode
+        f = found["centroid"]
+        if found["correct"]:
+            ax.plot(f[0], f[1], "*", color="gold", mec="k", ms=14, label="confirmed detection")
+        else:
+            ax.plot(f[0], f[1], "X", color="k", ms=10, label="wrong detection")
     outcome = "success" if record["success"] else record["failure"]
     ttr = "" if record["ttr"] is None else f", {record['ttr']:.1f} s"
     ax.set_title(f"{record['method']}: {outcome}{ttr}, SPL {100 * record['spl']:.0f} %", fontsize=9)
@@ -84,6 +85,24 @@ def plot_trajectory(scene, record: dict, path) -> None:
     draw_trajectory(fig.subplots(), scene, record)
     fig.tight_layout()
     fig.savefig(pathlib.Path(path), dpi=120)
+
+
+def plot_trajectories(scene, records: list[dict], path) -> None:
+    """trajectories.png of a run: every episode of `records` (one scene) side by side."""
+    from matplotlib.figure import Figure
+
+    if not records:
+        raise ValueError("records: nothing to plot")
+    cols = min(3, len(records))
+    rows = -(-len(records) // cols)
+    fig = Figure(figsize=(5.0 * cols, 3.8 * rows))
+    axes = fig.subplots(rows, cols, squeeze=False)
+    for ax, record in zip(axes.flat, records):
+        draw_trajectory(ax, scene, record, colorbar=False)
+    for ax in list(axes.flat)[len(records):]:
+        ax.axis("off")
+    fig.tight_layout()
+    fig.savefig(pathlib.Path(path), dpi=110)
 
 
 def plot_success_rates(rows: list[dict], path) -> None:

@@ -4,6 +4,7 @@ scene, query and seed) into one run directory: python -m experiments.explore.
     out_dir/results.json            every episode of the run (schema: vista.explore.results), rewritten
                                     atomically after each one (vista.study.results)
     out_dir/results.md              the table of the run's episodes (also printed)
+    out_dir/trajectories.png        every episode's top-down trajectory side by side
     out_dir/config.yaml             the resolved config
     out_dir/<method>/results.md     the episode's row; trajectory.png (top-down, blue to red by
                                     time); run.rrd (Rerun, `log.rerun`)
@@ -50,8 +51,17 @@ def config_root() -> pathlib.Path:
     return root
 
 
-if not OmegaConf.has_resolver("vista_configs"):
-    OmegaConf.register_new_resolver("vista_configs", lambda: str(config_dir()))
+def slug(text) -> str:
+    """A folder name from free text: lower case, runs of other characters as one '-'
+    ("find the ladder" -> "find-the-ladder")."""
+    import re
+
+    return re.sub(r"[^a-z0-9]+", "-", str(text).lower()).strip("-") or "query"
+
+
+for _name, _fn in (("vista_configs", lambda: str(config_dir())), ("vista_slug", slug)):
+    if not OmegaConf.has_resolver(_name):
+        OmegaConf.register_new_resolver(_name, _fn)
 
 
 def compose(overrides=(), *, hydra_config: bool = False):
@@ -174,5 +184,9 @@ def run(cfg: DictConfig, out_dir) -> list[dict]:
         progress.close()
     table = episode_table(results.data["trials"])
     write_text(out / "results.md", table + "\n")
+    if todo:
+        from vista.explore.plots import plot_trajectories
+
+        plot_trajectories(scene, results.data["trials"], out / "trajectories.png")
     print(table)
     return results.data["trials"]

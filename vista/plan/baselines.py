@@ -1,6 +1,6 @@
 """The exploration baselines of the object search, behind the `vista.plan.Planner` protocol.
 
-    planner = SemanticPlanner(SemanticConfig())        # also RTGuidePlanner, FrontierPlanner, RandomPlanner
+    planner = SemanticPlanner(SemanticPlannerConfig())  # also RTGuidePlanner, FrontierPlanner, RandomPlanner
     planner.reset()                                     # a new episode
     plan = planner.plan(PlannerInput(state, voxel_map, robot, replan_index=i, time=t, snapshot=snap))
 
@@ -40,7 +40,8 @@ Decisions:
   yaw-rate limited from the current yaw; standing still keeps the yaw). A plan that stands still
   turns by the yaw-rate limit per waypoint instead (frontier without frontiers), or keeps the
   yaw (semantic at its goal).
-- Randomness is seeded by (seed, replan index) as in VISTA-Plan, except random's goal stream.
+- Randomness: RT-GuIDE seeds its draws by (seed, replan index) as VISTA-Plan does; random has one
+  goal stream per episode; semantic and frontier draw nothing.
 """
 
 from __future__ import annotations

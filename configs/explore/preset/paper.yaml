@@ -1,16 +1,18 @@
 # @package _global_
 # Paper-sized object search (Sec. V-B, Table I) for one CUDA GPU: python -m experiments.explore +preset=paper
-# The paper's maps are 2 x 2 rooms here (8 x 8 m); a 90 s battery budget; a 128 x 96 RGB-D camera
-# at 4 Hz; 30 splat + field steps per simulated second (RT-GuIDE maps at 10 iterations per second);
-# the full semantic field (configs/semantic); VISTA's 256 candidates scored at 64 x 48 rays.
+# The paper's maps are 2 x 2 rooms here (8 x 8 m); a 60 s battery budget (30 m at the robot's
+# 0.5 m/s); a 128 x 96 RGB-D camera at 4 Hz; 20 splat + field steps per simulated second (RT-GuIDE
+# maps at 10 iterations per second); the full semantic field (configs/semantic); VISTA's 256
+# candidates scored at 64 x 48 rays. Sized so that 120 episodes (12 per method per map) fit about
+# 10 minutes of one H100 with 12 jobs side by side (docs/explore.md, GPU runbook).
 # experiments/explore_sweep.sh runs it for both maps, three targets and several seeds side by side.
 scene:
   layout:
     rooms: [2, 2]
 sim:
-  budget: 90.0
+  budget: 60.0
   camera_rate: 4.0
-  train_steps_per_second: 30.0
+  train_steps_per_second: 20.0
 camera:
   width: 128
   height: 96
@@ -44,4 +46,4 @@ splat:
     train:
       sh_degree: 3
 log:
-  rerun: false            # a 90 s episode at 4 Hz is a large recording: turn on per run (log.rerun=true)
+  rerun: false            # a 60 s episode at 4 Hz is a large recording: turn on per run (log.rerun=true)
