@@ -43,7 +43,8 @@ import torch
 import warp as wp
 
 from vista_kernels import (
-    splat_backward, splat_checks, splat_fisher, splat_project, splat_raster, splat_raster_tiled, splat_sh, splat_tiles,
+    splat_backward, splat_backward_tiled, splat_checks, splat_fisher, splat_project, splat_raster, splat_raster_tiled,
+    splat_sh, splat_tiles,
 )
 from vista import device as vista_device
 from vista.splat import reference
@@ -67,6 +68,16 @@ REDUCED_BACKWARD = True
 # per-pixel kernels at 640x480 with 100k-1M Gaussians (more with feature channels), forward +
 # backward equal within 8 % for RGB and up to 1.2x faster with features (benchmarks/RESULTS.md).
 TILED_FORWARD = True
+
+# Backward kernels (colour / depth / alpha, features, Fisher) with one 256-thread block per image
+# tile: the list walked back to front in shared-memory batches, each Gaussian's per-pixel terms
+# summed over its footprint in the tile and added with one atomic per Gaussian and component per
+# block (vista_kernels/splat_backward_tiled.py). Same gradients up to float rounding; it consumes
+# the t_final / last of either forward. Runs where blocks cooperate (CUDA, or the CPU with
+# wp.config.enable_cpu_blocks), else the REDUCED_BACKWARD choice applies.
+# Off until it has passed the CUDA tests and been timed on a GPU (bench_splat's
+# "fwd+bwd (tiled bwd) ms" column); the CPU tests cover it with cooperative CPU blocks.
+TILED_BACKWARD = False
 
 
 _stream = vista_device.torch_stream
@@ -309,8 +320,39 @@ def _raster_data(means2d, conics, colors, opacities, depths, background, bins: _
     return data
 
 
+def _cooperative_blocks(device: str) -> bool:
+    """Whether a launch's block runs block_dim cooperating threads (CUDA; CPU fibers when enabled)."""
+    return device.startswith("cuda") or wp.config.enable_cpu_blocks
+
+
 def _tiled(device: str) -> bool:
-    return TILED_FORWARD and (device.startswith("cuda") or wp.config.enable_cpu_blocks)
+    return TILED_FORWARD and _cooperative_blocks(device)
+
+
+def _tiled_backward(device: str) -> bool:
+    return TILED_BACKWARD and _cooperative_blocks(device)
+
+
+def _launch_tiled_backward(kernel, dim, inputs, outputs, device):
+    """One of splat_backward_tiled's kernels, whose reduction needs all 256 lanes of a block."""
+    if not _cooperative_blocks(device):
+        raise RuntimeError(
+            f"the tiled backward kernels need cooperating 256-thread blocks: CUDA, or wp.config.enable_cpu_blocks "
+            f"on the CPU (device {device!r})"
+        )
+    wp.launch(kernel, dim=dim, inputs=inputs, outputs=outputs, device=device, block_dim=splat_backward_tiled.BLOCK_DIM)
+
+
+def _launch_features_backward_tiled(data, features, v_feats, t_final, last, g_features, v_gauss, n_tiles, device):
+    """Feature gradients [N, F] and their alpha path into v_gauss [N, 10], one block per (group, tile)."""
+    chunks = features.shape[1] // _CHUNK
+    per_group, kernel = next(g for g in splat_backward_tiled.FEATURE_GROUPS if chunks % g[0] == 0)
+    fc = splat_backward_tiled.TiledFeatureCotangents()
+    fc.features, fc.v_out, fc.t_final, fc.last = _arr(features), _arr(v_feats), _arr(t_final), _arr(last)
+    _launch_tiled_backward(
+        kernel, (chunks // per_group, n_tiles, splat_raster.TILE_PIXELS), [data, fc], [_arr(g_features), _arr(v_gauss)],
+        device,
+    )
 
 
 def _launch_forward(data, rgb, depth, t_final, last, n_tiles, device, tiled=None):
@@ -389,21 +431,33 @@ class _RasterizeTiles(torch.autograd.Function):
         threads = bins.n_tiles * splat_raster.TILE_PIXELS
         g_features = None
         reduced = REDUCED_BACKWARD
+        tiled = _tiled_backward(device)
         block = {"block_dim": splat_backward.REDUCE_LANES} if reduced else {}
         with _stream(device):
             if v_rgb is not None or v_depth is not None or v_alpha is not None:  # else: a features-only loss
-                wp.launch(
-                    splat_backward.rasterize_pixels_backward_reduced if reduced
-                    else splat_backward.rasterize_pixels_backward_atomic,
-                    dim=threads,
-                    inputs=[data, cot],
-                    outputs=[_arr(v_gauss, splat_backward.GaussianGrad)],
-                    device=device,
-                    **block,
-                )
+                if tiled:
+                    _launch_tiled_backward(
+                        splat_backward_tiled.rasterize_pixels_backward_tiled,
+                        (bins.n_tiles, splat_raster.TILE_PIXELS), [data, cot], [_arr(v_gauss)], device,
+                    )
+                else:
+                    wp.launch(
+                        splat_backward.rasterize_pixels_backward_reduced if reduced
+                        else splat_backward.rasterize_pixels_backward_atomic,
+                        dim=threads,
+                        inputs=[data, cot],
+                        outputs=[_arr(v_gauss, splat_backward.GaussianGrad)],
+                        device=device,
+                        **block,
+                    )
             if features is not None:
                 g_features = torch.zeros_like(features)
-                if v_feats is not None:
+                if v_feats is not None and tiled:
+                    v_feats_c = v_feats.contiguous()
+                    _launch_features_backward_tiled(
+                        data, features, v_feats_c, t_final, last, g_features, v_gauss, bins.n_tiles, device
+                    )
+                elif v_feats is not None:
                     fc = splat_backward.FeatureCotangents()
                     v_feats_c = v_feats.contiguous()
                     fc.features, fc.v_out = _chunks(features), _chunks(v_feats_c)
@@ -611,14 +665,20 @@ def _fisher(inp: SplatInputs, device: str, wrt: str) -> dict[str, torch.Tensor]:
             outputs=[jac],
             device=device,
         )
-        wp.launch(
-            splat_fisher.accumulate_fisher,
-            dim=threads,
-            inputs=[data, _arr(t_final), _arr(last), jac],
-            outputs=[_arr(sums, splat_fisher.FisherGrad)],
-            device=device,
-            block_dim=splat_backward.REDUCE_LANES,
-        )
+        if _tiled_backward(device):
+            _launch_tiled_backward(
+                splat_backward_tiled.accumulate_fisher_tiled, (bins.n_tiles, splat_raster.TILE_PIXELS),
+                [data, _arr(t_final), _arr(last), jac], [_arr(sums)], device,
+            )
+        else:
+            wp.launch(
+                splat_fisher.accumulate_fisher,
+                dim=threads,
+                inputs=[data, _arr(t_final), _arr(last), jac],
+                outputs=[_arr(sums, splat_fisher.FisherGrad)],
+                device=device,
+                block_dim=splat_backward.REDUCE_LANES,
+            )
         out["means"], out["quats"], out["scales"] = (sums[:, a:b].contiguous() for a, b in ((0, 3), (3, 7), (7, 10)))
         out["opacities"], color_sums = sums[:, 10].contiguous(), sums[:, 11:14].contiguous()
         if color_key == "colors":
