@@ -119,23 +119,37 @@ def run_timings(args) -> None:
             if not tiled:  # the columns read (tiled, pixel) whatever the default
                 t_fwd, t_fwd_other, t_fb, t_fb_other = t_fwd_other, t_fwd, t_fb_other, t_fb
             t_fisher = f"{1e3 * time_median(fisher, device, args.repeats, args.warmup):.4g}" if n_features is None else "-"
+            tiled_backward = renderer.TILED_BACKWARD
+            renderer.TILED_BACKWARD = True  # the block-per-tile backward kernels, for comparison
+            t_fb_tiled_bwd = time_median(forward_backward, device, args.repeats, args.warmup)
+            t_fisher_tiled = (f"{1e3 * time_median(fisher, device, args.repeats, args.warmup):.4g}"
+                              if n_features is None else "-")
+            renderer.TILED_BACKWARD = tiled_backward
             hits = int((forward().radii > 0).sum())
             rows.append([
                 n, f"{width}x{height}", "rgb" if n_features is None else f"rgb+{n_features}", hits,
-                1e3 * t_fwd, 1e3 * t_fwd_other, 1e3 * t_fb, 1e3 * t_fb_other, 1e3 * t_fb_atomic, t_fisher,
+                1e3 * t_fwd, 1e3 * t_fwd_other, 1e3 * t_fb, 1e3 * t_fb_other, 1e3 * t_fb_atomic, 1e3 * t_fb_tiled_bwd,
+                t_fisher, t_fisher_tiled,
             ])
     headers = ["gaussians", "image", "channels", "visible", "forward (tiled fwd) ms", "forward (pixel fwd) ms",
-               "fwd+bwd (tiled fwd) ms", "fwd+bwd (pixel fwd) ms", "fwd+bwd (atomic bwd) ms", "fisher ms"]
+               "fwd+bwd (tiled fwd) ms", "fwd+bwd (pixel fwd) ms", "fwd+bwd (atomic bwd) ms",
+               "fwd+bwd (tiled bwd) ms", "fisher ms", "fisher (tiled bwd) ms"]
     notes = (
         f"Random small Gaussians in view (see bench_splat.py); median of {args.repeats} after {args.warmup} warm-up; "
         "fwd+bwd includes the loss and autograd; 'atomic bwd' uses the one-atomic-per-pixel backward kernels "
         "instead of the 32-lane block sums; 'tiled fwd' uses the 256-thread tile blocks with shared-memory batches "
         "(renderer.TILED_FORWARD = True; on CPU only with wp.config.enable_cpu_blocks, else both columns time the "
         "pixel kernels), 'pixel fwd' uses the one-thread-per-pixel forward kernels "
-        "(renderer.TILED_FORWARD = False); atomic bwd and fisher use the "
-        f"{'tiled' if renderer.TILED_FORWARD else 'pixel'} forward."
+        "(renderer.TILED_FORWARD = False); 'tiled bwd' uses the 256-thread tile blocks for the backward and the "
+        "Fisher pass (renderer.TILED_BACKWARD = True; on CPU only with wp.config.enable_cpu_blocks, else it times "
+        "the 32-lane kernels again), every other column the "
+        f"{'tiled' if renderer.TILED_BACKWARD else '32-lane reduced'} backward; atomic bwd, tiled bwd and fisher use "
+        f"the {'tiled' if renderer.TILED_FORWARD else 'pixel'} forward."
     )
     report("bench_splat: Warp rasterizer", device, table(headers, rows), args.record, notes=notes)
+
+
+GRAD_NAMES = ["means", "quats", "scales", "opacities", "sh", "features"]
 
 
 def run_compare(args) -> None:
@@ -165,21 +179,40 @@ def run_compare(args) -> None:
         fisher = fisher_diagonal(means, quats, scales, opacities, sh, viewmat, K, width, height)
         results[device] = {
             "rgb": out.rgb, "depth": out.depth, "alpha": out.alpha, "features": out.features,
-            **{f"grad {k}": g for k, g in zip(["means", "quats", "scales", "opacities", "sh", "features"], grads)},
+            **{f"grad {k}": g for k, g in zip(GRAD_NAMES, grads)},
             **{f"fisher {k}": v for k, v in fisher.items()},
         }
+        if device == "cuda:0":  # the tiled backward too, compared below with the CPU's (per-pixel) gradients
+            tiled_backward = renderer.TILED_BACKWARD
+            renderer.TILED_BACKWARD = not tiled_backward
+            out = rasterize(*leaves[:5], viewmat, K, width, height, features=leaves[5])
+            gen = torch.Generator().manual_seed(5)
+            loss = sum(
+                (o * torch.randn(o.shape, generator=gen).to(device)).sum()
+                for o in (out.rgb, out.depth, out.alpha, out.features)
+            )
+            other = "pixel" if tiled_backward else "tiled"
+            grads = torch.autograd.grad(loss, leaves)
+            fisher = fisher_diagonal(means, quats, scales, opacities, sh, viewmat, K, width, height)
+            renderer.TILED_BACKWARD = tiled_backward
+            results[device].update({f"grad {k} ({other} bwd)": g for k, g in zip(GRAD_NAMES, grads)})
+            results[device].update({f"fisher {k} ({other} bwd)": v for k, v in fisher.items()})
     if not has_cuda:
         torch.save({k: v.detach() for k, v in results["cpu"].items()}, saved)
         print(f"saved the CPU side to {saved}; rerun with --compare --compare-file {saved} on a CUDA machine")
         return
     rows = []
-    for key, value in results["cpu"].items():
-        other = results["cuda:0"][key].cpu()
+    for key, other in results["cuda:0"].items():
+        value = results["cpu"][key.split(" (")[0]]  # a "(tiled bwd)" row against the CPU's gradient
+        other = other.cpu()
         diff = float((value.detach() - other.detach()).abs().max())
         scale = float(value.detach().abs().max())
         rows.append([key, list(value.shape), diff, diff / max(scale, 1e-30)])
+    notes = (f"{n} Gaussians, SH degree 3, {n_features} features, {width}x{height}. CPU: the per-pixel backward "
+             "kernels; rows marked '(tiled bwd)' / '(pixel bwd)' ran the other backward on cuda:0 "
+             f"(renderer.TILED_BACKWARD = {not renderer.TILED_BACKWARD}) and compare it with the same CPU tensor.")
     report("bench_splat --compare: cpu vs cuda:0", "cuda:0", table(["tensor", "shape", "max abs diff", "relative"],
-           rows), args.record, notes=f"{n} Gaussians, SH degree 3, {n_features} features, {width}x{height}.")
+           rows), args.record, notes=notes)
 
 
 def _host_seconds(fn, device: str, repeats: int) -> float:

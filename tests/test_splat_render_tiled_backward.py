@@ -108,8 +108,10 @@ def test_tiled_backward_long_lists_saturation_and_empty_tiles(device, monkeypatc
     wall = torch.stack(grid, -1).reshape(-1, 3).to(device)
     n_wall = wall.shape[0]
     extra = {"means": wall, "quats": torch.tensor([[1.0, 0, 0, 0]], device=device).expand(n_wall, 4),
-             "scales": torch.full((n_wall, 3), 0.25, device=device), "opacities": torch.full((n_wall,), 0.98, device=device),
-             "colors": torch.rand(n_wall, 3, device=device), "features": torch.randn(n_wall, 16, device=device)}
+             "scales": torch.full((n_wall, 3), 0.25, device=device),
+             "opacities": torch.full((n_wall,), 0.98, device=device),
+             "colors": torch.rand(n_wall, 3, generator=torch.Generator().manual_seed(1)).to(device),
+             "features": torch.randn(n_wall, 16, generator=torch.Generator().manual_seed(2)).to(device)}
     for name, value in extra.items():  # ... except behind the wall, where pixels saturate
         tensors[name] = torch.cat([tensors[name], value])
     scene = (tensors, viewmat, K, width, height)
@@ -184,9 +186,9 @@ def _check_footprints(
     o = opacities[g]
     r = sbt.footprint_rect(m[0], m[1], con[0], con[1], con[2], o, wp.min(15, width - 1 - tile_x0),
                            wp.min(15, height - 1 - tile_y0), tile_x0, tile_y0)
-    q = sbt.BatchEntry(m[0], m[1], con[0], con[1], con[2], o, 0.0, 0.0, 0.0, 0.0, r[0], r[1], r[2], r[3])
-    _alpha, _vis, _dx, _dy, used = sbt.entry_alpha(q, float(col) + 0.5, float(row) + 0.5)
-    inside = sbt.in_footprint(q, float(lane % 16), float(lane // 16))
+    q = sbt.GaussianGeometry(m[0], m[1], con[0], con[1], con[2], o)
+    _alpha, _vis, _dx, _dy, used = sbt.alpha_terms(q, float(col) + 0.5, float(row) + 0.5)
+    inside = sbt.in_footprint(r, float(lane % 16), float(lane // 16))
     if used:
         wp.atomic_add(counts, 0, 1)
         if not inside:
@@ -195,7 +197,8 @@ def _check_footprints(
         wp.atomic_add(counts, 2, 1)
 
 
-def test_footprint_contains_every_composited_pixel():
+@all_devices
+def test_footprint_contains_every_composited_pixel(device):
     """Brute force over every (Gaussian, pixel): no pixel where a Gaussian passes the alpha test
     lies outside its footprint rectangle, for round, elongated (up to 40:1, and beyond the
     elongation limit), tiny, huge, faint (opacity just above 1/255) and opaque Gaussians; and
@@ -216,11 +219,11 @@ def test_footprint_contains_every_composited_pixel():
     opacities[: n // 4] = 1.0 / 255.0 * (1.0 + torch.rand(n // 4, generator=gen) * 1e-3)  # at the threshold
     opacities[n // 4: n // 3] = 0.99
     tiles_x, tiles_y = (width + 15) // 16, (height + 15) // 16
-    counts = wp.zeros(3, dtype=int, device="cpu")
-    wp.launch(_check_footprints, dim=(n, tiles_x * tiles_y, 256),
-              inputs=[wp.from_torch(means2d.contiguous(), dtype=wp.vec2), wp.from_torch(conics.contiguous(), dtype=wp.vec3),
-                      wp.from_torch(opacities.contiguous()), width, height, tiles_x],
-              outputs=[counts], device="cpu")
+    counts = wp.zeros(3, dtype=int, device=device)
+    arrays = [wp.from_torch(t.to(device).contiguous(), dtype=dtype)
+              for t, dtype in ((means2d, wp.vec2), (conics, wp.vec3), (opacities, wp.float32))]
+    wp.launch(_check_footprints, dim=(n, tiles_x * tiles_y, 256), inputs=[*arrays, width, height, tiles_x],
+              outputs=[counts], device=device)
     used, outside, skipped = counts.numpy().tolist()
     assert used > 10_000
     assert outside == 0, f"{outside} composited (Gaussian, pixel) pairs outside the footprint"

@@ -55,6 +55,7 @@ from vista_kernels.splat_raster import (
     RasterData,
     thread_pixel,
 )
+from vista_kernels.splat_raster_tiled import GaussianGeometry, load_geometry
 
 # No adjoints: these kernels are the hand-written adjoints.
 wp.set_module_options({"enable_backward": False})
@@ -69,8 +70,8 @@ GRAD_SIZE = 10  # GaussianGrad components
 ALPHA_GRAD_SIZE = 6  # mean2d x, y, conic a, b, c, opacity: the alpha path alone
 FISHER_SIZE = 14  # FisherGrad components
 # Two blocks per SM: at most 128 registers. Left alone NVRTC (13.4, sm_90) gives the colour,
-# feature and Fisher kernels 157, 156 and 184 registers (one block per SM); capped, they spill
-# 56, 0 and 88 bytes per thread (a pixel's state, its 16 (u, w) values and, while reducing, one
+# feature and Fisher kernels 156, 159 and 184 registers (one block per SM); capped, they spill
+# 64, 0 and 96 bytes per thread (a pixel's state, its 16 (u, w) values and, while reducing, one
 # Gaussian's terms are what is live). A tuning knob for the GPU measurements.
 LAUNCH_BOUNDS = (BLOCK_DIM, 2)
 
@@ -84,10 +85,10 @@ RECT_TAU_PAD = wp.constant(1.0e-3)
 RECT_PIXEL_PAD = wp.constant(1.0)
 RECT_MIN_DET = wp.constant(1.0e-3)
 
-# One gathered list entry: mean2d x, y, conic a, b, c, opacity, colour r, g, b, depth, then the
-# footprint's tile-local pixel bounds x0, x1, y0, y1 (inclusive; stored as exact small floats).
-BatchEntry = wp.types.vector(length=14, dtype=wp.float32)
-# Sorted list index and Gaussian id of an entry.
+# A gathered list entry lives in four shared tiles, read as needed: its footprint (tile-local
+# pixel bounds x0, x1, y0, y1, inclusive, as exact small floats: a vec4) and (sorted list index,
+# Gaussian id) first, its GaussianGeometry (mean2d, conic, opacity) where the footprint covers the
+# pixel, its colour and depth (a vec4) where the pixel composites it.
 EntryIds = wp.types.vector(length=2, dtype=wp.int32)
 # Per pixel, the (u, w) of one sub-batch: u of Gaussian jj at jj, its w at SUB_BATCH + jj.
 SubBatchValues = wp.types.vector(length=UW_ROWS, dtype=wp.float32)
@@ -98,7 +99,9 @@ AlphaGrad = wp.types.vector(length=ALPHA_GRAD_SIZE, dtype=wp.float32)
 def rotate_in(v: SubBatchValues, u: float, w: float) -> SubBatchValues:
     """v with u and w shifted in at the ends of its halves (the oldest values shifted out): after
     SUB_BATCH calls, the values of call i sit at i and SUB_BATCH + i."""
-    return SubBatchValues(v[1], v[2], v[3], v[4], v[5], v[6], v[7], u, v[9], v[10], v[11], v[12], v[13], v[14], v[15], w)
+    return SubBatchValues(
+        v[1], v[2], v[3], v[4], v[5], v[6], v[7], u, v[9], v[10], v[11], v[12], v[13], v[14], v[15], w
+    )
 
 
 @wp.func
@@ -137,32 +140,30 @@ def footprint_rect(
 
 @wp.func
 def gather_entry(data: RasterData, k: int, valid: bool, b_lo: int, x_hi: int, y_hi: int, tile_x0: int, tile_y0: int):
-    """(entry, ids, live) of sorted index k; live = 1 when k is in the batch and its footprint
-    in the tile is not empty. Invalid lanes load the batch's first entry (never used)."""
+    """(footprint, geometry, colour and depth, ids, live) of sorted index k; live = 1 when k is in
+    the batch and its footprint in the tile is not empty. Invalid lanes load the batch's first
+    entry (never used)."""
     kk = k
     if not valid:
         kk = b_lo
     g = data.gaussian_ids[kk]
-    m = data.means2d[g]
-    con = data.conics[g]
-    o = data.opacities[g]
+    q = load_geometry(data, g)
+    r = footprint_rect(q[0], q[1], q[2], q[3], q[4], q[5], x_hi, y_hi, tile_x0, tile_y0)
     cl = data.colors[g]
-    r = footprint_rect(m[0], m[1], con[0], con[1], con[2], o, x_hi, y_hi, tile_x0, tile_y0)
-    entry = BatchEntry(m[0], m[1], con[0], con[1], con[2], o, cl[0], cl[1], cl[2], data.depths[g], r[0], r[1], r[2], r[3])
     live = int(0)
     if valid and r[0] <= r[1] and r[2] <= r[3]:
         live = 1
-    return entry, EntryIds(kk, g), live
+    return r, q, wp.vec4(cl[0], cl[1], cl[2], data.depths[g]), EntryIds(kk, g), live
 
 
 @wp.func
-def in_footprint(q: BatchEntry, lx: float, ly: float) -> bool:
-    return lx >= q[10] and lx <= q[11] and ly >= q[12] and ly <= q[13]
+def in_footprint(r: wp.vec4, lx: float, ly: float) -> bool:
+    return lx >= r[0] and lx <= r[1] and ly >= r[2] and ly <= r[3]
 
 
 @wp.func
-def entry_alpha(q: BatchEntry, px: float, py: float):
-    """(alpha, vis, dx, dy, used) as splat_raster.gaussian_alpha, from a gathered entry.
+def alpha_terms(q: GaussianGeometry, px: float, py: float):
+    """(alpha, vis, dx, dy, used) as splat_raster.gaussian_alpha, from a gathered geometry.
 
     Written term for term like gaussian_alpha (and splat_raster_tiled.geometry_alpha) so every
     kernel rounds alike and agrees on which Gaussians a pixel composited.
@@ -177,7 +178,7 @@ def entry_alpha(q: BatchEntry, px: float, py: float):
 
 
 @wp.func
-def masked_alpha_adjoint(q: BatchEntry, vis: float, v_alpha: float) -> float:
+def masked_alpha_adjoint(q: GaussianGeometry, vis: float, v_alpha: float) -> float:
     """u = vis * dL/dalpha, or 0 where the 0.99 cap is active (as splat_backward.alpha_vjp)."""
     u = float(0.0)
     if q[5] * vis <= ALPHA_MAX:
@@ -186,7 +187,7 @@ def masked_alpha_adjoint(q: BatchEntry, vis: float, v_alpha: float) -> float:
 
 
 @wp.func
-def alpha_path(q: BatchEntry, u: float, dx: float, dy: float):
+def alpha_path(q: GaussianGeometry, u: float, dx: float, dy: float):
     """(v_mean2d, v_conic, v_opacity) of one pixel from u (splat_backward.alpha_vjp's terms)."""
     v_sigma = -q[5] * u
     v_conic = wp.vec3(0.5 * dx * dx * v_sigma, dx * dy * v_sigma, 0.5 * dy * dy * v_sigma)
@@ -196,7 +197,7 @@ def alpha_path(q: BatchEntry, u: float, dx: float, dy: float):
 
 @wp.func
 def colour_step(
-    q: BatchEntry, trans: float, alpha: float, vc: wp.vec3, vd: float, va_end: float, s_rgb: wp.vec3,
+    cz: wp.vec4, trans: float, alpha: float, vc: wp.vec3, vd: float, va_end: float, s_rgb: wp.vec3,
     s_depth: float,
 ):
     """One composited Gaussian of a pixel, back to front (splat_backward.pixel_contribution).
@@ -207,8 +208,8 @@ def colour_step(
     ra = 1.0 / (1.0 - alpha)
     trans = trans * ra
     w = alpha * trans
-    c = wp.vec3(q[6], q[7], q[8])
-    z = q[9]
+    c = wp.vec3(cz[0], cz[1], cz[2])
+    z = cz[3]
     v_alpha = wp.dot(vc, c * trans - s_rgb * ra) + vd * (z * trans - s_depth * ra) + va_end * ra
     return v_alpha, w, trans, s_rgb + w * c, s_depth + w * z
 
@@ -263,8 +264,10 @@ def rasterize_pixels_backward_tiled(
     s_rgb = t_end * data.background[0]
     s_depth = float(0.0)
 
-    entry_s = wp.tile_empty(shape=BATCH, dtype=BatchEntry, storage="shared")
+    fp_s = wp.tile_empty(shape=BATCH, dtype=wp.vec4, storage="shared")
     ids_s = wp.tile_empty(shape=BATCH, dtype=EntryIds, storage="shared")
+    geo_s = wp.tile_empty(shape=BATCH, dtype=GaussianGeometry, storage="shared")
+    col_s = wp.tile_empty(shape=BATCH, dtype=wp.vec4, storage="shared")
     slot_s = wp.tile_empty(shape=BATCH, dtype=int, storage="shared")
     uw_s = wp.tile_empty(shape=(UW_ROWS, BATCH), dtype=float, storage="shared")
     part_s = wp.tile_empty(shape=(GRAD_SIZE, PADDED), dtype=float, storage="shared")
@@ -275,14 +278,16 @@ def rasterize_pixels_backward_tiled(
     for b_hi in range(block_stop, start, -BATCH):
         b_lo = wp.max(start, b_hi - BATCH)
         k = b_hi - 1 - lane  # lane 0 takes the entry furthest back
-        entry, ids, live = gather_entry(data, k, k >= b_lo, b_lo, x_hi, y_hi, tile_x0, tile_y0)
+        fp, geo, cz, ids, live = gather_entry(data, k, k >= b_lo, b_lo, x_hi, y_hi, tile_x0, tile_y0)
         # The scan is also the barrier that keeps the scatters below from overwriting a batch
         # that slower threads are still reducing.
         wp.tile_assign(slot_s, wp.tile_scan_inclusive(wp.tile(live)), offset=(0,))
         count = slot_s[BATCH - 1]
         slot = slot_s[lane] - live
-        wp.tile_scatter_masked(entry_s, slot, entry, live == 1)
+        wp.tile_scatter_masked(fp_s, slot, fp, live == 1)
         wp.tile_scatter_masked(ids_s, slot, ids, live == 1)
+        wp.tile_scatter_masked(geo_s, slot, geo, live == 1)
+        wp.tile_scatter_masked(col_s, slot, cz, live == 1)
         for sb in range(0, count, SUB_BATCH):
             # Step 2: every pixel through the sub-batch, back to front.
             uw = SubBatchValues()
@@ -290,12 +295,12 @@ def rasterize_pixels_backward_tiled(
                 u = float(0.0)
                 w = float(0.0)
                 if n < count:
-                    q = entry_s[n]
-                    if ids_s[n][0] < stop and in_footprint(q, lx, ly):
-                        alpha, vis, dx, dy, used = entry_alpha(q, px, py)
+                    if ids_s[n][0] < stop and in_footprint(fp_s[n], lx, ly):
+                        q = geo_s[n]
+                        alpha, vis, dx, dy, used = alpha_terms(q, px, py)
                         if used:
                             v_alpha, w, trans, s_rgb, s_depth = colour_step(
-                                q, trans, alpha, vc, vd, va_end, s_rgb, s_depth
+                                col_s[n], trans, alpha, vc, vd, va_end, s_rgb, s_depth
                             )
                             u = masked_alpha_adjoint(q, vis, v_alpha)
                 uw = rotate_in(uw, u, w)
@@ -305,11 +310,12 @@ def rasterize_pixels_backward_tiled(
             part = lane - j * LANES_PER_GAUSSIAN
             grad = GaussianGrad()
             if sb + j < count:
-                q = entry_s[sb + j]
-                lc = int(q[10]) + part % TILE_SIZE
-                if lc <= int(q[11]):
+                r = fp_s[sb + j]
+                lc = int(r[0]) + part % TILE_SIZE
+                if lc <= int(r[1]):
+                    q = geo_s[sb + j]
                     dx = q[0] - (float(tile_x0 + lc) + 0.5)
-                    for lr in range(int(q[12]) + part // TILE_SIZE, int(q[13]) + 1, 2):
+                    for lr in range(int(r[2]) + part // TILE_SIZE, int(r[3]) + 1, 2):
                         p = lr * TILE_SIZE + lc
                         w = uw_s[SUB_BATCH + j, p]
                         if w > 0.0:  # composited here (w = alpha T > 0)
@@ -325,8 +331,8 @@ def rasterize_pixels_backward_tiled(
                 j2 = lane // GRAD_SIZE
                 comp = lane - j2 * GRAD_SIZE
                 if sb + j2 < count:
-                    q = entry_s[sb + j2]
-                    width = int(q[11]) - int(q[10]) + 1
+                    r = fp_s[sb + j2]
+                    width = int(r[1]) - int(r[0]) + 1
                     total = float(0.0)
                     for half in range(2):
                         first = j2 * LANES_PER_GAUSSIAN + half * TILE_SIZE
@@ -390,8 +396,9 @@ def make_features_backward_kernel(width: int):
                 vf[i] = fc.v_out[row, col, channel0 + i]
         s_feat = Group()
 
-        entry_s = wp.tile_empty(shape=BATCH, dtype=BatchEntry, storage="shared")
+        fp_s = wp.tile_empty(shape=BATCH, dtype=wp.vec4, storage="shared")
         ids_s = wp.tile_empty(shape=BATCH, dtype=EntryIds, storage="shared")
+        geo_s = wp.tile_empty(shape=BATCH, dtype=GaussianGeometry, storage="shared")
         slot_s = wp.tile_empty(shape=BATCH, dtype=int, storage="shared")
         uw_s = wp.tile_empty(shape=(UW_ROWS, BATCH), dtype=float, storage="shared")
         part_s = wp.tile_empty(shape=(ALPHA_GRAD_SIZE, PADDED), dtype=float, storage="shared")
@@ -401,12 +408,13 @@ def make_features_backward_kernel(width: int):
         for b_hi in range(block_stop, start, -BATCH):
             b_lo = wp.max(start, b_hi - BATCH)
             k = b_hi - 1 - lane
-            entry, ids, live = gather_entry(data, k, k >= b_lo, b_lo, x_hi, y_hi, tile_x0, tile_y0)
+            fp, geo, _cz, ids, live = gather_entry(data, k, k >= b_lo, b_lo, x_hi, y_hi, tile_x0, tile_y0)
             wp.tile_assign(slot_s, wp.tile_scan_inclusive(wp.tile(live)), offset=(0,))  # also the barrier
             count = slot_s[BATCH - 1]
             slot = slot_s[lane] - live
-            wp.tile_scatter_masked(entry_s, slot, entry, live == 1)
+            wp.tile_scatter_masked(fp_s, slot, fp, live == 1)
             wp.tile_scatter_masked(ids_s, slot, ids, live == 1)
+            wp.tile_scatter_masked(geo_s, slot, geo, live == 1)
             for sb in range(0, count, SUB_BATCH):
                 # Channel slices of the sub-batch: thread (j, i) reads channel i of Gaussian j.
                 fj = lane // width
@@ -419,9 +427,9 @@ def make_features_backward_kernel(width: int):
                     u = float(0.0)
                     w = float(0.0)
                     if n < count:
-                        q = entry_s[n]
-                        if ids_s[n][0] < stop and in_footprint(q, lx, ly):
-                            alpha, vis, dx, dy, used = entry_alpha(q, px, py)
+                        if ids_s[n][0] < stop and in_footprint(fp_s[n], lx, ly):
+                            q = geo_s[n]
+                            alpha, vis, dx, dy, used = alpha_terms(q, px, py)
                             if used:
                                 # splat_backward.feature_contribution's terms, channel by channel
                                 # (v_alpha = vf . (T f - S / (1 - alpha)), in wp.dot's order).
@@ -439,11 +447,11 @@ def make_features_backward_kernel(width: int):
                 wp.tile_assign(uw_s, wp.tile(uw), offset=(0, 0))
                 # Channel sums: thread (j, channel) over Gaussian j's whole footprint.
                 if lane < feat_len and sb + fj < count:
-                    q = entry_s[sb + fj]
+                    r = fp_s[sb + fj]
                     channel = channel0 + lane - fj * width
                     acc = float(0.0)
-                    for lr in range(int(q[12]), int(q[13]) + 1):
-                        for lc in range(int(q[10]), int(q[11]) + 1):
+                    for lr in range(int(r[2]), int(r[3]) + 1):
+                        for lc in range(int(r[0]), int(r[1]) + 1):
                             w = uw_s[SUB_BATCH + fj, lr * TILE_SIZE + lc]
                             if w > 0.0:
                                 acc += w * fc.v_out[tile_y0 + lr, tile_x0 + lc, channel]
@@ -454,11 +462,12 @@ def make_features_backward_kernel(width: int):
                 part = lane - j * LANES_PER_GAUSSIAN
                 grad = AlphaGrad()
                 if sb + j < count:
-                    q = entry_s[sb + j]
-                    lc = int(q[10]) + part % TILE_SIZE
-                    if lc <= int(q[11]):
+                    r = fp_s[sb + j]
+                    lc = int(r[0]) + part % TILE_SIZE
+                    if lc <= int(r[1]):
+                        q = geo_s[sb + j]
                         dx = q[0] - (float(tile_x0 + lc) + 0.5)
-                        for lr in range(int(q[12]) + part // TILE_SIZE, int(q[13]) + 1, 2):
+                        for lr in range(int(r[2]) + part // TILE_SIZE, int(r[3]) + 1, 2):
                             p = lr * TILE_SIZE + lc
                             if uw_s[SUB_BATCH + j, p] > 0.0:
                                 dy = q[1] - (float(tile_y0 + lr) + 0.5)
@@ -469,8 +478,8 @@ def make_features_backward_kernel(width: int):
                     j2 = lane // ALPHA_GRAD_SIZE
                     comp = lane - j2 * ALPHA_GRAD_SIZE
                     if sb + j2 < count:
-                        q = entry_s[sb + j2]
-                        width_px = int(q[11]) - int(q[10]) + 1
+                        r = fp_s[sb + j2]
+                        width_px = int(r[1]) - int(r[0]) + 1
                         total = float(0.0)
                         for half in range(2):
                             first = j2 * LANES_PER_GAUSSIAN + half * TILE_SIZE
@@ -539,8 +548,10 @@ def accumulate_fisher_tiled(
         trans = t_final[row, col]
     s_rgb = trans * data.background[0]
 
-    entry_s = wp.tile_empty(shape=BATCH, dtype=BatchEntry, storage="shared")
+    fp_s = wp.tile_empty(shape=BATCH, dtype=wp.vec4, storage="shared")
     ids_s = wp.tile_empty(shape=BATCH, dtype=EntryIds, storage="shared")
+    geo_s = wp.tile_empty(shape=BATCH, dtype=GaussianGeometry, storage="shared")
+    col_s = wp.tile_empty(shape=BATCH, dtype=wp.vec4, storage="shared")
     slot_s = wp.tile_empty(shape=BATCH, dtype=int, storage="shared")
     uw_s = wp.tile_empty(shape=(UW_ROWS, BATCH), dtype=float, storage="shared")
     part_s = wp.tile_empty(shape=(FISHER_SIZE, PADDED), dtype=float, storage="shared")
@@ -549,27 +560,30 @@ def accumulate_fisher_tiled(
     for b_hi in range(block_stop, start, -BATCH):
         b_lo = wp.max(start, b_hi - BATCH)
         k = b_hi - 1 - lane
-        entry, ids, live = gather_entry(data, k, k >= b_lo, b_lo, x_hi, y_hi, tile_x0, tile_y0)
+        fp, geo, cz, ids, live = gather_entry(data, k, k >= b_lo, b_lo, x_hi, y_hi, tile_x0, tile_y0)
         wp.tile_assign(slot_s, wp.tile_scan_inclusive(wp.tile(live)), offset=(0,))  # also the barrier
         count = slot_s[BATCH - 1]
         slot = slot_s[lane] - live
-        wp.tile_scatter_masked(entry_s, slot, entry, live == 1)
+        wp.tile_scatter_masked(fp_s, slot, fp, live == 1)
         wp.tile_scatter_masked(ids_s, slot, ids, live == 1)
+        wp.tile_scatter_masked(geo_s, slot, geo, live == 1)
+        wp.tile_scatter_masked(col_s, slot, cz, live == 1)
         for sb in range(0, count, SUB_BATCH):
             uw = SubBatchValues()
             for n in range(sb, sb + SUB_BATCH):
                 u = float(0.0)
                 w = float(0.0)
                 if n < count:
-                    q = entry_s[n]
-                    if ids_s[n][0] < stop and in_footprint(q, lx, ly):
-                        alpha, vis, dx, dy, used = entry_alpha(q, px, py)
+                    if ids_s[n][0] < stop and in_footprint(fp_s[n], lx, ly):
+                        q = geo_s[n]
+                        alpha, vis, dx, dy, used = alpha_terms(q, px, py)
                         if used:
                             # splat_fisher.pixel_fisher's recursion: v_rgb = (1, 1, 1), no depth.
                             ra = 1.0 / (1.0 - alpha)
                             trans = trans * ra
                             w = alpha * trans
-                            c = wp.vec3(q[6], q[7], q[8])
+                            cz = col_s[n]
+                            c = wp.vec3(cz[0], cz[1], cz[2])
                             v_alpha = wp.dot(wp.vec3(1.0), c * trans - s_rgb * ra)
                             s_rgb = s_rgb + w * c
                             u = masked_alpha_adjoint(q, vis, v_alpha)
@@ -579,15 +593,16 @@ def accumulate_fisher_tiled(
             part = lane - j * LANES_PER_GAUSSIAN
             squares = FisherGrad()
             if sb + j < count:
-                q = entry_s[sb + j]
-                lc = int(q[10]) + part % TILE_SIZE
-                if lc <= int(q[11]):
+                r = fp_s[sb + j]
+                lc = int(r[0]) + part % TILE_SIZE
+                if lc <= int(r[1]):
+                    q = geo_s[sb + j]
                     g = ids_s[sb + j][1]
                     jm = jac.mean[g]
                     jq = jac.quat[g]
                     js = jac.scale[g]
                     dx = q[0] - (float(tile_x0 + lc) + 0.5)
-                    for lr in range(int(q[12]) + part // TILE_SIZE, int(q[13]) + 1, 2):
+                    for lr in range(int(r[2]) + part // TILE_SIZE, int(r[3]) + 1, 2):
                         p = lr * TILE_SIZE + lc
                         w = uw_s[SUB_BATCH + j, p]
                         if w > 0.0:
@@ -599,8 +614,8 @@ def accumulate_fisher_tiled(
                 j2 = lane // FISHER_SIZE
                 comp = lane - j2 * FISHER_SIZE
                 if sb + j2 < count:
-                    q = entry_s[sb + j2]
-                    width = int(q[11]) - int(q[10]) + 1
+                    r = fp_s[sb + j2]
+                    width = int(r[1]) - int(r[0]) + 1
                     total = float(0.0)
                     for half in range(2):
                         first = j2 * LANES_PER_GAUSSIAN + half * TILE_SIZE

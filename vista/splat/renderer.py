@@ -10,6 +10,7 @@ features and background through three thin torch.autograd.Functions over the ker
                                                        -> rgb, depth, alpha, features  vista_kernels/splat_raster.py
                                                                                        (or splat_raster_tiled.py),
                                                                                        vista_kernels/splat_backward.py
+                                                                                       (or splat_backward_tiled.py)
 with the (non-differentiable) tile binning in between (vista_kernels/splat_tiles.py). Each stage has
 a dense torch twin in vista/splat/reference.py, and the rules (constants, culling, termination)
 are documented there once.
@@ -31,6 +32,10 @@ Decisions:
   when F is not one already; F = 16, 64, 384, 512 need no copy.
 - The background gradient sum_p T_final(p) v_rgb(p) is a torch reduction (one atomic target
   hit by every pixel would serialise on the GPU).
+- Kernel choice: TILED_FORWARD (on) and TILED_BACKWARD (off until verified on a GPU) select the
+  block-per-tile kernels, which run where a block's 256 threads cooperate (CUDA, or the CPU with
+  wp.config.enable_cpu_blocks); elsewhere the per-pixel kernels run. Both give the same results
+  up to float rounding; docs/performance.md says what each costs.
 - `RenderOutput.means2d` is the projection's differentiable output: `retain_grad()` it before
   backward to read the screen-space gradient used by Inria densification.
 """
