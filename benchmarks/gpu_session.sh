@@ -37,7 +37,7 @@ for part in "${@:-tests bench}"; do
         tests/test_score_vista.py tests/test_splat_render.py tests/test_splat_fisher.py \
         tests/test_sim_render.py tests/test_semantic_hashgrid.py tests/test_score_baselines_info.py \
         tests/test_splat_render_tiled.py tests/test_semantic_targets.py tests/test_semantic_field.py tests/test_splat_train.py \
-        tests/test_plan_topdown.py tests/test_plan_detect.py ;;
+        tests/test_plan_topdown.py tests/test_plan_detect.py tests/test_splat_render_tiled_backward.py tests/test_map_pending.py ;;
     plan)
       step bench_plan 120 python -m benchmarks.bench_plan --device cuda:0 --record ;;
     semantic-targets)
@@ -55,7 +55,7 @@ scene = memo(path, ('raycast-scene', 'hard', 0), lambda: make_scene('hard', seed
       step prepare_compare 300 python -m benchmarks.bench_splat --compare --compare-file bench-out/splat_cpu.pt ;;
     bench)
       step bench_voxel 70 python -m benchmarks.bench_voxel --device cuda:0 --record
-      step bench_splat 150 python -m benchmarks.bench_splat --device cuda:0 --record
+      step bench_splat 240 python -m benchmarks.bench_splat --device cuda:0 --record
       step bench_raycast 40 python -m benchmarks.bench_raycast --device cuda:0 --record ${memo:+--memo $memo}
       step bench_train 80 python -m benchmarks.bench_train --device cuda:0 --record
       step bench_semantic 60 python -m benchmarks.bench_semantic --device cuda:0 --record
@@ -76,7 +76,7 @@ scene = memo(path, ('raycast-scene', 'hard', 0), lambda: make_scene('hard', seed
     stages)
       step bench_splat_stages 150 python -m benchmarks.bench_splat --stages --device cuda:0 --record ;;
     bench-new)
-      step bench_splat 150 python -m benchmarks.bench_splat --device cuda:0 --record
+      step bench_splat 240 python -m benchmarks.bench_splat --device cuda:0 --record
       step bench_raycast 40 python -m benchmarks.bench_raycast --device cuda:0 --record ${memo:+--memo $memo}
       step bench_selection 90 python -m benchmarks.bench_selection --device cuda:0 --record --repeats 5 ${memo:+--memo $memo} ;;
     nbv-start)
