@@ -37,7 +37,7 @@ for part in "${@:-tests bench}"; do
         tests/test_score_vista.py tests/test_splat_render.py tests/test_splat_fisher.py \
         tests/test_sim_render.py tests/test_semantic_hashgrid.py tests/test_score_baselines_info.py \
         tests/test_splat_render_tiled.py tests/test_semantic_targets.py tests/test_semantic_field.py tests/test_splat_train.py \
-        tests/test_plan_topdown.py tests/test_plan_detect.py tests/test_splat_render_tiled_backward.py tests/test_map_pending.py ;;
+        tests/test_plan_topdown.py tests/test_plan_detect.py tests/test_splat_render_tiled_backward.py ;;
     plan)
       step bench_plan 120 python -m benchmarks.bench_plan --device cuda:0 --record ;;
     semantic-targets)
