@@ -12,5 +12,6 @@ setup(
     packages=find_packages(include=["vista", "vista.*", "vista_kernels", "vista_kernels.*", "experiments", "experiments.*"])
     + ["vista_configs"],
     package_dir={"vista_configs": "configs"},
-    package_data={"vista_configs": ["*.yaml", "*/*.yaml", "*/*/*.yaml"]},
+    package_data={"vista_configs": ["*.yaml", "*/*.yaml", "*/*/*.yaml"],
+                  "vista": ["explore/*.json"]},  # the explore study's cached text embeddings
 )

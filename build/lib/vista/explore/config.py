@@ -1,0 +1,224 @@
+"""Configuration of one object-search episode: frozen dataclasses that mirror the episode part of
+configs/explore/explore.yaml (`sim`, `init`, `camera`, `map`, `detect`, `success`,
+`planning.margin`) plus the mappings the other stages validate themselves (`splat.streaming`,
+`semantic`, `encoder`). The robot is the study's (configs/robot, vista.robot.make_robot).
+
+    cfg = EpisodeConfig.from_dict(OmegaConf.to_container(hydra_cfg, resolve=True))
+    cfg = EpisodeConfig()              # the library defaults (the CPU default setting)
+
+`from_dict` ignores top-level keys that are not episode parameters (the study's `method`,
+`scene`, `seed`, ... live beside them) but raises ValueError for unknown keys inside a group,
+naming the key's full path.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import typing
+from dataclasses import dataclass, field
+
+from vista.plan.config import DetectConfig
+from vista.plan.config import from_dict as _from_dict
+
+__all__ = ["CameraConfig", "EpisodeConfig", "InitConfig", "MapConfig", "SimConfig", "SuccessConfig"]
+
+
+def _positive(obj, *names) -> None:
+    for name in names:
+        value = getattr(obj, name)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value > 0):
+            raise ValueError(f"{name}: expected a positive number, got {value!r}")
+
+
+def _non_negative(obj, *names) -> None:
+    for name in names:
+        value = getattr(obj, name)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value >= 0):
+            raise ValueError(f"{name}: expected a finite number >= 0, got {value!r}")
+
+
+def _integer(obj, minimum: int, *names) -> None:
+    for name in names:
+        value = getattr(obj, name)
+        if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+            raise ValueError(f"{name}: expected an int >= {minimum}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Simulated time (seconds). The loop advances by `dt`; the camera renders every
+    1 / camera_rate s, the splat trains `train_steps_per_second` steps per simulated second (the
+    fractional part carries over), the map is rebuilt and the planner called every
+    `replan_period` s, and the episode ends at `budget` s (the paper's battery limit) at the latest.
+    """
+
+    dt: float = 0.1
+    budget: float = 60.0
+    camera_rate: float = 2.0
+    train_steps_per_second: float = 10.0
+    replan_period: float = 1.0
+
+    def __post_init__(self) -> None:
+        _positive(self, "dt", "budget", "camera_rate", "replan_period")
+        _non_negative(self, "train_steps_per_second")
+        if self.replan_period < self.dt - 1e-12:
+            raise ValueError(f"replan_period: expected at least one step dt={self.dt}, got {self.replan_period!r}")
+        if 1.0 / self.camera_rate < self.dt - 1e-12:
+            raise ValueError(f"camera_rate: expected at most one frame per step (1 / dt = {1 / self.dt:g} Hz), "
+                             f"got {self.camera_rate!r}")
+
+
+@dataclass(frozen=True)
+class InitConfig:
+    """The paper's initialisation phase: the robot turns on the spot by `turn` radians (a full
+    circle by default) at its yaw-rate limit, one heading set point every `chunk` seconds."""
+
+    turn: float = 2 * math.pi
+    chunk: float = 0.5
+
+    def __post_init__(self) -> None:
+        _non_negative(self, "turn")
+        _positive(self, "chunk")
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    """The robot's RGB-D camera (the simulator renders RGB, depth and labels)."""
+
+    width: int = 64
+    height: int = 48
+    fov_deg: float = 70.0
+
+    def __post_init__(self) -> None:
+        _integer(self, 8, "width", "height")
+        if not 0 < self.fov_deg < 180:
+            raise ValueError(f"fov_deg: expected a value in (0, 180), got {self.fov_deg!r}")
+
+
+@dataclass(frozen=True)
+class MapConfig:
+    """VISTA-Map of every update: a grid of `extent` metres centred on the robot (x, y) whose
+    z range is [z_low, z_low + extent_z]; splat points of opacity >= min_opacity; the training
+    cameras' rays every `pixel_stride` pixels (at most `max_cameras` cameras, the paper's N),
+    traversed up to `far` metres (null: to the grid's edge)."""
+
+    voxel_size: float = 0.1
+    extent: tuple[float, float, float] = (10.0, 10.0, 2.4)
+    z_low: float = -0.1
+    min_opacity: float = 0.3
+    pixel_stride: int = 2
+    max_cameras: int = 64
+    far: float | None = 6.0
+    max_directions: int = 486
+
+    def __post_init__(self) -> None:
+        _positive(self, "voxel_size")
+        if len(self.extent) != 3 or not all(isinstance(v, (int, float)) and math.isfinite(v) and v > 0
+                                            for v in self.extent):
+            raise ValueError(f"extent: expected three positive sizes (x, y, z) in metres, got {self.extent!r}")
+        if not math.isfinite(self.z_low):
+            raise ValueError(f"z_low: expected a finite height, got {self.z_low!r}")
+        if not 0 <= self.min_opacity < 1:
+            raise ValueError(f"min_opacity: expected a value in [0, 1), got {self.min_opacity!r}")
+        _integer(self, 1, "pixel_stride", "max_cameras", "max_directions")
+        if self.far is not None:
+            _positive(self, "far")
+
+
+@dataclass(frozen=True)
+class SuccessConfig:
+    """A confirmed detection succeeds when its centroid lies within `radius` metres (horizontal)
+    of the footprint of an instance of the target class; the same radius defines SPL's goal region."""
+
+    radius: float = 1.0
+
+    def __post_init__(self) -> None:
+        _positive(self, "radius")
+
+
+_GROUPS = ("sim", "init", "camera", "map", "detect", "success")
+
+
+@dataclass(frozen=True)
+class EpisodeConfig:
+    """Every parameter of an episode. `streaming`, `semantic` and `encoder` are the mappings of
+    configs/splat (its `streaming` part), configs/semantic and configs/encoder, validated by the
+    stages that use them (vista.splat.StreamingConfig, vista.semantic). `text_cache`: the path of
+    a text-embedding cache standing in for the encoder's text model (vista.explore.text_cache).
+
+    `detect_band` (explore.yaml: `detect_band`, metres): only occupied voxels whose centre lies in
+    this height range form detections (vista.plan.detect_targets' z_range): the floor's voxel
+    layers are left out, where a blurred semantic field spreads an object's features into a
+    floor "object" (two of five CPU-default episodes confirmed such a blob before this rule).
+
+    `planning_margin` (explore.yaml: `planning.margin`, metres): planners inflate obstacles by the
+    robot radius plus this, the usual safety margin of a navigation stack. The simulator collides
+    against objects' bounding boxes while the map holds their true shape (a traffic cone's box is
+    0.4 m wide, its body at the robot's height 0.25 m), and the path follower cuts corners by up to
+    its switching tolerance."""
+
+    sim: SimConfig = field(default_factory=SimConfig)
+    init: InitConfig = field(default_factory=InitConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    map: MapConfig = field(default_factory=MapConfig)
+    detect: DetectConfig = field(default_factory=DetectConfig)
+    success: SuccessConfig = field(default_factory=SuccessConfig)
+    planning_margin: float = 0.1
+    detect_band: tuple[float, float] = (0.1, 2.3)
+    streaming: dict = field(default_factory=dict)
+    semantic: dict = field(default_factory=dict)
+    encoder: dict = field(default_factory=lambda: {"name": "label-text", "text": "minilm"})
+    text_cache: str | None = None
+
+    def __post_init__(self) -> None:
+        _non_negative(self, "planning_margin")
+        band = self.detect_band
+        if len(band) != 2 or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in band) \
+                or not band[0] < band[1]:
+            raise ValueError(f"detect_band: expected (low, high) metres with low < high, got {band!r}")
+        iterations = self.streaming.get("iterations_per_frame", 0)
+        if iterations != 0:
+            raise ValueError("splat.streaming.iterations_per_frame: expected 0 in an episode (training follows "
+                             f"sim.train_steps_per_second in simulated time), got {iterations!r}")
+        if self.text_cache is not None and not (isinstance(self.text_cache, str) and self.text_cache):
+            raise ValueError("text_cache: expected null or the path of a text-embedding cache, "
+                             f"got {self.text_cache!r}")
+        if not isinstance(self.encoder, typing.Mapping) or "name" not in self.encoder:
+            raise ValueError(f"encoder: expected a mapping with a 'name' (configs/encoder), got {self.encoder!r}")
+
+    @classmethod
+    def from_dict(cls, values) -> EpisodeConfig:
+        """From the composed explore config (a plain mapping); see the module docstring."""
+        if not isinstance(values, typing.Mapping):
+            raise ValueError(f"config: expected a mapping, got {type(values).__name__}")
+        hints = typing.get_type_hints(cls)
+        kwargs = {}
+        for name in _GROUPS:
+            if name in values:
+                kwargs[name] = _from_dict(hints[name], values[name], name)
+        splat = values.get("splat") or {}
+        if not isinstance(splat, typing.Mapping):
+            raise ValueError(f"splat: expected a mapping, got {type(splat).__name__}")
+        if "streaming" in splat:
+            kwargs["streaming"] = dict(splat["streaming"])
+        for name in ("semantic", "encoder"):
+            if name in values:
+                kwargs[name] = dict(values[name])
+        if values.get("text_cache") is not None:
+            kwargs["text_cache"] = values["text_cache"]
+        if values.get("detect_band") is not None:
+            kwargs["detect_band"] = tuple(values["detect_band"])
+        planning = values.get("planning") or {}
+        if "margin" in planning:
+            kwargs["planning_margin"] = planning["margin"]
+        try:
+            return cls(**kwargs)
+        except ValueError as error:
+            raise ValueError(str(error)) from None
+
+    def to_dict(self) -> dict:
+        """Plain data (tuples as lists): what results.json records as the episode's protocol."""
+        import json
+
+        return json.loads(json.dumps(dataclasses.asdict(self)))

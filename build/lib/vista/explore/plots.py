@@ -1,0 +1,140 @@
+"""Pictures of the search: a top-down trajectory per episode, coloured by time as in the paper's
+figure (blue at the start, red at the end), and the success rates with their intervals.
+
+    plot_trajectory(scene, record, "trajectory.png")      # record: an episode's results.json record
+    plot_trajectories(scene, records, "trajectories.png")  # a run's episodes side by side
+    plot_success_rates(rows, "sr.png")                   # rows: vista.explore.report summaries
+
+Rendered with matplotlib's object API (no pyplot), so a notebook's backend is left alone.
+"""
+
+from __future__ import annotations
+
+import pathlib
+
+import numpy as np
+
+__all__ = ["BLUE_TO_RED", "draw_trajectory", "plot_success_rates", "plot_trajectories", "plot_trajectory"]
+
+BLUE_TO_RED = ("#1f3fff", "#ff1f1f")
+
+
+def _colormap():
+    from matplotlib.colors import LinearSegmentedColormap
+
+    return LinearSegmentedColormap.from_list("blue_to_red", BLUE_TO_RED)
+
+
+def draw_trajectory(ax, scene, record: dict, *, colorbar: bool = True) -> None:
+    """Draw the floor plan (obstacles at the robot's height band), the target instances, the
+    robot's path coloured by time and the detections of `record` on a matplotlib Axes."""
+    from matplotlib.collections import LineCollection
+    from matplotlib.patches import Polygon
+
+    grid = scene.occupancy()
+    ny, nx = grid.shape
+    x0, y0 = grid.origin
+    extent = (x0, x0 + nx * grid.resolution, y0, y0 + ny * grid.resolution)
+    blocked = (grid.clearance <= 0).astype(np.float32)
+    ax.imshow(blocked, origin="lower", extent=extent, cmap="Greys", vmin=0, vmax=1.6, interpolation="nearest")
+    for obj in scene.objects:
+        if obj.name != record["target"]:
+            continue
+        c, s = np.cos(obj.yaw), np.sin(obj.yaw)
+        hx, hy = obj.half_extents[:2]
+        corners = np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]]) @ np.array([[c, s], [-s, c]])
+        ax.add_patch(Polygon(corners + np.asarray(obj.position[:2]), closed=True, facecolor="#2ca02c", alpha=0.6,
+                             edgecolor="#145214", label=f"{obj.name} (target)"))
+        ax.add_patch(Polygon(corners + np.asarray(obj.position[:2]), closed=True, fill=False, linestyle=":",
+                             edgecolor="#2ca02c"))
+    traj = record["trajectory"]
+    xy = np.stack([traj["x"], traj["y"]], axis=1)
+    t = np.asarray(traj["time"])
+    if len(xy) > 1:
+        segments = np.stack([xy[:-1], xy[1:]], axis=1)
+        lines = LineCollection(segments, cmap=_colormap(), linewidths=2.0)
+        lines.set_array(0.5 * (t[:-1] + t[1:]))
+        lines.set_clim(0.0, max(float(t[-1]), 1e-6))
+        ax.add_collection(lines)
+        if colorbar:
+            ax.figure.colorbar(lines, ax=ax, label="time (s)", fraction=0.046, pad=0.04)
+    ax.plot(xy[0, 0], xy[0, 1], "o", color=BLUE_TO_RED[0], ms=7, label="start")
+    found = record.get("found")
+    if found:  # the detection the robot reported: the one that ended the episode
+        f = found["centroid"]
+        if found["correct"]:
+            ax.plot(f[0], f[1], "*", color="gold", mec="k", ms=14, label="confirmed detection")
+        else:
+            ax.plot(f[0], f[1], "X", color="k", ms=10, label="wrong detection")
+    outcome = "success" if record["success"] else record["failure"]
+    ttr = "" if record["ttr"] is None else f", {record['ttr']:.1f} s"
+    ax.set_title(f"{record['method']}: {outcome}{ttr}, SPL {100 * record['spl']:.0f} %", fontsize=9)
+    ax.set_xlim(extent[0], extent[1])
+    ax.set_ylim(extent[2], extent[3])
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.legend(fontsize=6, loc="upper right")
+
+
+def plot_trajectory(scene, record: dict, path) -> None:
+    """trajectory.png of one episode (see draw_trajectory)."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6.0, 5.0))
+    draw_trajectory(fig.subplots(), scene, record)
+    fig.tight_layout()
+    fig.savefig(pathlib.Path(path), dpi=120)
+
+
+def plot_trajectories(scene, records: list[dict], path) -> None:
+    """trajectories.png of a run: every episode of `records` (one scene) side by side."""
+    from matplotlib.figure import Figure
+
+    if not records:
+        raise ValueError("records: nothing to plot")
+    cols = min(3, len(records))
+    rows = -(-len(records) // cols)
+    fig = Figure(figsize=(5.0 * cols, 3.8 * rows))
+    axes = fig.subplots(rows, cols, squeeze=False)
+    for ax, record in zip(axes.flat, records):
+        draw_trajectory(ax, scene, record, colorbar=False)
+    for ax in list(axes.flat)[len(records):]:
+        ax.axis("off")
+    fig.tight_layout()
+    fig.savefig(pathlib.Path(path), dpi=110)
+
+
+def plot_success_rates(rows: list[dict], path) -> None:
+    """Bars of SR with their Wilson intervals, grouped by map, one colour per method.
+
+    rows: dicts with "method", "map", "sr", "sr_low", "sr_high", "episodes".
+    """
+    from matplotlib.figure import Figure
+
+    if not rows:
+        raise ValueError("rows: nothing to plot")
+    maps = list(dict.fromkeys(r["map"] for r in rows))
+    methods = list(dict.fromkeys(r["method"] for r in rows))
+    fig = Figure(figsize=(1.6 + 1.3 * len(maps) * max(len(methods), 1) / 2, 3.6))
+    ax = fig.subplots()
+    width = 0.8 / len(methods)
+    for m, method in enumerate(methods):
+        xs, ys, lo, hi, ns = [], [], [], [], []
+        for i, name in enumerate(maps):
+            row = next((r for r in rows if r["map"] == name and r["method"] == method), None)
+            if row is None:
+                continue
+            xs.append(i + (m - (len(methods) - 1) / 2) * width)
+            ys.append(100 * row["sr"])
+            lo.append(100 * (row["sr"] - row["sr_low"]))
+            hi.append(100 * (row["sr_high"] - row["sr"]))
+            ns.append(row["episodes"])
+        ax.bar(xs, ys, width, yerr=[lo, hi], capsize=3, label=method)
+    ax.set_xticks(range(len(maps)), [f"{name} map" for name in maps])
+    ax.set_ylabel("success rate (%) with 95 % Wilson interval")
+    ax.set_ylim(0, 105)
+    ax.grid(axis="y", alpha=0.3)
+    ax.legend(fontsize=7, ncol=min(len(methods), 5))
+    fig.tight_layout()
+    fig.savefig(pathlib.Path(path), dpi=120)

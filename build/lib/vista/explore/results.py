@@ -1,0 +1,254 @@
+"""What an episode reports: `EpisodeResult`, its JSON schema, and the run's results.json.
+
+    result.to_dict()                          # the episode record (JSON-ready)
+    validate_episode(record)                  # jsonschema check of a record (ValueError naming the field)
+    results = Results(out / "results.json", header)   # one document per run directory
+    results.add(record)                       # appended and rewritten atomically (vista.study.results)
+    read_episodes(path)                       # the records of a results.json, validated
+
+A run directory's results.json is the document every study of the project writes (docs/study.md):
+{"schema": "vista.explore/1", "code", "device", "protocol", "complete", "trials": [...]}, one
+trial per episode (the run's methods on its scene, query and seed), identified by its
+`episode` field (the method's name), so vista.study's resume and collection tools read it.
+
+Schema decisions: times in simulated seconds, lengths in metres; `ttr` is null unless
+`success`; `failure` is one of FAILURES (null on success); `shortest_path` null when no goal
+region exists; every detection of every map update is listed with its position (centroid, box),
+confidence (mean / max relevance), size, view sectors, whether it was confirmed and whether it
+lies within the success radius of an instance; per-replan timings are wall seconds.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import pathlib
+from dataclasses import dataclass, field
+
+__all__ = ["EPISODE_SCHEMA", "FAILURES", "SCHEMA", "EpisodeResult", "Results", "episode_table", "read_episodes",
+           "validate_episode", "validate_results"]
+
+SCHEMA = "vista.explore/1"
+FAILURES = ("timeout", "collision", "wrong_detection")
+
+_NUMBER = {"type": "number"}
+_COUNT = {"type": "integer", "minimum": 0}
+_SECONDS = {"type": "number", "minimum": 0}
+_OPTIONAL_SECONDS = {"type": ["number", "null"], "minimum": 0}
+_VEC3 = {"type": "array", "items": _NUMBER, "minItems": 3, "maxItems": 3}
+_SERIES = {"type": "array", "items": _NUMBER}
+
+_DETECTION = {
+    "type": "object",
+    "required": ["time", "update", "centroid", "lower", "upper", "voxel_count", "mean_relevance", "max_relevance",
+                 "view_bins", "confirmed", "distance", "correct"],
+    "properties": {
+        "time": _SECONDS, "update": _COUNT, "centroid": _VEC3, "lower": _VEC3, "upper": _VEC3,
+        "voxel_count": {"type": "integer", "minimum": 1}, "mean_relevance": _NUMBER, "max_relevance": _NUMBER,
+        "view_bins": _COUNT, "confirmed": {"type": "boolean"}, "distance": {"type": ["number", "null"], "minimum": 0},
+        "correct": {"type": "boolean"},
+    },
+}
+
+_REPLAN = {
+    "type": "object",
+    "required": ["index", "time", "planned", "map_seconds", "detect_seconds", "gaussians", "occupied", "detections",
+                 "target_voxels", "target_relevance", "other_relevance_p99"],
+    "properties": {
+        "index": _COUNT, "time": _SECONDS, "planned": {"type": "boolean"}, "map_seconds": _SECONDS,
+        "detect_seconds": _SECONDS, "plan_seconds": _SECONDS, "gaussians": _COUNT, "occupied": _COUNT,
+        "detections": _COUNT, "score": _NUMBER, "candidates": _COUNT, "target_voxels": _COUNT,
+        "target_relevance": {"type": ["number", "null"]}, "other_relevance_p99": {"type": ["number", "null"]},
+        "timings": {"type": "object", "additionalProperties": _SECONDS},
+    },
+}
+
+EPISODE_SCHEMA = {
+    "$schema": "https://json-schema.org/draft/2020-12/schema",
+    "title": "VISTA object-search episode",
+    "type": "object",
+    "required": ["episode", "complete", "method", "params", "scene", "query", "target", "seed", "device", "success",
+                 "failure", "ttr", "end_time", "spl", "path_length", "shortest_path", "target_instances", "found",
+                 "detections", "replans", "planner_errors", "collisions", "frames", "train_steps", "gaussians",
+                 "init_time", "wall_seconds", "wall_breakdown", "real_time_factor", "target_room_entry",
+                 "min_target_distance", "trajectory", "robot", "config", "notes"],
+    "properties": {
+        "episode": {"type": "string", "minLength": 1},
+        "complete": {"const": True},
+        "method": {"type": "string", "minLength": 1},
+        "params": {"type": "object"},
+        "scene": {"type": "object", "required": ["name", "seed", "layout", "target", "distance_class", "start"]},
+        "query": {"type": "string", "minLength": 1},
+        "target": {"type": "string", "minLength": 1},
+        "seed": _COUNT,
+        "device": {"type": "string"},
+        "success": {"type": "boolean"},
+        "failure": {"enum": [*FAILURES, None]},
+        "ttr": _OPTIONAL_SECONDS,
+        "end_time": _SECONDS,
+        "spl": {"type": "number", "minimum": 0, "maximum": 1},
+        "path_length": _SECONDS,
+        "shortest_path": {"type": ["number", "null"], "minimum": 0},
+        "target_instances": _COUNT,
+        "found": {"oneOf": [{"type": "null"}, _DETECTION]},
+        "detections": {"type": "array", "items": _DETECTION},
+        "replans": {"type": "array", "items": _REPLAN},
+        "planner_errors": {"type": "array", "items": {"type": "string"}},
+        "collisions": _COUNT,
+        "frames": _COUNT,
+        "train_steps": _COUNT,
+        "gaussians": _COUNT,
+        "init_time": _SECONDS,
+        "wall_seconds": _SECONDS,
+        "wall_breakdown": {"type": "object", "required": ["render", "train", "map", "detect", "plan", "robot"],
+                           "additionalProperties": _SECONDS},
+        "real_time_factor": {"type": ["number", "null"], "minimum": 0},
+        "target_room_entry": _OPTIONAL_SECONDS,
+        "min_target_distance": {"type": ["number", "null"], "minimum": 0},
+        "trajectory": {"type": "object", "required": ["time", "x", "y", "yaw"],
+                       "properties": {"time": _SERIES, "x": _SERIES, "y": _SERIES, "yaw": _SERIES}},
+        "robot": {"enum": ["sim", "wall"]},
+        "config": {"type": "object"},
+        "notes": {"type": "array", "items": {"type": "string"}},
+    },
+    # The outcome fields must agree with each other.
+    "allOf": [
+        {"if": {"properties": {"success": {"const": True}}},
+         "then": {"properties": {"failure": {"const": None}, "ttr": {"type": "number"}, "found": {"type": "object"}}},
+         "else": {"properties": {"failure": {"enum": list(FAILURES)}, "ttr": {"const": None}, "spl": {"const": 0}}}},
+    ],
+}
+
+
+@dataclass
+class EpisodeResult:
+    """Everything an episode reports (field meanings: EPISODE_SCHEMA and the module docstring)."""
+
+    method: str
+    params: dict
+    scene: dict
+    query: str
+    target: str
+    seed: int
+    device: str
+    success: bool
+    failure: str | None
+    ttr: float | None
+    end_time: float
+    spl: float
+    path_length: float
+    shortest_path: float | None
+    target_instances: int
+    found: dict | None
+    detections: list[dict]
+    replans: list[dict]
+    planner_errors: list[str]
+    collisions: int
+    frames: int
+    train_steps: int
+    gaussians: int
+    init_time: float
+    wall_seconds: float
+    wall_breakdown: dict
+    real_time_factor: float | None
+    target_room_entry: float | None
+    min_target_distance: float | None
+    trajectory: dict
+    robot: str
+    config: dict
+    notes: list[str] = field(default_factory=list)
+    episode: str = ""
+
+    def to_dict(self) -> dict:
+        record = json.loads(json.dumps(dataclasses.asdict(self)))
+        record["episode"] = self.episode or self.method
+        record["complete"] = True
+        return record
+
+
+def _message(error) -> str:
+    where = "/".join(str(p) for p in error.absolute_path) or "(top level)"
+    return f"{where}: {error.message}"
+
+
+def validate_episode(record: dict) -> None:
+    """Check an episode record against EPISODE_SCHEMA; ValueError naming the first bad field."""
+    import jsonschema
+
+    if not isinstance(record, dict):
+        raise ValueError(f"episode: expected a JSON object, got {type(record).__name__}")
+    validator = jsonschema.Draft202012Validator(EPISODE_SCHEMA)
+    errors = sorted(validator.iter_errors(record), key=lambda e: list(e.absolute_path))
+    if errors:
+        more = f" (+{len(errors) - 1} more)" if len(errors) > 1 else ""
+        raise ValueError(f"episode record: {_message(errors[0])}{more}")
+
+
+def validate_results(document: dict) -> None:
+    """Check a results.json document: the study layout with episode records."""
+    if not isinstance(document, dict):
+        raise ValueError(f"results: expected a JSON object, got {type(document).__name__}")
+    if document.get("schema") != SCHEMA:
+        raise ValueError(f"results.schema: expected {SCHEMA!r}, got {document.get('schema')!r}")
+    for key, kind in (("complete", bool), ("trials", list), ("protocol", dict)):
+        if not isinstance(document.get(key), kind):
+            raise ValueError(f"results.{key}: expected {kind.__name__}, got {type(document.get(key)).__name__}")
+    for index, record in enumerate(document["trials"]):
+        try:
+            validate_episode(record)
+        except ValueError as error:
+            raise ValueError(f"results.trials[{index}]: {error}") from None
+
+
+class Results:
+    """The results.json document of one run directory, rewritten atomically after every episode."""
+
+    def __init__(self, path, header: dict):
+        self.path = pathlib.Path(path)
+        self.data = {"schema": SCHEMA, **header, "complete": False, "trials": []}
+
+    def add(self, record: dict) -> dict:
+        validate_episode(record)
+        self.data["trials"].append(record)
+        self.save()
+        return record
+
+    def save(self) -> None:
+        from vista.study.results import write_json
+
+        write_json(self.path, self.data)
+
+
+def read_episodes(path) -> list[dict]:
+    """The episode records of a results.json file (validated)."""
+    path = pathlib.Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"results: {path} does not exist")
+    try:
+        document = json.loads(path.read_text())
+    except json.JSONDecodeError as error:
+        raise ValueError(f"{path}: not valid JSON ({error})") from error
+    try:
+        validate_results(document)
+    except ValueError as error:
+        raise ValueError(f"{path}: {error}") from error
+    return document["trials"]
+
+
+def _fmt(value, digits: int = 2, unit: str = "") -> str:
+    return "n/a" if value is None else f"{value:.{digits}f}{unit}"
+
+
+def episode_table(records: list[dict]) -> str:
+    """A markdown table, one row per episode record."""
+    from vista.study.tables import markdown_table
+
+    rows = []
+    for r in records:
+        outcome = "success" if r["success"] else r["failure"]
+        rows.append([r["method"], r["scene"]["name"], r["target"], r["query"], r["seed"], outcome, _fmt(r["ttr"], 1),
+                     _fmt(100 * r["spl"], 1), _fmt(r["path_length"]), _fmt(r["shortest_path"]), r["collisions"],
+                     sum(1 for d in r["detections"] if d["confirmed"] and not d["correct"]),
+                     _fmt(r["real_time_factor"])])
+    return markdown_table(["method", "scene", "target", "query", "seed", "outcome", "TTR s", "SPL %", "path m",
+                           "shortest m", "collisions", "wrong confirmed", "real-time x"], rows)

@@ -1,0 +1,117 @@
+"""Finding the target: every instance of the query in the VoxelMap, and the stopping rule.
+
+    detections = detect_targets(voxel_map, threshold=0.5)     # list[Detection], best first
+    done = any(confirmed(d, DetectConfig()) for d in detections)
+
+The paper stops "when the stopping condition triggers" without defining it, and names telling
+instances apart as a limitation. Here a detection is one connected cluster of occupied voxels
+whose relevance exceeds `threshold` (26-connected: voxels sharing a face, an edge or a corner),
+so two objects of the query's class a voxel apart are two detections, and every one above the
+threshold is returned, not only the best.
+
+Decisions:
+- Each detection records centroid, box, voxel count, mean and max relevance and `view_bins`:
+  the number of distinct azimuth sectors (`view_sectors` of 360 / view_sectors degrees) among
+  the view directions VISTA-Map stored in the cluster's voxels (the direction bins of the
+  training rays that ended there; a bin's direction points from the camera to the voxel, and
+  the sector is that of the camera's side, -direction). Bins within 1e-3 of vertical have no
+  azimuth and are not counted. One camera looking at an object fills one or two adjacent
+  sectors (an object subtends a few degrees); being seen from several sides fills more.
+- `confirmed`: mean relevance >= confirm_relevance, at least min_voxels voxels, and at least
+  min_view_bins sectors: "seen well", not one noisy glimpse.
+- Order: by mean relevance, then voxel count, descending (stable for equal keys: the cluster
+  whose first voxel comes first in C order).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import ndimage
+
+from vista.map import directions as dirs
+from vista.map.voxel_map import VoxelMap
+from vista.plan.config import DetectConfig
+from vista.plan.types import Detection
+
+__all__ = ["confirmed", "detect_targets", "view_sector_of_bins"]
+
+
+def view_sector_of_bins(max_directions: int, sectors: int) -> np.ndarray:
+    """[K] int64 azimuth sector of the camera side of every direction bin (-1: vertical bin)."""
+    centres = dirs.bin_centers(dirs.bins_per_edge(max_directions))
+    towards_camera = -centres
+    horizontal = np.linalg.norm(towards_camera[:, :2], axis=1)
+    azimuth = np.arctan2(towards_camera[:, 1], towards_camera[:, 0])  # [-pi, pi]
+    sector = np.floor((azimuth + np.pi) / (2 * np.pi) * sectors).astype(np.int64) % sectors
+    return np.where(horizontal > 1e-3, sector, -1)
+
+
+def detect_targets(voxel_map: VoxelMap, *, threshold: float = 0.5, view_sectors: int = 12,
+                   z_range=None) -> list[Detection]:
+    """Every connected cluster of occupied voxels with relevance > threshold (module docstring).
+
+    Args:
+        voxel_map: the VoxelMap with the query's relevance set.
+        threshold: relevance a voxel must exceed.
+        view_sectors: azimuth sectors for `Detection.view_bins`.
+        z_range: (low, high) metres: only voxels whose centre lies in it join detections (e.g.
+            leave the floor's voxel layers out), or None for every voxel.
+    """
+    if not np.isfinite(threshold):
+        raise ValueError(f"threshold: expected a finite relevance, got {threshold!r}")
+    if isinstance(view_sectors, bool) or not isinstance(view_sectors, (int, np.integer)) or view_sectors < 1:
+        raise ValueError(f"view_sectors: expected an int >= 1, got {view_sectors!r}")
+    relevance_t = voxel_map.relevance
+    selected_t = relevance_t > threshold
+    if z_range is not None:
+        low, high = (float(v) for v in z_range)
+        if not (np.isfinite(low) and np.isfinite(high) and low < high):
+            raise ValueError(f"z_range: expected (low, high) with low < high, got {z_range!r}")
+        z = voxel_map.voxel_centers()[:, 2]
+        selected_t = selected_t & (z >= low) & (z <= high)
+    if not bool(selected_t.any()):
+        return []
+    indices = voxel_map.occupied_indices()[selected_t].cpu().numpy()
+    relevance = relevance_t[selected_t].cpu().numpy().astype(np.float64)
+    masks = voxel_map.direction_masks()[selected_t].cpu().numpy()
+    grid = np.zeros(voxel_map.dims, dtype=bool)
+    grid[indices[:, 0], indices[:, 1], indices[:, 2]] = True
+    labels, count = ndimage.label(grid, structure=np.ones((3, 3, 3), dtype=bool))
+    voxel_label = labels[indices[:, 0], indices[:, 1], indices[:, 2]] - 1  # [n] in 0..count-1
+    size = np.bincount(voxel_label, minlength=count)
+    s = voxel_map.voxel_size
+    lower = np.asarray(voxel_map.lower, dtype=np.float64)
+    centres = lower + (indices + 0.5) * s
+    centroid = np.stack([np.bincount(voxel_label, weights=centres[:, a], minlength=count) for a in range(3)], 1)
+    centroid /= size[:, None]
+    mean_rel = np.bincount(voxel_label, weights=relevance, minlength=count) / size
+    max_rel = np.full(count, -np.inf)
+    np.maximum.at(max_rel, voxel_label, relevance)
+    lo = np.full((count, 3), np.iinfo(np.int64).max)
+    hi = np.full((count, 3), -1)
+    np.minimum.at(lo, voxel_label, indices)
+    np.maximum.at(hi, voxel_label, indices)
+    order = np.argsort(voxel_label, kind="stable")
+    starts = np.concatenate([[0], np.cumsum(size)[:-1]])
+    cluster_bins = np.logical_or.reduceat(masks[order], starts, axis=0)  # [count, K]
+    sector = view_sector_of_bins(voxel_map.max_directions, int(view_sectors))
+    valid = sector >= 0
+    onehot = np.zeros((len(sector), int(view_sectors)), dtype=np.int64)
+    onehot[np.flatnonzero(valid), sector[valid]] = 1
+    view_bins = ((cluster_bins.astype(np.int64) @ onehot) > 0).sum(1)
+    # Cluster numbers follow C order of the first voxel (scipy's labelling), the order of ties.
+    rank = np.lexsort((-size, -mean_rel))
+    members = np.split(indices[order], np.cumsum(size)[:-1])
+    return [
+        Detection(centroid=centroid[c], lower=lower + lo[c] * s, upper=lower + (hi[c] + 1) * s,
+                  voxel_count=int(size[c]), mean_relevance=float(mean_rel[c]), max_relevance=float(max_rel[c]),
+                  view_bins=int(view_bins[c]), voxels=members[c].astype(np.int64))
+        for c in rank.tolist()
+    ]
+
+
+def confirmed(detection: Detection, config: DetectConfig | None = None) -> bool:
+    """The stopping rule: relevant enough, big enough and seen from enough sides (module docstring)."""
+    config = config or DetectConfig()
+    return bool(detection.mean_relevance >= config.confirm_relevance and detection.voxel_count >= config.min_voxels
+                and detection.view_bins >= config.min_view_bins)

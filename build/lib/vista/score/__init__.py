@@ -1,0 +1,26 @@
+"""VISTA's gain and the baseline information metrics behind one `Scorer` interface.
+
+Public names are loaded on first use, so `import vista.score` stays cheap and free of cycles.
+"""
+
+import importlib
+
+_EXPORTS = {
+    "CameraBatch": "vista.score.base",
+    "Scorer": "vista.score.base",
+    "ScoringState": "vista.score.base",
+    "VistaScorer": "vista.score.vista_gain",
+    "trajectory_scores": "vista.score.vista_gain",
+    "FisherRFScorer": "vista.score.fisherrf",
+    "BayesRaysScorer": "vista.score.bayesrays",
+    "RandomScorer": "vista.score.simple",
+    "UniformScorer": "vista.score.simple",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name not in _EXPORTS:
+        raise AttributeError(f"module 'vista.score' has no attribute {name!r}")
+    return getattr(importlib.import_module(_EXPORTS[name]), name)

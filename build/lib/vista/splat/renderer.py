@@ -1,0 +1,702 @@
+"""Differentiable Gaussian splatting renderer on Warp kernels (torch API).
+
+`rasterize` renders colour, accumulated depth, alpha and any number of feature channels of one
+camera; it is differentiable w.r.t. means, quats, scales, opacities, colours / SH coefficients,
+features and background through three thin torch.autograd.Functions over the kernels:
+
+    _ProjectGaussians  (means, quats, scales)          -> means2d, conics, depths   vista_kernels/splat_project.py
+    _ShadeGaussians    (means, sh)                     -> colours                   vista_kernels/splat_sh.py
+    _RasterizeTiles    (means2d, conics, colours, opacities, depths, features, background)
+                                                       -> rgb, depth, alpha, features  vista_kernels/splat_raster.py
+                                                                                       (or splat_raster_tiled.py),
+                                                                                       vista_kernels/splat_backward.py
+                                                                                       (or splat_backward_tiled.py)
+with the (non-differentiable) tile binning in between (vista_kernels/splat_tiles.py). Each stage has
+a dense torch twin in vista/splat/reference.py, and the rules (constants, culling, termination)
+are documented there once.
+
+`fisher_diagonal` is the FisherRF diagonal H_j = sum_p (d sum_c rgb[p, c] / d theta_j)^2 for
+one camera, in one pass (vista_kernels/splat_fisher.py).
+
+Decisions:
+- The device is that of `means` (or `device=`); every tensor input is moved there as
+  contiguous float32. On CUDA the kernels run on torch's current stream, so no extra syncs.
+- One host sync per call on a GPU when viewmat and K come from the host (numpy or CPU
+  tensors, as the trainer passes them): the value checks (NaN / range flags, one kernel,
+  vista_kernels/splat_checks.py) are queued, and their report comes back in the same transfer
+  as the number of tile intersections, which sizes the sort buffers; a bad input raises the
+  same ValueError from there. A camera given on the GPU costs a second sync (its values are
+  needed for the camera struct before the projection). On CPU the report comes from torch
+  reductions, which are multi-threaded there.
+- Feature channels are padded with zeros to a multiple of 16 (the per-thread register chunk)
+  when F is not one already; F = 16, 64, 384, 512 need no copy.
+- The background gradient sum_p T_final(p) v_rgb(p) is a torch reduction (one atomic target
+  hit by every pixel would serialise on the GPU).
+- Kernel choice: TILED_FORWARD (on) and TILED_BACKWARD (off until verified on a GPU) select the
+  block-per-tile kernels, which run where a block's 256 threads cooperate (CUDA, or the CPU with
+  wp.config.enable_cpu_blocks); elsewhere the per-pixel kernels run. Both give the same results
+  up to float rounding; docs/performance.md says what each costs.
+- `RenderOutput.means2d` is the projection's differentiable output: `retain_grad()` it before
+  backward to read the screen-space gradient used by Inria densification.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+import warp as wp
+
+from vista_kernels import (
+    splat_backward, splat_backward_tiled, splat_checks, splat_fisher, splat_project, splat_raster, splat_raster_tiled,
+    splat_sh, splat_tiles,
+)
+from vista import device as vista_device
+from vista.splat import reference
+from vista.splat.reference import TILE_SIZE, RenderOutput, SplatInputs
+
+__all__ = ["RenderOutput", "fisher_diagonal", "rasterize"]
+
+_CHUNK = splat_raster.FEATURE_CHUNK
+
+# Backward kernels with a 32-lane block sum before each atomic (vista_kernels/splat_backward.py);
+# False selects the plain one-atomic-per-pixel kernels (same results up to float rounding).
+REDUCED_BACKWARD = True
+
+# Forward kernels with one 256-thread block per image tile, Gaussians batched through shared
+# memory and a per-block early stop (vista_kernels/splat_raster_tiled.py); False selects the
+# one-thread-per-pixel kernels of splat_raster.py. Same outputs up to float rounding, and the
+# same t_final / last that the backward consumes. On CPU the tiled kernels run only with
+# wp.config.enable_cpu_blocks (256 fibers, as on a GPU): with Warp's default one-lane CPU
+# blocks they gain nothing and cost about 2x in per-Gaussian tile overhead.
+# On by default: it passed the CUDA tests (H100) and its forward is 1.1-2.7x faster than the
+# per-pixel kernels at 640x480 with 100k-1M Gaussians (more with feature channels), forward +
+# backward equal within 8 % for RGB and up to 1.2x faster with features (benchmarks/RESULTS.md).
+TILED_FORWARD = True
+
+# Backward kernels (colour / depth / alpha, features, Fisher) with one 256-thread block per image
+# tile: the list walked back to front in shared-memory batches, each Gaussian's per-pixel terms
+# summed over its footprint in the tile and added with one atomic per Gaussian and component per
+# block (vista_kernels/splat_backward_tiled.py). Same gradients up to float rounding; it consumes
+# the t_final / last of either forward. Runs where blocks cooperate (CUDA, or the CPU with
+# wp.config.enable_cpu_blocks), else the REDUCED_BACKWARD choice applies.
+# Off until it has passed the CUDA tests and been timed on a GPU (bench_splat's
+# "fwd+bwd (tiled bwd) ms" column); the CPU tests cover it with cooperative CPU blocks.
+TILED_BACKWARD = False
+
+
+_stream = vista_device.torch_stream
+
+
+_arr = vista_device.warp_view
+
+
+def _camera(inp: SplatInputs) -> splat_project.SplatCamera:
+    cam = splat_project.SplatCamera()
+    view, k = inp.host_camera()
+    cam.viewmat = wp.mat44(*view.reshape(-1).tolist())
+    cam.fx, cam.fy, cam.cx, cam.cy = float(k[0, 0]), float(k[1, 1]), float(k[0, 2]), float(k[1, 2])
+    cam.width, cam.height = inp.width, inp.height
+    cam.tiles_x = (inp.width + TILE_SIZE - 1) // TILE_SIZE
+    cam.tiles_y = (inp.height + TILE_SIZE - 1) // TILE_SIZE
+    cam.near, cam.far = inp.near, inp.far
+    return cam
+
+
+def _camera_position(inp: SplatInputs) -> wp.vec3:
+    view, _ = inp.host_camera()
+    centre = -(view[:3, :3].T @ view[:3, 3])
+    return wp.vec3(*centre.tolist())
+
+
+def _value_report(*inputs):
+    """reference.value_report_torch's report; on a GPU from one kernel launch (see below)."""
+    if inputs[0].device.type == "cuda" and _value_report_threads(*inputs) < 2**31:  # a launch's thread limit
+        return _value_report_warp(*inputs)
+    return reference.value_report_torch(*inputs)
+
+
+def _value_report_threads(means, quats, scales, opacities, colors, features, *_) -> int:
+    """Threads of flag_invalid_inputs: one per element of the inputs laid end to end."""
+    return splat_checks.CAMERA_ELEMENTS + means.shape[0] * 11 + colors.numel() + (0 if features is None else features.numel())
+
+
+def _value_report_warp(means, quats, scales, opacities, colors, features, background, viewmat, K):
+    """reference.value_report_torch's report from one kernel launch and one device-to-host copy.
+
+    Used on CUDA, where it replaces a dozen small reductions. Warp runs CPU kernels on one thread,
+    and torch's reductions are 5-10x faster there from 1000 Gaussians up, so the CPU keeps the
+    torch report (tests compare the two on CPU).
+    """
+    return _launch_value_checks(means, quats, scales, opacities, colors, features, background, viewmat, K).cpu().double().numpy()
+
+
+def _deferred_value_report(means, quats, scales, opacities, colors, features, background):
+    """The value checks of everything but the (host-checked) camera, queued: a device tensor.
+
+    The CPU computes the torch report at once but is checked at the same later point as a GPU's,
+    so the tests run the deferred path's control flow on the CPU."""
+    if means.device.type != "cuda" or _value_report_threads(means, quats, scales, opacities, colors, features) >= 2**31:
+        report = reference.value_report_torch(means, quats, scales, opacities, colors, features, background,
+                                              torch.eye(4, device=means.device), torch.eye(3, device=means.device))
+        return torch.as_tensor(report, dtype=torch.float32, device=means.device)
+    return _launch_value_checks(means, quats, scales, opacities, colors, features, background, None, None)
+
+
+def _launch_value_checks(means, quats, scales, opacities, colors, features, background, viewmat, K) -> torch.Tensor:
+    """flag_invalid_inputs' report [REPORT_SIZE] on the device (viewmat / K None: not checked)."""
+    n = means.shape[0]
+    arrays = splat_checks.SplatInputArrays()
+    arrays.means, arrays.quats, arrays.scales = _arr(means.view(-1)), _arr(quats.view(-1)), _arr(scales.view(-1))
+    arrays.opacities, arrays.colors, arrays.background = _arr(opacities), _arr(colors.view(-1)), _arr(background)
+    empty = torch.empty(0, device=means.device)
+    arrays.viewmat = _arr(empty if viewmat is None else viewmat.view(-1))
+    arrays.K = _arr(empty if K is None else K.view(-1))
+    if features is None:
+        features = torch.empty(0, device=means.device)
+    arrays.features = _arr(features.view(-1))
+    arrays.n = n
+    arrays.color_width = colors[0].numel() if n else 0
+    report = torch.zeros(splat_checks.REPORT_SIZE, device=means.device)
+    threads = _value_report_threads(means, quats, scales, opacities, colors, features)
+    with _stream(str(means.device)):
+        wp.launch(splat_checks.flag_invalid_inputs, dim=threads, inputs=[arrays], outputs=[_arr(report)],
+                  device=vista_device.warp_device(means.device))
+    return report
+
+
+# Queue the value checks and read them back with the intersection count (one sync per call on a
+# GPU; see the module docstring). False: read them back at once, as the CPU does.
+DEFER_CHECKS = True
+
+
+def prepare_inputs(*args, **kwargs) -> SplatInputs:
+    """reference.prepare_inputs with the value checks in one Warp kernel."""
+    deferred = _deferred_value_report if DEFER_CHECKS else None
+    return reference.prepare_inputs(*args, **kwargs, value_report=_value_report, deferred_report=deferred)
+
+
+def _check_pending(inp: SplatInputs) -> None:
+    """Read back and check a deferred value report now (calls that sort nothing)."""
+    if inp.pending_report is not None:
+        reference.check_report(inp.pending_report.cpu().double().numpy())
+        inp.pending_report = None
+
+
+class _ProjectGaussians(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx, means, quats, scales, cam, device):
+        n = means.shape[0]
+        means2d = torch.empty(n, 2, device=device)
+        conics = torch.empty(n, 3, device=device)
+        depths = torch.empty(n, device=device)
+        radii = torch.empty(n, dtype=torch.int32, device=device)
+        counts = torch.empty(n, dtype=torch.int32, device=device)
+        # The Warp views are reused by backward (their tensors are saved), halving view creation.
+        views = [_arr(means, wp.vec3), _arr(quats, wp.vec4), _arr(scales, wp.vec3), _arr(conics, wp.vec3), _arr(radii)]
+        with _stream(device):
+            wp.launch(
+                splat_project.project_gaussians,
+                dim=n,
+                inputs=[views[0], views[1], views[2], cam],
+                outputs=[_arr(means2d, wp.vec2), views[3], _arr(depths), views[4], _arr(counts)],
+                device=device,
+            )
+        ctx.save_for_backward(means, quats, scales, conics, radii)
+        ctx.cam, ctx.device, ctx.views = cam, device, views
+        ctx.mark_non_differentiable(radii, counts)
+        return means2d, conics, depths, radii, counts
+
+    @staticmethod
+    def backward(ctx, v_means2d, v_conics, v_depths, _v_radii, _v_counts):
+        means, quats, scales, conics, radii = ctx.saved_tensors
+        device = ctx.device
+        n = means.shape[0]
+        v_means2d = torch.zeros(n, 2, device=device) if v_means2d is None else v_means2d.contiguous()
+        v_conics = torch.zeros(n, 3, device=device) if v_conics is None else v_conics.contiguous()
+        v_depths = torch.zeros(n, device=device) if v_depths is None else v_depths.contiguous()
+        v_means = torch.zeros_like(means)
+        v_quats = torch.zeros_like(quats)
+        v_scales = torch.zeros_like(scales)
+        with _stream(device):
+            wp.launch(
+                splat_project.project_gaussians_backward,
+                dim=means.shape[0],
+                inputs=[
+                    *ctx.views[:3], ctx.cam, *ctx.views[3:], _arr(v_means2d, wp.vec2), _arr(v_conics, wp.vec3),
+                    _arr(v_depths),
+                ],
+                outputs=[_arr(v_means, wp.vec3), _arr(v_quats, wp.vec4), _arr(v_scales, wp.vec3)],
+                device=device,
+            )
+        return v_means, v_quats, v_scales, None, None
+
+
+class _ShadeGaussians(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx, means, sh, campos, degree, device):
+        colors = torch.empty(means.shape[0], 3, device=device)
+        with _stream(device):
+            wp.launch(
+                splat_sh.evaluate_sh_colors,
+                dim=means.shape[0],
+                inputs=[_arr(means, wp.vec3), _arr(sh, wp.vec3), campos, degree],
+                outputs=[_arr(colors, wp.vec3)],
+                device=device,
+            )
+        ctx.save_for_backward(means, sh)
+        ctx.campos, ctx.degree, ctx.device = campos, degree, device
+        return colors
+
+    @staticmethod
+    def backward(ctx, v_colors):
+        means, sh = ctx.saved_tensors
+        v_colors = v_colors.contiguous()
+        v_sh = torch.zeros_like(sh)
+        v_means = torch.zeros_like(means)
+        with _stream(ctx.device):
+            wp.launch(
+                splat_sh.evaluate_sh_colors_backward,
+                dim=means.shape[0],
+                inputs=[_arr(means, wp.vec3), _arr(sh, wp.vec3), ctx.campos, ctx.degree, _arr(v_colors, wp.vec3)],
+                outputs=[_arr(v_sh, wp.vec3), _arr(v_means, wp.vec3)],
+                device=ctx.device,
+            )
+        return v_means, v_sh, None, None, None
+
+
+@dataclass
+class _Bins:
+    """Sorted intersection list and per-tile ranges of one camera (not differentiable)."""
+
+    gaussian_ids: torch.Tensor  # [max(M, 1)] int32, sorted by (tile, depth)
+    ranges: torch.Tensor  # [tiles, 2] int32
+    n_tiles: int
+    count: int
+
+
+def _bin_tiles(means2d, radii, depths, counts, cam, device, pending_report=None) -> _Bins:
+    """Sorted intersections; pending_report: a deferred value report, read back with the count."""
+    n = means2d.shape[0]
+    n_tiles = cam.tiles_x * cam.tiles_y
+    offsets = torch.empty(n, dtype=torch.int32, device=device)
+    with _stream(device):
+        wp.utils.array_scan(_arr(counts), _arr(offsets), inclusive=True)
+    # The one host sync: the intersection count sizes the sort buffers (with the value checks' report).
+    if pending_report is None:
+        count = int(offsets[-1].item())
+    else:
+        host = torch.cat([pending_report, offsets[-1:].view(torch.float32)]).cpu()
+        reference.check_report(host[:-1].double().numpy())
+        count = int(host[-1:].view(torch.int32))
+    ranges = torch.zeros(n_tiles, 2, dtype=torch.int32, device=device)
+    if count == 0:
+        return _Bins(torch.zeros(1, dtype=torch.int32, device=device), ranges, n_tiles, 0)
+    keys = torch.empty(2 * count, dtype=torch.int64, device=device)
+    ids = torch.empty(2 * count, dtype=torch.int32, device=device)
+    keys_wp, ids_wp = _arr(keys), _arr(ids)
+    with _stream(device):
+        wp.launch(
+            splat_tiles.emit_tile_keys,
+            dim=n,
+            inputs=[_arr(means2d, wp.vec2), _arr(radii), _arr(depths.view(torch.int32)), _arr(offsets), cam],
+            outputs=[keys_wp, ids_wp],
+            device=device,
+        )
+        # Only the tile bits above the 32 depth bits need sorting passes.
+        wp.utils.radix_sort_pairs(keys_wp, ids_wp, count, end_bit=32 + max(1, (n_tiles - 1).bit_length()))
+        wp.launch(
+            splat_tiles.find_tile_ranges, dim=count, inputs=[keys_wp, count], outputs=[_arr(ranges)], device=device
+        )
+    return _Bins(ids[:count], ranges, n_tiles, count)
+
+
+def _raster_data(means2d, conics, colors, opacities, depths, background, bins: _Bins, width, height, tiles_x):
+    data = splat_raster.RasterData()
+    data.means2d = _arr(means2d, wp.vec2)
+    data.conics = _arr(conics, wp.vec3)
+    data.opacities = _arr(opacities)
+    data.colors = _arr(colors, wp.vec3)
+    data.depths = _arr(depths)
+    data.gaussian_ids = _arr(bins.gaussian_ids)
+    data.ranges = _arr(bins.ranges)
+    data.background = _arr(background.reshape(1, 3), wp.vec3)
+    data.width, data.height, data.tiles_x = width, height, tiles_x
+    return data
+
+
+def _cooperative_blocks(device: str) -> bool:
+    """Whether a launch's block runs block_dim cooperating threads (CUDA; CPU fibers when enabled)."""
+    return device.startswith("cuda") or wp.config.enable_cpu_blocks
+
+
+def _tiled(device: str) -> bool:
+    return TILED_FORWARD and _cooperative_blocks(device)
+
+
+def _tiled_backward(device: str) -> bool:
+    return TILED_BACKWARD and _cooperative_blocks(device)
+
+
+def _launch_tiled_backward(kernel, dim, inputs, outputs, device):
+    """One of splat_backward_tiled's kernels, whose reduction needs all 256 lanes of a block."""
+    if not _cooperative_blocks(device):
+        raise RuntimeError(
+            f"the tiled backward kernels need cooperating 256-thread blocks: CUDA, or wp.config.enable_cpu_blocks "
+            f"on the CPU (device {device!r})"
+        )
+    wp.launch(kernel, dim=dim, inputs=inputs, outputs=outputs, device=device, block_dim=splat_backward_tiled.BLOCK_DIM)
+
+
+def _launch_features_backward_tiled(data, features, v_feats, t_final, last, g_features, v_gauss, n_tiles, device):
+    """Feature gradients [N, F] and their alpha path into v_gauss [N, 10], one block per (group, tile)."""
+    chunks = features.shape[1] // _CHUNK
+    per_group, kernel = next(g for g in splat_backward_tiled.FEATURE_GROUPS if chunks % g[0] == 0)
+    fc = splat_backward_tiled.TiledFeatureCotangents()
+    fc.features, fc.v_out, fc.t_final, fc.last = _arr(features), _arr(v_feats), _arr(t_final), _arr(last)
+    _launch_tiled_backward(
+        kernel, (chunks // per_group, n_tiles, splat_raster.TILE_PIXELS), [data, fc], [_arr(g_features), _arr(v_gauss)],
+        device,
+    )
+
+
+def _launch_forward(data, rgb, depth, t_final, last, n_tiles, device, tiled=None):
+    """rgb / depth / t_final / last of every pixel; tiled=None: the kernel _tiled(device) selects."""
+    outputs = [_arr(rgb, wp.vec3), _arr(depth), _arr(t_final), _arr(last)]
+    if _tiled(device) if tiled is None else tiled:
+        wp.launch(
+            splat_raster_tiled.rasterize_pixels_tiled, dim=(n_tiles, splat_raster.TILE_PIXELS), inputs=[data],
+            outputs=outputs, device=device, block_dim=splat_raster_tiled.BLOCK_DIM,
+        )
+    else:
+        wp.launch(
+            splat_raster.rasterize_pixels, dim=n_tiles * splat_raster.TILE_PIXELS, inputs=[data], outputs=outputs,
+            device=device,
+        )
+
+
+def _launch_features(data, features, last, feats, n_tiles, device, tiled=None):
+    """The [H, W, F] feature image (F a multiple of 16) over the lists `last` bounds."""
+    chunks = features.shape[1] // _CHUNK
+    if _tiled(device) if tiled is None else tiled:
+        per_group, kernel, group = next(g for g in splat_raster_tiled.FEATURE_GROUPS if chunks % g[0] == 0)
+        width = per_group * _CHUNK
+        out = _arr(feats.view(*feats.shape[:-1], feats.shape[-1] // width, width), group)
+        wp.launch(
+            kernel, dim=(chunks // per_group, n_tiles, splat_raster.TILE_PIXELS),
+            inputs=[data, _arr(features), _arr(last)], outputs=[out], device=device,
+            block_dim=splat_raster_tiled.BLOCK_DIM,
+        )
+    else:
+        wp.launch(
+            splat_raster.rasterize_features, dim=(n_tiles * splat_raster.TILE_PIXELS, chunks),
+            inputs=[data, _chunks(features), _arr(last)], outputs=[_chunks(feats)], device=device,
+        )
+
+
+def _chunks(tensor: torch.Tensor):
+    """Warp view of a [..., F] tensor (F a multiple of 16) as [..., F / 16] FeatureChunk."""
+    return _arr(tensor.view(*tensor.shape[:-1], tensor.shape[-1] // _CHUNK, _CHUNK), splat_raster.FeatureChunk)
+
+
+class _RasterizeTiles(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx, means2d, conics, colors, opacities, depths, features, background, bins, cam, device):
+        h, w = cam.height, cam.width
+        data = _raster_data(means2d, conics, colors, opacities, depths, background, bins, w, h, cam.tiles_x)
+        rgb = torch.empty(h, w, 3, device=device)
+        depth = torch.empty(h, w, device=device)
+        t_final = torch.empty(h, w, device=device)
+        last = torch.empty(h, w, dtype=torch.int32, device=device)
+        feats = None
+        with _stream(device):
+            _launch_forward(data, rgb, depth, t_final, last, bins.n_tiles, device)
+            if features is not None:
+                feats = torch.empty(h, w, features.shape[1], device=device)
+                _launch_features(data, features, last, feats, bins.n_tiles, device)
+        ctx.save_for_backward(means2d, conics, colors, opacities, depths, features, background, t_final, last)
+        ctx.bins, ctx.cam, ctx.device, ctx.data = bins, cam, device, data  # data's tensors are saved
+        return rgb, depth, 1.0 - t_final, feats
+
+    @staticmethod
+    def backward(ctx, v_rgb, v_depth, v_alpha, v_feats):
+        means2d, conics, colors, opacities, depths, features, background, t_final, last = ctx.saved_tensors
+        bins, cam, device = ctx.bins, ctx.cam, ctx.device
+        h, w = cam.height, cam.width
+        n = means2d.shape[0]
+        cot = splat_backward.PixelCotangents()
+        cot.t_final, cot.last = _arr(t_final), _arr(last)
+        # Locals keep the (possibly new) contiguous tensors alive while Warp views them.
+        v_rgb_c = torch.zeros(h, w, 3, device=device) if v_rgb is None else v_rgb.contiguous()
+        v_depth_c = torch.zeros(h, w, device=device) if v_depth is None else v_depth.contiguous()
+        v_alpha_c = torch.zeros(h, w, device=device) if v_alpha is None else v_alpha.contiguous()
+        cot.v_rgb, cot.v_depth, cot.v_alpha = _arr(v_rgb_c, wp.vec3), _arr(v_depth_c), _arr(v_alpha_c)
+        v_gauss = torch.zeros(n, 10, device=device)
+        data = ctx.data
+        threads = bins.n_tiles * splat_raster.TILE_PIXELS
+        g_features = None
+        reduced = REDUCED_BACKWARD
+        tiled = _tiled_backward(device)
+        block = {"block_dim": splat_backward.REDUCE_LANES} if reduced else {}
+        with _stream(device):
+            if v_rgb is not None or v_depth is not None or v_alpha is not None:  # else: a features-only loss
+                if tiled:
+                    _launch_tiled_backward(
+                        splat_backward_tiled.rasterize_pixels_backward_tiled,
+                        (bins.n_tiles, splat_raster.TILE_PIXELS), [data, cot], [_arr(v_gauss)], device,
+                    )
+                else:
+                    wp.launch(
+                        splat_backward.rasterize_pixels_backward_reduced if reduced
+                        else splat_backward.rasterize_pixels_backward_atomic,
+                        dim=threads,
+                        inputs=[data, cot],
+                        outputs=[_arr(v_gauss, splat_backward.GaussianGrad)],
+                        device=device,
+                        **block,
+                    )
+            if features is not None:
+                g_features = torch.zeros_like(features)
+                if v_feats is not None and tiled:
+                    v_feats_c = v_feats.contiguous()
+                    _launch_features_backward_tiled(
+                        data, features, v_feats_c, t_final, last, g_features, v_gauss, bins.n_tiles, device
+                    )
+                elif v_feats is not None:
+                    fc = splat_backward.FeatureCotangents()
+                    v_feats_c = v_feats.contiguous()
+                    fc.features, fc.v_out = _chunks(features), _chunks(v_feats_c)
+                    fc.t_final, fc.last = cot.t_final, cot.last
+                    chunks = features.shape[1] // _CHUNK
+                    wp.launch(
+                        splat_backward.rasterize_features_backward_reduced if reduced
+                        else splat_backward.rasterize_features_backward_atomic,
+                        dim=(chunks, threads) if reduced else (threads, chunks),
+                        inputs=[data, fc],
+                        outputs=[_chunks(g_features.view(-1)), _arr(v_gauss, splat_backward.GaussianGrad)],
+                        device=device,
+                        **block,
+                    )
+        g_background = None
+        if v_rgb is not None:
+            g_background = (t_final[..., None] * v_rgb).sum(dim=(0, 1))
+        return (
+            v_gauss[:, 0:2], v_gauss[:, 2:5], v_gauss[:, 6:9], v_gauss[:, 5], v_gauss[:, 9], g_features,
+            g_background, None, None, None,
+        )
+
+
+def rasterize(
+    means,
+    quats,
+    scales,
+    opacities,
+    colors,
+    viewmat,
+    K,
+    width,
+    height,
+    *,
+    sh_degree=None,
+    features=None,
+    background=None,
+    near=0.01,
+    far=1e10,
+    device=None,
+) -> RenderOutput:
+    """Render one camera with the Warp tile rasterizer.
+
+    Args:
+        means: [N, 3] world positions (metres).
+        quats: [N, 4] rotations (w, x, y, z), any non-zero norm.
+        scales: [N, 3] standard deviations along the local axes (metres, positive; not logs).
+        opacities: [N] in [0, 1] (not logits).
+        colors: [N, 3] RGB, or SH coefficients [N, K, 3] (K = 1, 4, 9 or 16 or sh_degree given).
+        viewmat: [4, 4] world-to-camera (OpenCV: x right, y down, z forward).
+        K: [3, 3] pinhole intrinsics.
+        width, height: image size in pixels (any size; tiles at the border are partial).
+        sh_degree: SH degree 0..3 when colors is [N, K, 3] (default: sqrt(K) - 1).
+        features: [N, F] per-Gaussian features (any F >= 1), composited with the colour weights.
+        background: [3] colour behind the Gaussians (default black).
+        near, far: clip distances along the camera z axis (metres).
+        device: "cpu" / "cuda:0" (default: the device of `means`, else vista.device.default()).
+    Returns:
+        RenderOutput: rgb [H, W, 3], depth [H, W] (sum_i w_i z_i), alpha [H, W],
+        features [H, W, F] or None, means2d [N, 2], radii [N] int32. Differentiable w.r.t.
+        means, quats, scales, opacities, colors, features and background.
+    Raises:
+        ValueError naming the argument for wrong shapes, NaN / inf, invalid ranges.
+    """
+    inp = prepare_inputs(
+        means, quats, scales, opacities, colors, viewmat, K, width, height, sh_degree=sh_degree,
+        features=features, background=background, near=near, far=far, device=device,
+    )
+    return _render(inp)
+
+
+def _render(inp: SplatInputs) -> RenderOutput:
+    device = vista_device.resolve(inp.device)  # also initialises Warp
+    n = inp.means.shape[0]
+    h, w = inp.height, inp.width
+    n_feat = None if inp.features is None else inp.features.shape[1]
+    if n == 0:
+        _check_pending(inp)
+        rgb = inp.background.expand(h, w, 3) + torch.zeros(h, w, 3, device=device)
+        feats = None if n_feat is None else torch.zeros(h, w, n_feat, device=device)
+        return RenderOutput(
+            rgb, torch.zeros(h, w, device=device), torch.zeros(h, w, device=device), feats,
+            torch.zeros(0, 2, device=device), torch.zeros(0, dtype=torch.int32, device=device),
+        )
+    with _stream(device):
+        return _render_on_stream(inp, device, n, h, w, n_feat)
+
+
+def _render_on_stream(inp: SplatInputs, device: str, n: int, h: int, w: int, n_feat: int | None) -> RenderOutput:
+    cam = _camera(inp)
+    means2d, conics, depths, radii, counts = _ProjectGaussians.apply(inp.means, inp.quats, inp.scales, cam, device)
+    if inp.sh_degree is None:
+        colors = inp.colors
+    else:
+        colors = _ShadeGaussians.apply(inp.means, inp.colors, _camera_position(inp), inp.sh_degree, device)
+    bins = _bin_tiles(means2d.detach(), radii, depths.detach(), counts, cam, device, inp.pending_report)
+    inp.pending_report = None
+    features = inp.features if n_feat else None  # F = 0 renders an empty [H, W, 0] image
+    if features is not None and n_feat % _CHUNK:
+        features = torch.nn.functional.pad(features, (0, _CHUNK - n_feat % _CHUNK))
+    rgb, depth, alpha, feats = _RasterizeTiles.apply(
+        means2d, conics, colors, inp.opacities, depths, features, inp.background, bins, cam, device
+    )
+    if n_feat == 0:
+        feats = torch.zeros(h, w, 0, device=device)
+    elif feats is not None and feats.shape[-1] != n_feat:
+        feats = feats[..., :n_feat]
+    return RenderOutput(rgb, depth, alpha, feats, means2d, radii)
+
+
+def fisher_diagonal(
+    means,
+    quats,
+    scales,
+    opacities,
+    colors,
+    viewmat,
+    K,
+    width,
+    height,
+    *,
+    sh_degree=None,
+    features=None,
+    background=None,
+    near=0.01,
+    far=1e10,
+    wrt="inputs",
+    device=None,
+) -> dict[str, torch.Tensor]:
+    """FisherRF diagonal of one camera: H_j = sum_p (d sum_c rgb[p, c] / d theta_j)^2.
+
+    Same arguments as `rasterize` (features are accepted and ignored: the Fisher information is
+    that of the colour image), plus:
+        wrt: "inputs" -> derivatives w.r.t. the arguments as given (scales, opacities);
+            "training" -> w.r.t. log-scales and opacity logits, the usual training
+            parameters (FisherRF's choice): H_log_s = s^2 H_s and H_logit = (o (1 - o))^2 H_o,
+            exact for a diagonal since each is a per-element chain-rule factor.
+    Returns:
+        dict of tensors on the device: means [N, 3], quats [N, 4] (w.r.t. the raw, unnormalised
+        quaternion), scales [N, 3], opacities [N], and colors [N, 3] for RGB input or sh [N, K, 3]
+        for SH input. Not differentiable (computed under no_grad).
+    """
+    if wrt not in ("inputs", "training"):
+        raise ValueError(f"wrt: expected 'inputs' or 'training', got {wrt!r}")
+    inp = prepare_inputs(
+        means, quats, scales, opacities, colors, viewmat, K, width, height, sh_degree=sh_degree,
+        features=None, background=background, near=near, far=far, device=device,
+    )
+    device = vista_device.resolve(inp.device)
+    with torch.no_grad():
+        return _fisher(inp, device, wrt)
+
+
+def _fisher(inp: SplatInputs, device: str, wrt: str) -> dict[str, torch.Tensor]:
+    n = inp.means.shape[0]
+    means, quats, scales = inp.means.detach(), inp.quats.detach(), inp.scales.detach()
+    opacities, colors = inp.opacities.detach(), inp.colors.detach()
+    out = {
+        "means": torch.zeros(n, 3, device=device),
+        "quats": torch.zeros(n, 4, device=device),
+        "scales": torch.zeros(n, 3, device=device),
+        "opacities": torch.zeros(n, device=device),
+    }
+    color_key = "colors" if inp.sh_degree is None else "sh"
+    out[color_key] = torch.zeros_like(colors)
+    if n == 0:
+        _check_pending(inp)
+        return out
+    cam = _camera(inp)
+    means2d, conics, depths, radii, counts = _ProjectGaussians.apply(means, quats, scales, cam, device)
+    campos = _camera_position(inp)
+    if inp.sh_degree is None:
+        view_colors, degree, sh = colors, -1, colors[:, None, :]
+    else:
+        degree, sh = inp.sh_degree, colors
+        view_colors = _ShadeGaussians.apply(means, sh, campos, degree, device)
+    bins = _bin_tiles(means2d, radii, depths, counts, cam, device, inp.pending_report)
+    inp.pending_report = None
+    h, w = inp.height, inp.width
+    data = _raster_data(
+        means2d, conics, view_colors, opacities, depths, inp.background.detach(), bins, w, h, cam.tiles_x
+    )
+    threads = bins.n_tiles * splat_raster.TILE_PIXELS
+    rgb = torch.empty(h, w, 3, device=device)
+    depth = torch.empty(h, w, device=device)
+    t_final = torch.empty(h, w, device=device)
+    last = torch.empty(h, w, dtype=torch.int32, device=device)
+    # torch owns the scratch (its allocator, its stream): Warp views it zero-copy.
+    jac_tensors = [torch.zeros(n, 8, 3, device=device), torch.zeros(n, 3, 4, device=device),
+                   torch.zeros(n, 3, 3, device=device)]  # kept referenced while Warp views them
+    jac = splat_fisher.FisherJacobians()
+    jac.mean = _arr(jac_tensors[0], splat_fisher.Mat83)
+    jac.quat = _arr(jac_tensors[1], splat_fisher.Mat34)
+    jac.scale = _arr(jac_tensors[2], wp.mat33)
+    sums = torch.zeros(n, 14, device=device)
+    with _stream(device):
+        _launch_forward(data, rgb, depth, t_final, last, bins.n_tiles, device)
+        wp.launch(
+            splat_fisher.compute_fisher_jacobians,
+            dim=n,
+            inputs=[
+                _arr(means, wp.vec3), _arr(quats, wp.vec4), _arr(scales, wp.vec3), cam, _arr(conics, wp.vec3),
+                _arr(radii), _arr(sh, wp.vec3), campos, degree,
+            ],
+            outputs=[jac],
+            device=device,
+        )
+        if _tiled_backward(device):
+            _launch_tiled_backward(
+                splat_backward_tiled.accumulate_fisher_tiled, (bins.n_tiles, splat_raster.TILE_PIXELS),
+                [data, _arr(t_final), _arr(last), jac], [_arr(sums)], device,
+            )
+        else:
+            wp.launch(
+                splat_fisher.accumulate_fisher,
+                dim=threads,
+                inputs=[data, _arr(t_final), _arr(last), jac],
+                outputs=[_arr(sums, splat_fisher.FisherGrad)],
+                device=device,
+                block_dim=splat_backward.REDUCE_LANES,
+            )
+        out["means"], out["quats"], out["scales"] = (sums[:, a:b].contiguous() for a, b in ((0, 3), (3, 7), (7, 10)))
+        out["opacities"], color_sums = sums[:, 10].contiguous(), sums[:, 11:14].contiguous()
+        if color_key == "colors":
+            out["colors"] = color_sums
+        if color_key == "sh":
+            wp.launch(
+                splat_fisher.expand_fisher_sh,
+                dim=n,
+                inputs=[_arr(means, wp.vec3), _arr(sh, wp.vec3), campos, degree, _arr(color_sums, wp.vec3)],
+                outputs=[_arr(out["sh"], wp.vec3)],
+                device=device,
+            )
+    if wrt == "training":
+        out["scales"] = out["scales"] * scales * scales
+        out["opacities"] = out["opacities"] * (opacities * (1.0 - opacities)) ** 2
+    return out
