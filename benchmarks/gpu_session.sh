@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # One GPU session: CUDA variants of the kernel tests, then every benchmark on cuda:0.
 # Usage (on a CUDA machine with warp-lang importable):
-#   OUT=dir bash benchmarks/gpu_session.sh [tests|tests-tiled|bench|bench-new|stages|compare|train|plan|semantic-targets|gsplat-build|vs-gsplat|nbv-start|nbv-wait|prepare]...
+#   OUT=dir bash benchmarks/gpu_session.sh [tests|tests-tiled|bench|bench-new|stages|compare|train|plan|semantic-targets|gsplat-build|vs-gsplat|nbv-start|nbv-wait|explore-start|explore-wait|prepare]...
 # gsplat-build installs the gsplat wheels carried in .whl/ (optional benchmark dependency: gsplat,
 # rich, markdown-it-py, mdurl, pygments) under /tmp/gsplat-site and JIT-builds its CUDA extension
 # in the background (~70 s); vs-gsplat waits for that build, then runs bench_splat --vs-gsplat.
@@ -103,6 +103,23 @@ scene = memo(path, ('raycast-scene', 'hard', 0), lambda: make_scene('hard', seed
       # One archive: the device returns at most 8 files.
       # The splats (splat_*.ply / .pt, tens of MB per trial) stay on the GPU machine.
       tar -C "$nbv" -czf "$out/nbv.tar.gz" --exclude='*.rrd' --exclude='splat_*.ply' --exclude='splat_*.pt' . ;;
+    explore-start)
+      # The object-search sweep in the background (outlives this shell); EXPLORE: its output
+      # (default /tmp/explore), EXPLORE_JOBS (12), EXPLORE_SEEDS ("0 1"), EXPLORE_LIMIT (seconds
+      # from now, default 840): jobs still running then stop, their finished episodes are kept.
+      mkdir -p "${EXPLORE:-/tmp/explore}"
+      JOBS=${EXPLORE_JOBS:-12} SEEDS=${EXPLORE_SEEDS:-0 1} LIMIT=${EXPLORE_LIMIT:-840} ARCHIVE=/tmp/explore.tar.gz \
+        setsid nohup bash experiments/explore_sweep.sh "${EXPLORE:-/tmp/explore}" > /tmp/explore_sweep.log 2>&1 < /dev/null &
+      echo "== explore-start: sweep pid $!" ;;
+    explore-wait)
+      waited=0
+      while pgrep -f experiments/explore_sweep.sh > /dev/null && [ "$waited" -lt "${EXPLORE_WAIT:-500}" ]; do sleep 5; waited=$((waited + 5)); done
+      echo "== explore-wait: ${waited} s; running: $(pgrep -fc 'experiments.explore' || true) jobs"
+      tail -n 40 /tmp/explore_sweep.log
+      # The sweep writes its archive however it ends; while it runs, pack what is there.
+      if pgrep -f experiments/explore_sweep.sh > /dev/null || [ ! -f /tmp/explore.tar.gz ]; then
+        tar -C "${EXPLORE:-/tmp/explore}" -czf "$out/explore.tar.gz" --exclude='*.rrd' --exclude='.hydra' .
+      else cp /tmp/explore.tar.gz "$out/"; fi ;;
     compare)
       step bench_splat_compare 120 python -m benchmarks.bench_splat --compare --record ${compare:+--compare-file $compare} ;;
   esac
