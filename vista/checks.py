@@ -68,6 +68,30 @@ def check_positive(value: float, name: str) -> None:
         raise ValueError(f"{name}: expected a positive finite number, got {value!r}")
 
 
+def require_positive(obj, *names: str) -> None:
+    """Raise ValueError unless each named attribute of `obj` (a config) is a finite number > 0."""
+    for name in names:
+        value = getattr(obj, name)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not (np.isfinite(value) and value > 0):
+            raise ValueError(f"{name}: expected a positive number, got {value!r}")
+
+
+def require_non_negative(obj, *names: str) -> None:
+    """Raise ValueError unless each named attribute of `obj` is a finite number >= 0."""
+    for name in names:
+        value = getattr(obj, name)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not (np.isfinite(value) and value >= 0):
+            raise ValueError(f"{name}: expected a finite number >= 0, got {value!r}")
+
+
+def require_ints(obj, minimum: int, *names: str) -> None:
+    """Raise ValueError unless each named attribute of `obj` is an int >= minimum."""
+    for name in names:
+        value = getattr(obj, name)
+        if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+            raise ValueError(f"{name}: expected an int >= {minimum}, got {value!r}")
+
+
 def config_values(cls, values, what: str) -> dict:
     """`values` (a mapping or None) as a dict of `cls`'s dataclass fields; unknown keys raise a
     ValueError that names them, `what` (e.g. "train config") and the known fields."""

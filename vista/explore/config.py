@@ -18,31 +18,11 @@ import math
 import typing
 from dataclasses import dataclass, field
 
+from vista.checks import require_positive, require_non_negative, require_ints
 from vista.plan.config import DetectConfig
 from vista.plan.config import from_dict as _from_dict
 
 __all__ = ["CameraConfig", "EpisodeConfig", "InitConfig", "MapConfig", "SimConfig", "SuccessConfig"]
-
-
-def _positive(obj, *names) -> None:
-    for name in names:
-        value = getattr(obj, name)
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value > 0):
-            raise ValueError(f"{name}: expected a positive number, got {value!r}")
-
-
-def _non_negative(obj, *names) -> None:
-    for name in names:
-        value = getattr(obj, name)
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value >= 0):
-            raise ValueError(f"{name}: expected a finite number >= 0, got {value!r}")
-
-
-def _integer(obj, minimum: int, *names) -> None:
-    for name in names:
-        value = getattr(obj, name)
-        if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-            raise ValueError(f"{name}: expected an int >= {minimum}, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -60,8 +40,8 @@ class SimConfig:
     replan_period: float = 1.0
 
     def __post_init__(self) -> None:
-        _positive(self, "dt", "budget", "camera_rate", "replan_period")
-        _non_negative(self, "train_steps_per_second")
+        require_positive(self, "dt", "budget", "camera_rate", "replan_period")
+        require_non_negative(self, "train_steps_per_second")
         if self.replan_period < self.dt - 1e-12:
             raise ValueError(f"replan_period: expected at least one step dt={self.dt}, got {self.replan_period!r}")
         if 1.0 / self.camera_rate < self.dt - 1e-12:
@@ -78,8 +58,8 @@ class InitConfig:
     chunk: float = 0.5
 
     def __post_init__(self) -> None:
-        _non_negative(self, "turn")
-        _positive(self, "chunk")
+        require_non_negative(self, "turn")
+        require_positive(self, "chunk")
 
 
 @dataclass(frozen=True)
@@ -91,7 +71,7 @@ class CameraConfig:
     fov_deg: float = 70.0
 
     def __post_init__(self) -> None:
-        _integer(self, 8, "width", "height")
+        require_ints(self, 8, "width", "height")
         if not 0 < self.fov_deg < 180:
             raise ValueError(f"fov_deg: expected a value in (0, 180), got {self.fov_deg!r}")
 
@@ -113,7 +93,7 @@ class MapConfig:
     max_directions: int = 486
 
     def __post_init__(self) -> None:
-        _positive(self, "voxel_size")
+        require_positive(self, "voxel_size")
         if len(self.extent) != 3 or not all(isinstance(v, (int, float)) and math.isfinite(v) and v > 0
                                             for v in self.extent):
             raise ValueError(f"extent: expected three positive sizes (x, y, z) in metres, got {self.extent!r}")
@@ -121,9 +101,9 @@ class MapConfig:
             raise ValueError(f"z_low: expected a finite height, got {self.z_low!r}")
         if not 0 <= self.min_opacity < 1:
             raise ValueError(f"min_opacity: expected a value in [0, 1), got {self.min_opacity!r}")
-        _integer(self, 1, "pixel_stride", "max_cameras", "max_directions")
+        require_ints(self, 1, "pixel_stride", "max_cameras", "max_directions")
         if self.far is not None:
-            _positive(self, "far")
+            require_positive(self, "far")
 
 
 @dataclass(frozen=True)
@@ -134,7 +114,7 @@ class SuccessConfig:
     radius: float = 1.0
 
     def __post_init__(self) -> None:
-        _positive(self, "radius")
+        require_positive(self, "radius")
 
 
 _GROUPS = ("sim", "init", "camera", "map", "detect", "success")
@@ -172,7 +152,7 @@ class EpisodeConfig:
     text_cache: str | None = None
 
     def __post_init__(self) -> None:
-        _non_negative(self, "planning_margin")
+        require_non_negative(self, "planning_margin")
         band = self.detect_band
         if len(band) != 2 or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in band) \
                 or not band[0] < band[1]:

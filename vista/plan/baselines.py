@@ -53,6 +53,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
+from vista.checks import require_positive, require_non_negative, require_ints
 from vista.geometry import invert_rigid, pose6_to_c2w
 from vista.plan.common import plan_from_goals, top_down_map
 from vista.plan.config import FrontierConfig, GMMConfig, MapConfig, ScoreConfig, from_dict
@@ -70,27 +71,6 @@ __all__ = ["FrontierPlanner", "FrontierPlannerConfig", "HorizonConfig", "RTGuide
 # ---------------------------------------------------------------------------------- configs
 
 
-def _positive(obj, *names) -> None:
-    for name in names:
-        value = getattr(obj, name)
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value > 0):
-            raise ValueError(f"{name}: expected a positive number, got {value!r}")
-
-
-def _non_negative(obj, *names) -> None:
-    for name in names:
-        value = getattr(obj, name)
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value >= 0):
-            raise ValueError(f"{name}: expected a finite number >= 0, got {value!r}")
-
-
-def _integers(obj, minimum: int, *names) -> None:
-    for name in names:
-        value = getattr(obj, name)
-        if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-            raise ValueError(f"{name}: expected an int >= {minimum}, got {value!r}")
-
-
 @dataclass(frozen=True)
 class HorizonConfig:
     """waypoints: P poses per plan, `period` seconds apart (spacing = max_speed x period)."""
@@ -99,8 +79,8 @@ class HorizonConfig:
     period: float = 1.0
 
     def __post_init__(self) -> None:
-        _integers(self, 1, "waypoints")
-        _positive(self, "period")
+        require_ints(self, 1, "waypoints")
+        require_positive(self, "period")
 
 
 @dataclass(frozen=True)
@@ -114,10 +94,10 @@ class ViewConfig:
     far: float = 6.0
 
     def __post_init__(self) -> None:
-        _integers(self, 1, "width", "height")
+        require_ints(self, 1, "width", "height")
         if not 0 < self.fov_deg < 180:
             raise ValueError(f"fov_deg: expected a value in (0, 180), got {self.fov_deg!r}")
-        _positive(self, "far")
+        require_positive(self, "far")
 
 
 @dataclass(frozen=True)
@@ -129,7 +109,7 @@ class SemanticPlannerConfig:
     view: ViewConfig = field(default_factory=ViewConfig)
 
     def __post_init__(self) -> None:
-        _integers(self, 0, "seed")
+        require_ints(self, 0, "seed")
 
     @classmethod
     def from_dict(cls, values):
@@ -151,8 +131,8 @@ class FrontierPlannerConfig:
     visited_radius: float = 0.3
 
     def __post_init__(self) -> None:
-        _integers(self, 0, "seed")
-        _non_negative(self, "min_goal_distance", "visited_radius")
+        require_ints(self, 0, "seed")
+        require_non_negative(self, "min_goal_distance", "visited_radius")
 
     @classmethod
     def from_dict(cls, values):
@@ -173,9 +153,9 @@ class RandomPlannerConfig:
     min_goal_distance: float = 1.0
 
     def __post_init__(self) -> None:
-        _integers(self, 0, "seed")
-        _positive(self, "goal_tolerance")
-        _non_negative(self, "min_goal_distance")
+        require_ints(self, 0, "seed")
+        require_positive(self, "goal_tolerance")
+        require_non_negative(self, "min_goal_distance")
 
     @classmethod
     def from_dict(cls, values):
@@ -204,9 +184,9 @@ class RTGuideConfig:
     camera_chunk: int = 64
 
     def __post_init__(self) -> None:
-        _integers(self, 0, "seed")
-        _integers(self, 1, "count", "max_gaussians", "camera_chunk")
-        _non_negative(self, "k", "lam", "still", "min_look_distance")
+        require_ints(self, 0, "seed")
+        require_ints(self, 1, "count", "max_gaussians", "camera_chunk")
+        require_non_negative(self, "k", "lam", "still", "min_look_distance")
 
     @classmethod
     def from_dict(cls, values):

@@ -16,6 +16,8 @@ import pathlib
 import typing
 from dataclasses import dataclass, field
 
+from vista.checks import require_ints, require_positive
+
 __all__ = ["DetectConfig", "FrontierConfig", "GMMConfig", "HeadingConfig", "MapConfig", "ScoreConfig",
            "SemanticConfig", "TrajectoryConfig", "VistaPlannerConfig", "from_dict"]
 
@@ -46,20 +48,6 @@ def from_dict(cls, values, where: str):
         raise ValueError(f"{where}.{error}") from None
 
 
-def _positive(obj, *names) -> None:
-    for name in names:
-        value = getattr(obj, name)
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value > 0):
-            raise ValueError(f"{name}: expected a positive number, got {value!r}")
-
-
-def _integers(obj, minimum: int, *names) -> None:
-    for name in names:
-        value = getattr(obj, name)
-        if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-            raise ValueError(f"{name}: expected an int >= {minimum}, got {value!r}")
-
-
 @dataclass(frozen=True)
 class MapConfig:
     """Flattening and the search mask. z_band: (low, high) metres (floor and ceiling left out);
@@ -88,7 +76,7 @@ class FrontierConfig:
     min_cluster_size: int = 3
 
     def __post_init__(self) -> None:
-        _integers(self, 1, "min_cluster_size")
+        require_ints(self, 1, "min_cluster_size")
 
 
 @dataclass(frozen=True)
@@ -101,8 +89,8 @@ class SemanticConfig:
     min_value: float = 0.0
 
     def __post_init__(self) -> None:
-        _integers(self, 1, "top_m")
-        _integers(self, 0, "samples")
+        require_ints(self, 1, "top_m")
+        require_ints(self, 0, "samples")
         if not math.isfinite(self.min_value):
             raise ValueError(f"min_value: expected a finite number, got {self.min_value!r}")
 
@@ -118,8 +106,8 @@ class GMMConfig:
     max_iter: int = 50
 
     def __post_init__(self) -> None:
-        _integers(self, 1, "components", "max_points", "max_iter")
-        _positive(self, "min_std")
+        require_ints(self, 1, "components", "max_points", "max_iter")
+        require_positive(self, "min_std")
         if self.bic_range is not None and (len(self.bic_range) != 2 or not all(
                 isinstance(v, int) and not isinstance(v, bool) and v >= 1 for v in self.bic_range)
                 or self.bic_range[0] > self.bic_range[1]):
@@ -136,8 +124,8 @@ class TrajectoryConfig:
     period: float = 1.0
 
     def __post_init__(self) -> None:
-        _integers(self, 1, "count", "waypoints")
-        _positive(self, "period")
+        require_ints(self, 1, "count", "waypoints")
+        require_positive(self, "period")
 
 
 @dataclass(frozen=True)
@@ -173,11 +161,11 @@ class ScoreConfig:
             raise ValueError(f"beta: expected a decay in (0, 1], got {self.beta!r}")
         if not (math.isfinite(self.gamma) and self.gamma >= 0):
             raise ValueError(f"gamma: expected a discount >= 0, got {self.gamma!r}")
-        _integers(self, 1, "width", "height", "pixel_stride")
+        require_ints(self, 1, "width", "height", "pixel_stride")
         if not 0 < self.fov_deg < 180:
             raise ValueError(f"fov_deg: expected a value in (0, 180), got {self.fov_deg!r}")
         if self.far is not None:
-            _positive(self, "far")
+            require_positive(self, "far")
 
 
 @dataclass(frozen=True)
@@ -200,7 +188,7 @@ class DetectConfig:
         for name in ("threshold", "confirm_relevance"):
             if not math.isfinite(getattr(self, name)):
                 raise ValueError(f"{name}: expected a finite number, got {getattr(self, name)!r}")
-        _integers(self, 1, "min_voxels", "min_view_bins", "view_sectors")
+        require_ints(self, 1, "min_voxels", "min_view_bins", "view_sectors")
 
 
 @dataclass(frozen=True)
@@ -220,7 +208,7 @@ class VistaPlannerConfig:
     detect: DetectConfig = field(default_factory=DetectConfig)
 
     def __post_init__(self) -> None:
-        _integers(self, 0, "seed")
+        require_ints(self, 0, "seed")
 
     @classmethod
     def from_dict(cls, values) -> VistaPlannerConfig:
