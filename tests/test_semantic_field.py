@@ -129,6 +129,10 @@ def test_field_backends_agree_and_embed_is_normalised(device, caplog):
     with caplog.at_level(logging.WARNING):
         fields[0].embed(torch.tensor([[5.0, 0.0, 0.5], [0.0, 0.0, 0.5]]))
     assert fields[0].outside_count == 1 and "outside" in caplog.text
+    caplog.clear()
+    with caplog.at_level(logging.WARNING):
+        fields[0].embed(torch.tensor([[5.0, 0.0, 0.5], [0.0, 9.0, 0.5], [0.0, 0.0, 0.5]]))
+    assert fields[0].outside_count == 3 and "outside" not in caplog.text
 
 
 def test_field_bad_input():

@@ -33,8 +33,8 @@ Decisions:
   (1.1x at 256-1024 samples of 384-d features, where host overhead dominates; 1.8-2.9x at
   4096-19200 samples of 512-d: benchmarks/RESULTS.md, "semantic: distillation targets").
 - `rendered_depths=None` falls back to each frame's sensor depth, for training without a splat.
-- `embed` clamps points outside the bounds to the box (the grid's edge values) and logs a
-  warning with their count, kept in `field.outside_count`.
+- `embed` clamps points outside the bounds to the box (the grid's edge values); the first call
+  that meets such points logs a warning, later ones log at DEBUG; the total is `field.outside_count`.
 - The MLP is initialised from `seed` (torch's default Linear initialisation under a forked RNG)
   and the table uniform in [-1e-4, 1e-4] (Instant-NGP).
 """
@@ -205,11 +205,12 @@ class SemanticField(torch.nn.Module):
         points = as_tensor(points, "points", (None, 3), device=self.device)
         outside = int((~self.inside(points)).sum()) if points.shape[0] else 0
         if outside:
+            # An online map calls this every replan with the whole splat: warn once, count always.
+            first = self.outside_count == 0
             self.outside_count += outside
-            log.warning(
-                "semantic field: %d of %d points lie outside the field bounds; clamped to the box",
-                outside, points.shape[0],
-            )
+            log.log(logging.WARNING if first else logging.DEBUG,
+                    "semantic field: %d of %d points lie outside the field bounds; clamped to the box%s",
+                    outside, points.shape[0], " (later calls log at DEBUG; the total is in outside_count)" if first else "")
         out = torch.empty(points.shape[0], self.out_dim, device=self.device)
         for start in range(0, points.shape[0], chunk):
             out[start : start + chunk] = F.normalize(self(points[start : start + chunk]), dim=-1)
