@@ -294,3 +294,52 @@ def test_every_object_class_builds_on_the_floor():
         assert 0.3 < points[:, 2].max() < 2.1, name
         for vertices, faces, _ in parts:
             assert faces.min() >= 0 and faces.max() < len(vertices) and _volume(vertices, faces) > 0, name
+
+
+def _surface_samples(vertices: np.ndarray, faces: np.ndarray, count: int, rng) -> np.ndarray:
+    """Uniform points [count, 3] on a triangle mesh (area-weighted)."""
+    a, b, c = (vertices[faces[:, k]] for k in range(3))
+    area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    tri = rng.choice(len(faces), size=count, p=area / area.sum())
+    u, v = rng.random((2, count))
+    flip = u + v > 1
+    u, v = np.where(flip, 1 - u, u), np.where(flip, 1 - v, v)
+    return a[tri] + u[:, None] * (b[tri] - a[tri]) + v[:, None] * (c[tri] - a[tri])
+
+
+@pytest.mark.parametrize("name", ["wagon", "traffic cone"])
+def test_collision_footprints_follow_the_parts(name):
+    """The robot collides with an object's parts, not its whole box: around a wagon (boxes: body,
+    wheels, 3 cm handle) and a cone (a disc: its body above the base plate) the collision
+    clearance equals the xy distance to the mesh surface in the robot's band (brute force over
+    dense surface samples); it never undercuts the layout box's clearance; and the layout
+    footprints, which place everything else, are the whole-object boxes as before."""
+    from vista.sim.shapes import Footprints
+
+    scene = next(s for s in (make_scene("hard", seed=seed) for seed in range(8))
+                 if any(o.name == name for o in s.objects))
+    obj = next(o for o in scene.objects if o.name == name)
+    band = (0.05, scene.layout.robot_height)
+    vertices, faces = scene.vertices.numpy().astype(np.float64), scene.faces.numpy()[obj.faces[0]:obj.faces[1]]
+    rng = np.random.default_rng(0)
+    surface = _surface_samples(vertices, faces, 400_000, rng)
+    surface = surface[(surface[:, 2] >= band[0]) & (surface[:, 2] <= band[1])]
+    cx, cy = obj.position[:2]
+    ring = rng.uniform(-1.0, 1.0, (300, 2)) * (obj.radius + 0.3) + np.array([cx, cy])
+    brute = np.min(np.linalg.norm(ring[:, None, :] - surface[None, :, :2], axis=-1), axis=1)
+
+    def object_shapes(footprints):
+        # The object's own shapes: those whose centre lies within its circle.
+        def near(shapes):
+            return shapes[np.hypot(shapes[:, 0] - cx, shapes[:, 1] - cy) <= obj.radius + 1e-6]
+        return Footprints(near(footprints.rects), near(footprints.discs))
+
+    parts = object_shapes(scene.collision_footprints).clearance(ring, band)
+    whole = object_shapes(scene.footprints).clearance(ring, band)
+    outside = brute > 0.02  # the sampled surface has no inside: compare where the point is outside
+    np.testing.assert_allclose(parts[outside], brute[outside], atol=0.012)
+    assert np.all(parts >= whole - 1e-6)
+    assert len(object_shapes(scene.footprints).rects) == 1 and len(object_shapes(scene.footprints).discs) == 0
+    # Somewhere the whole box blocks the robot and the parts do not (the handle's sides, the plate's corners).
+    radius = scene.layout.robot_radius
+    assert np.any((whole < radius) & (parts > radius + 0.05))

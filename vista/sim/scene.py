@@ -212,7 +212,10 @@ class Scene:
         vertices: [V, 3] float32 metres; faces: [F, 3] int32; face_labels: [F] int32;
         face_materials: [F] int32 indices into `materials`.
         labels: the LabelTable of face_labels.
-        footprints: obstacle shapes for collision checks.
+        footprints: layout shapes (walls, whole-object boxes): `occupancy`, hence capture tours,
+            candidate cameras and the search's shortest paths, as when the scene was generated.
+        collision_footprints: collision shapes (walls, object parts' boxes): `clearance`, hence the
+            robot's collision checks.
         objects: every placed object (the target included).
         target: the search target.
         start_state: [3] float32 (x, y, psi) of the robot at the start.
@@ -230,6 +233,7 @@ class Scene:
     materials: list[Material]
     labels: LabelTable
     footprints: Footprints
+    collision_footprints: Footprints
     objects: list[SceneObject]
     target: Target
     start_state: torch.Tensor
@@ -265,17 +269,19 @@ class Scene:
         return np.linalg.norm(xy - np.asarray(self.target.position[:2]), axis=1) <= self.target.approach_radius
 
     def clearance(self, xy) -> np.ndarray:
-        """[N] distance from points xy [N, 2] to the nearest obstacle in the robot's height band.
+        """[N] distance from points xy [N, 2] to the nearest obstacle part in the robot's height band
+        (`collision_footprints`).
 
         Negative inside obstacles and outside the floor plan (beyond the outer walls' inner faces).
         """
         xy = np.asarray(xy.detach().cpu() if isinstance(xy, torch.Tensor) else xy, dtype=np.float64).reshape(-1, 2)
         extent = np.array(self.layout.rooms, dtype=np.float64) * np.array(self.layout.room_size)
         inside = np.minimum(xy, extent - xy).min(1)
-        return np.minimum(self.footprints.clearance(xy, (0.05, self.layout.robot_height)), inside)
+        return np.minimum(self.collision_footprints.clearance(xy, (0.05, self.layout.robot_height)), inside)
 
     def occupancy(self, resolution: float | None = None, radius: float | None = None) -> OccupancyGrid:
-        """OccupancyGrid of the floor plan (defaults: layout.grid_resolution, layout.robot_radius); cached."""
+        """OccupancyGrid of the floor plan on the layout footprints (whole-object boxes, a conservative
+        superset of the collision shapes), defaults: layout.grid_resolution, layout.robot_radius; cached."""
         resolution = float(resolution or self.layout.grid_resolution)
         radius = float(self.layout.robot_radius if radius is None else radius)
         key = ("occupancy", resolution, radius)
@@ -503,27 +509,52 @@ def _structure(rng, layout: SceneLayout, builder: MeshBuilder):
     return doors, rooms
 
 
-def _object_geometry(name: str, rng, yaw: float):
-    """Parts of a new `name` object rotated by yaw, with its local box (centre [3], half extents [3])."""
+@dataclass(frozen=True)
+class _ObjectGeometry:
+    """A new object's parts rotated by yaw; its local box (centre [3], half extents [3]), each
+    part's local box ([K, 2, 3] lower / upper corners) and the largest xy distance [K] of a part's
+    vertices from its box's centre (equal to the box's half width for a round part)."""
+
+    parts: list
+    centre: np.ndarray
+    half: np.ndarray
+    rotation: np.ndarray
+    part_boxes: np.ndarray
+    part_radii: np.ndarray
+
+
+def _object_geometry(name: str, rng, yaw: float) -> _ObjectGeometry:
     parts = OBJECTS[name](rng)
     local = np.concatenate([p[0] for p in parts])
     lo, hi = local.min(0), local.max(0)
     rotation = rotation_z(yaw)
     rotated = [(v @ rotation.T, f, m) for v, f, m in parts]
-    return rotated, 0.5 * (lo + hi), 0.5 * (hi - lo), rotation
+    part_boxes = np.stack([np.stack([v.min(0), v.max(0)]) for v, _, _ in parts])
+    part_radii = np.array([np.linalg.norm(v[:, :2] - 0.5 * (b[0, :2] + b[1, :2]), axis=1).max()
+                           for (v, _, _), b in zip(parts, part_boxes)])
+    return _ObjectGeometry(rotated, 0.5 * (lo + hi), 0.5 * (hi - lo), rotation, part_boxes, part_radii)
 
 
-def _add_object(builder: MeshBuilder, name: str, parts, centre_local, half, rotation, xy, yaw) -> SceneObject:
+def _add_object(builder: MeshBuilder, name: str, geometry: _ObjectGeometry, xy, yaw) -> SceneObject:
     """Place rotated parts so that the footprint centre lands on xy; returns the record."""
-    offset = rotation @ centre_local
+    half = geometry.half
+    offset = geometry.rotation @ geometry.centre
     translation = np.array([xy[0] - offset[0], xy[1] - offset[1], 0.0])
     label_id = DEFAULT_LABELS.by_name(name).id
     first = builder.face_count
-    for vertices, faces, material in parts:
+    for vertices, faces, material in geometry.parts:
         builder.add((vertices, faces), label_id, material, translation=translation)
     end = builder.face_count
-    top = 2.0 * half[2]
-    builder.add_rect(float(xy[0]), float(xy[1]), float(half[0]), float(half[1]), float(yaw), 0.0, top)
+    box = (float(xy[0]), float(xy[1]), float(half[0]), float(half[1]), float(yaw), 0.0, 2.0 * float(half[2]))
+    lower, upper = geometry.part_boxes[:, 0], geometry.part_boxes[:, 1]
+    centres = 0.5 * (lower + upper) @ geometry.rotation.T + translation
+    halves = 0.5 * (upper - lower)
+    # A part round about the vertical (a cone, a post, a sphere) is a disc; anything else its box.
+    width = halves[:, :2].max(1)
+    round_ = (geometry.part_radii <= width * 1.001) & (halves[:, :2].min(1) >= width * 0.999)
+    rects = np.column_stack([centres[:, :2], halves[:, :2], np.full(len(centres), float(yaw)), lower[:, 2], upper[:, 2]])
+    discs = np.column_stack([centres[:, :2], geometry.part_radii, lower[:, 2], upper[:, 2]])
+    builder.add_object_footprint(box, rects[~round_], discs[round_])
     return SceneObject(name, label_id, (float(xy[0]), float(xy[1]), float(half[2])), float(yaw),
                        tuple(float(h) for h in half), float(np.hypot(half[0], half[1])), (first, end))
 
@@ -581,8 +612,8 @@ def _place_clutter(rng, layout: SceneLayout, builder: MeshBuilder, rooms, start_
         for _ in range(layout.furniture_per_room):
             cls = classes[rng.integers(len(classes))]
             yaw = float(rng.integers(4) * np.pi / 2 + rng.normal(0.0, 0.15))
-            parts, centre_local, half, rotation = _object_geometry(cls, rng, yaw)
-            radius = float(np.hypot(half[0], half[1]))
+            geometry = _object_geometry(cls, rng, yaw)
+            radius = float(np.hypot(geometry.half[0], geometry.half[1]))
             inset = radius + layout.wall_thickness / 2 + 0.05
             if np.any(hi - lo <= 2 * inset):
                 continue
@@ -594,7 +625,7 @@ def _place_clutter(rng, layout: SceneLayout, builder: MeshBuilder, rooms, start_
                     continue
                 if len(door_xy) and np.min(np.linalg.norm(door_xy - xy, axis=1)) < radius + layout.door_width:
                     continue
-                objects.append(_add_object(builder, cls, parts, centre_local, half, rotation, xy, yaw))
+                objects.append(_add_object(builder, cls, geometry, xy, yaw))
                 break
     return objects
 
@@ -659,7 +690,8 @@ def _attempt(rng: np.random.Generator, layout: SceneLayout):
 
     # Target: candidate cells, then a cheap visibility screen without the target in the mesh.
     target_yaw = float(rng.uniform(-np.pi, np.pi))
-    parts, centre_local, half, rotation = _object_geometry(layout.target, rng, target_yaw)
+    geometry = _object_geometry(layout.target, rng, target_yaw)
+    parts, centre_local, half, rotation = geometry.parts, geometry.centre, geometry.half, geometry.rotation
     approach = float(np.hypot(half[0], half[1])) + layout.robot_radius + 0.3
     candidates = _target_candidates(layout, builder, grid, geodesic, start_xy, door_xy, half, rotation, approach)
     if len(candidates) == 0:
@@ -684,7 +716,7 @@ def _attempt(rng: np.random.Generator, layout: SceneLayout):
     for choice in rng.permutation(candidates)[:4]:
         trial = builder.copy()
         xy = centres[choice]
-        target_obj = _add_object(trial, layout.target, parts, centre_local, half, rotation, xy, target_yaw)
+        target_obj = _add_object(trial, layout.target, geometry, xy, target_yaw)
         grid_t = _occupancy(trial.footprints(), lower, upper, layout.grid_resolution, layout.robot_radius, band)
         if not grid_t.is_free(start_xy[None])[0]:
             continue
@@ -749,7 +781,8 @@ def generate(name: str, seed: int, layout: SceneLayout) -> Scene:
             name=name, seed=int(seed), layout=layout,
             vertices=torch.from_numpy(vertices), faces=torch.from_numpy(faces),
             face_labels=torch.from_numpy(face_labels), face_materials=torch.from_numpy(face_materials),
-            materials=materials, labels=DEFAULT_LABELS, footprints=footprints, objects=objects, target=target,
+            materials=materials, labels=DEFAULT_LABELS, footprints=footprints,
+            collision_footprints=builder.collision_footprints(), objects=objects, target=target,
             start_state=torch.tensor(start, dtype=torch.float32), rooms=torch.tensor(rooms, dtype=torch.float32),
             doors=doors,
         )

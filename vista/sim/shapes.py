@@ -10,9 +10,12 @@ kernel, so no UV coordinates are needed and any primitive can carry any texture:
 checker (parity of floor(p / scale) summed over axes), stripes (bands of width `scale` along
 `axis`) and value noise (trilinear interpolation of hashed lattice values, two octaves).
 
-Collision footprints are kept next to the mesh: every obstacle part contributes an oriented
-rectangle (or a disc) in the ground plane with the height range it occupies; the robot's
-clearance is computed exactly against those shapes (see `Footprints`).
+Footprints are kept next to the mesh, two sets of oriented rectangles (or discs) in the ground
+plane with the height range each occupies (see `Footprints`): the layout set (walls plus one box
+around each whole object) places objects, candidate cameras and capture tours; the collision
+set (walls plus each part of an object: a box around a wagon's body, wheels and 3 cm handle, a
+disc for a part round about the vertical such as a cone's body above its base plate) is what the
+robot's clearance is computed exactly against.
 """
 
 from __future__ import annotations
@@ -242,6 +245,9 @@ class MeshBuilder:
         self._count = 0
         self._rects: list[list[float]] = []
         self._discs: list[list[float]] = []
+        self._object_boxes: list[list[float]] = []
+        self._object_rects: list[list[float]] = []
+        self._object_discs: list[list[float]] = []
 
     def material(self, material: Material) -> int:
         if material not in self._material_index:
@@ -262,7 +268,15 @@ class MeshBuilder:
         self._count += len(vertices)
 
     def add_rect(self, cx, cy, half_x, half_y, yaw, z_min, z_max) -> None:
+        """A shape of both footprint sets (a wall, a door frame)."""
         self._rects.append([cx, cy, half_x, half_y, yaw, z_min, z_max])
+
+    def add_object_footprint(self, box, rects, discs) -> None:
+        """An object: `box` (7 values, as add_rect) joins the layout set; its parts, `rects` [K, 7]
+        and `discs` [J, 5] (as add_disc), the collision set."""
+        self._object_boxes.append([float(v) for v in box])
+        self._object_rects.extend([float(v) for v in rect] for rect in rects)
+        self._object_discs.extend([float(v) for v in disc] for disc in discs)
 
     def add_disc(self, cx, cy, radius, z_min, z_max) -> None:
         self._discs.append([cx, cy, radius, z_min, z_max])
@@ -272,9 +286,14 @@ class MeshBuilder:
         return sum(len(f) for f in self._faces)
 
     def footprints(self) -> Footprints:
-        """The obstacle shapes added so far."""
-        return Footprints(np.asarray(self._rects, dtype=np.float64).reshape(-1, 7),
+        """The layout footprints added so far: walls and whole-object boxes."""
+        return Footprints(np.asarray(self._rects + self._object_boxes, dtype=np.float64).reshape(-1, 7),
                           np.asarray(self._discs, dtype=np.float64).reshape(-1, 5))
+
+    def collision_footprints(self) -> Footprints:
+        """The collision footprints added so far: walls and the boxes of objects' parts."""
+        return Footprints(np.asarray(self._rects + self._object_rects, dtype=np.float64).reshape(-1, 7),
+                          np.asarray(self._discs + self._object_discs, dtype=np.float64).reshape(-1, 5))
 
     def copy(self) -> MeshBuilder:
         """An independent builder with the same content (arrays are shared, never mutated)."""
@@ -284,6 +303,8 @@ class MeshBuilder:
         other.materials, other._material_index = list(self.materials), dict(self._material_index)
         other._count = self._count
         other._rects, other._discs = list(self._rects), list(self._discs)
+        other._object_boxes = list(self._object_boxes)
+        other._object_rects, other._object_discs = list(self._object_rects), list(self._object_discs)
         return other
 
     def build(self):
