@@ -2,8 +2,10 @@
 
 The grid covers the scene's ground-plane bounds with square cells of `resolution` metres; cell
 (iy, ix) has its centre at origin + ((ix + 0.5), (iy + 0.5)) * resolution. A cell is free when
-the exact clearance of its centre to every obstacle footprint in the robot's height band is
-larger than the robot radius (the disc robot centred there touches nothing).
+the exact clearance of its centre to every footprint it is built from in the robot's height
+band is larger than the robot radius (the disc robot centred there touches nothing).
+`Scene.occupancy` builds it from the layout footprints (whole-object boxes), a conservative
+superset of what the robot collides with (`Scene.clearance`, objects' parts).
 
 Paths: 8-connected grid graph over free cells, edge lengths = centre distances (resolution or
 resolution * sqrt(2)); a diagonal step needs both cells it cuts past to be free, so paths do

@@ -13,7 +13,8 @@ heading, tipped down by `camera_pitch` (radians; positive looks down), with pose
 [x, y, z, roll, pitch, yaw] turned into an OpenCV c2w by vista.geometry.pose6_to_c2w.
 
 Collision: the robot is a disc of `radius`; it collides where the exact clearance of its centre
-to the scene's obstacle footprints (in the robot's height band) is below the radius.
+to the scene's collision footprints (objects' parts and walls in the robot's height band:
+`Scene.clearance`) is below the radius.
 
 Everything is batched over leading dimensions of s and u (torch ops); numpy input is accepted.
 """
