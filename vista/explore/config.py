@@ -18,7 +18,7 @@ import math
 import typing
 from dataclasses import dataclass, field
 
-from vista.checks import require_positive, require_non_negative, require_ints
+from vista.checks import require_ints, require_non_negative, require_positive
 from vista.plan.config import DetectConfig
 from vista.plan.config import from_dict as _from_dict
 

@@ -53,7 +53,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from vista.checks import require_positive, require_non_negative, require_ints
+from vista.checks import require_ints, require_non_negative, require_positive
 from vista.geometry import invert_rigid, pose6_to_c2w
 from vista.plan.common import plan_from_goals, top_down_map
 from vista.plan.config import FrontierConfig, GMMConfig, MapConfig, ScoreConfig, from_dict
