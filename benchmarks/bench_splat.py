@@ -25,6 +25,7 @@ import pathlib
 import pstats
 import statistics
 import time
+import traceback
 from collections import defaultdict
 
 import torch
@@ -324,6 +325,49 @@ def _gsplat_calls(gsplat, n, width, height, n_features, device, packed, seed=0):
     return forward, forward_backward
 
 
+def _gswarp_calls(gswarp, n, width, height, device, seed=0):
+    """gswarp's Inria-API rasterizer on random_scene's RGB inputs, same loss as _gsplat_calls.
+
+    gswarp renders three channels only (the Inria rasterizer's NUM_CHANNELS), so it has no
+    64-channel row. The identity OpenCV camera becomes the Inria matrices: viewmatrix = W2C^T,
+    projmatrix = (P W2C)^T with the OpenGL-style P of the field of view (principal point centred).
+    """
+    (means, quats, scales, opacities, colors), viewmat, K, _ = random_scene(n, width, height, None, seed, device)
+    quats = torch.nn.functional.normalize(quats, dim=-1)  # the Inria kernels take unit quaternions as given
+    znear, zfar = 0.01, 100.0
+    tan_x, tan_y = width / (2 * float(K[0, 0])), height / (2 * float(K[1, 1]))
+    projection = torch.zeros(4, 4, device=device)
+    projection[0, 0], projection[1, 1] = 1 / tan_x, 1 / tan_y
+    projection[2, 2], projection[2, 3], projection[3, 2] = zfar / (zfar - znear), -zfar * znear / (zfar - znear), 1.0
+    settings = gswarp.GaussianRasterizationSettings(
+        image_height=height, image_width=width, tanfovx=tan_x, tanfovy=tan_y,
+        bg=torch.zeros(3, device=device), scale_modifier=1.0, viewmatrix=viewmat.T.contiguous(),
+        projmatrix=(projection @ viewmat).T.contiguous(), sh_degree=0, campos=torch.zeros(3, device=device),
+        prefiltered=False, auto_tune_verbose=False,
+    )
+    rasterizer = gswarp.GaussianRasterizer(settings)
+    leaves = [t.clone().requires_grad_(True) for t in (means, quats, scales, opacities, colors)]
+    cot = _cotangents(width, height, None, device, seed)
+
+    def render(tensors):
+        mean, quat, scale, opacity, color = tensors
+        screen = torch.zeros_like(mean, requires_grad=mean.requires_grad)  # the Inria API's 2D-gradient holder
+        image, _radii, meta = rasterizer(means3D=mean, means2D=screen, opacities=opacity[:, None],
+                                         colors_precomp=color, scales=scale, rotations=quat)
+        return image.permute(1, 2, 0), meta.depth[0]
+
+    def forward():
+        with torch.no_grad():
+            return render([means, quats, scales, opacities, colors])
+
+    def forward_backward():
+        image, depth = render(leaves)
+        loss = (image * cot).sum() + depth.sum()
+        return torch.autograd.grad(loss, leaves)
+
+    return forward, forward_backward
+
+
 def _cotangents(width, height, n_features, device, seed):
     """The random image cotangent both systems' fwd+bwd use (RGB or the F feature channels)."""
     gen = torch.Generator().manual_seed(seed + 1)
@@ -390,7 +434,7 @@ def _peak_bytes(fn, device: str) -> int:
 
 
 def run_vs_gsplat(args) -> None:
-    """gsplat and this rasterizer in one process, on the same inputs, on one CUDA device."""
+    """gsplat, gswarp and this rasterizer in one process, on the same inputs, on one CUDA device."""
     if "cuda:0" not in vista_device.available() or not (args.device or "cuda").startswith("cuda"):
         raise SystemExit("--vs-gsplat needs a CUDA device (gsplat has no CPU path)")
     device = vista_device.resolve(args.device or "cuda:0")
@@ -400,6 +444,11 @@ def run_vs_gsplat(args) -> None:
         raise SystemExit(f"--vs-gsplat needs gsplat=={GSPLAT_VERSION} installed (optional benchmark dependency): {error}")
     if gsplat.__version__ != GSPLAT_VERSION:
         print(f"note: gsplat {gsplat.__version__} installed; the figures to reach were measured with {GSPLAT_VERSION}")
+    try:
+        import gswarp
+    except ImportError as error:
+        gswarp = None
+        print(f"note: gswarp not installed ({error}); its columns read 'not installed'")
     width, height = 640, 480
     sizes = [100_000] if args.small else [100_000, 500_000, 1_000_000]
     rows, agreement = [], []
@@ -408,12 +457,30 @@ def run_vs_gsplat(args) -> None:
             ours_fwd, ours_fb = _ours_vs_calls(n, width, height, n_features, device)
             times = {"ours": (time_median(ours_fwd, device, args.repeats, args.warmup),
                               time_median(ours_fb, device, args.repeats, args.warmup))}
+            tiled_backward = renderer.TILED_BACKWARD
+            renderer.TILED_BACKWARD = not tiled_backward  # the other backward kernels, for comparison
+            other_backward_fb = time_median(ours_fb, device, args.repeats, args.warmup)
+            renderer.TILED_BACKWARD = tiled_backward
             theirs = {}
             for packed in (True, False):
                 g_fwd, g_fb = _gsplat_calls(gsplat, n, width, height, n_features, device, packed)
                 theirs[packed] = (g_fwd, g_fb)
                 times[packed] = (time_median(g_fwd, device, args.repeats, args.warmup),
                                  time_median(g_fb, device, args.repeats, args.warmup))
+            gswarp_cells, gswarp_psnr = ["not installed"] * 3, "not installed"
+            if gswarp is not None and n_features is not None:
+                gswarp_cells, gswarp_psnr = ["RGB only"] * 3, "RGB only"
+            elif gswarp is not None:
+                try:
+                    w_fwd, w_fb = _gswarp_calls(gswarp, n, width, height, device)
+                    w_times = (time_median(w_fwd, device, args.repeats, args.warmup),
+                               time_median(w_fb, device, args.repeats, args.warmup))
+                    gswarp_cells = [1e3 * w_times[0], 1e3 * w_times[1], _peak_bytes(w_fb, device) / 2**20]
+                    gswarp_psnr = _psnr(w_fwd()[0], ours_fwd()[0])
+                    del w_fwd, w_fb
+                except Exception as error:  # a third-party failure must not cost the gsplat rows
+                    traceback.print_exc()
+                    gswarp_cells, gswarp_psnr = [f"failed: {type(error).__name__}"] * 3, "failed"
             # The faster of gsplat's two layouts per call is the figure to reach.
             best_fwd = min(times[True][0], times[False][0])
             best_fb = min(times[True][1], times[False][1])
@@ -423,8 +490,8 @@ def run_vs_gsplat(args) -> None:
             channels = "rgb" if n_features is None else f"{n_features}"
             rows.append([
                 n, channels, 1e3 * times["ours"][0], 1e3 * best_fwd, times["ours"][0] / best_fwd,
-                1e3 * times["ours"][1], 1e3 * best_fb, times["ours"][1] / best_fb,
-                mem_ours / 2**20, mem_theirs / 2**20, mem_ours / max(mem_theirs, 1),
+                1e3 * times["ours"][1], 1e3 * best_fb, times["ours"][1] / best_fb, 1e3 * other_backward_fb,
+                mem_ours / 2**20, mem_theirs / 2**20, mem_ours / max(mem_theirs, 1), *gswarp_cells,
                 f"{1e3 * times[True][0]:.3g} / {1e3 * times[False][0]:.3g}",
                 f"{1e3 * times[True][1]:.3g} / {1e3 * times[False][1]:.3g}",
             ])
@@ -432,24 +499,28 @@ def run_vs_gsplat(args) -> None:
             image_theirs, depth_theirs = theirs[True][0]()
             grads_ours, grads_theirs = ours_fb(), theirs[True][1]()
             agreement.append([n, channels, _psnr(image_theirs, image_ours), _psnr(depth_theirs, depth_ours)]
-                             + [_cosine(a, b) for a, b in zip(grads_ours, grads_theirs)])
+                             + [_cosine(a, b) for a, b in zip(grads_ours, grads_theirs)] + [gswarp_psnr])
             del ours_fwd, ours_fb, theirs
             torch.cuda.empty_cache()
     headers = ["gaussians", "channels", "fwd ms", "gsplat fwd ms", "fwd ratio", "fwd+bwd ms", "gsplat fwd+bwd ms",
-               "fwd+bwd ratio", "peak MiB", "gsplat peak MiB", "memory ratio",
+               "fwd+bwd ratio", f"fwd+bwd ms ({'pixel' if renderer.TILED_BACKWARD else 'tiled'} bwd)",
+               "peak MiB", "gsplat peak MiB", "memory ratio", "gswarp fwd ms", "gswarp fwd+bwd ms", "gswarp peak MiB",
                "gsplat fwd packed / unpacked", "gsplat fwd+bwd packed / unpacked"]
     text = table(headers, rows)
-    text += "\n\nAgreement of the two renders (PSNR of ours against gsplat's, dB) and gradients (cosine):\n\n"
+    text += ("\n\nAgreement of the renders (PSNR of ours against gsplat's, dB; gswarp's against ours) and "
+             "gradients (cosine, ours against gsplat's):\n\n")
     text += table(["gaussians", "channels", "image PSNR", "depth PSNR", "cos means", "cos quats", "cos scales",
-                   "cos opacities", "cos colours / features"], agreement)
-    versions = f"gsplat {gsplat.__version__}, warp {wp.config.version}, torch {torch.__version__}"
+                   "cos opacities", "cos colours / features", "gswarp image PSNR"], agreement)
+    gswarp_version = gswarp.__version__ if gswarp is not None else "not installed"
+    versions = f"gsplat {gsplat.__version__}, gswarp {gswarp_version}, warp {wp.config.version}, torch {torch.__version__}"
     notes = (f"{versions}. {width}x{height}, random small Gaussians in view (random_scene); CUDA events, median of "
-             f"{args.repeats} after {args.warmup} warm-up, both in this process on this card, inputs identical. "
+             f"{args.repeats} after {args.warmup} warm-up, all in this process on this card, inputs identical. "
              "ratio = ours / gsplat's faster layout (packed or not; both listed). fwd+bwd: loss = <image, random "
-             "cotangent> + sum(depth), gradients of every Gaussian tensor. RGB: both render colour + accumulated "
-             "depth; 64: gsplat renders 64 channels + depth, ours RGB + depth + alpha + 64 feature channels. "
-             "peak: GPU memory a fwd+bwd call adds above its inputs.")
-    report("bench_splat --vs-gsplat: side by side with gsplat", device, text, args.record, notes=notes)
+             "cotangent> + sum(depth), gradients of every Gaussian tensor. RGB: all render colour + accumulated "
+             "depth; 64: gsplat renders 64 channels + depth, ours RGB + depth + alpha + 64 feature channels; "
+             "gswarp (Inria API) renders 3 channels only. fwd+bwd ms: renderer.TILED_BACKWARD = "
+             f"{renderer.TILED_BACKWARD}; the column after the ratio times the other backward kernels. peak: GPU memory a fwd+bwd call adds above its inputs.")
+    report("bench_splat --vs-gsplat: side by side with gsplat and gswarp", device, text, args.record, notes=notes)
 
 
 def main() -> None:
@@ -457,7 +528,7 @@ def main() -> None:
     options.add_argument("--compare", action="store_true", help="cpu vs cuda:0 differences on the same inputs")
     options.add_argument("--compare-file", default=None, help="with --compare: save (no CUDA) or load (CUDA) the CPU side")
     options.add_argument("--stages", action="store_true", help="wall / host / GPU busy time, per stage and kernel")
-    options.add_argument("--vs-gsplat", action="store_true", help=f"gsplat {GSPLAT_VERSION} side by side (CUDA)")
+    options.add_argument("--vs-gsplat", action="store_true", help=f"gsplat {GSPLAT_VERSION} and gswarp side by side (CUDA)")
     args = options.parse_args()
     if args.compare:
         run_compare(args)

@@ -72,7 +72,7 @@ scene = memo(path, ('raycast-scene', 'hard', 0), lambda: make_scene('hard', seed
       waited=0
       while [ ! -f /tmp/gsplat-built ] && [ "$waited" -lt 300 ]; do sleep 5; waited=$((waited + 5)); done
       echo "== vs-gsplat: build waited ${waited} s"; cp /tmp/gsplat_build.log "$out/" 2>/dev/null; tail -n 5 /tmp/gsplat_build.log 2>/dev/null
-      step bench_splat_vs_gsplat 240 python -m benchmarks.bench_splat --vs-gsplat --device cuda:0 --record --repeats 20 --warmup 3 ;;
+      step bench_splat_vs_gsplat 300 python -m benchmarks.bench_splat --vs-gsplat --device cuda:0 --record --repeats 20 --warmup 3 ;;
     stages)
       step bench_splat_stages 150 python -m benchmarks.bench_splat --stages --device cuda:0 --record ;;
     bench-new)
