@@ -135,6 +135,36 @@ def test_label_text_patches_are_mean_label_embeddings(minilm, device):
     torch.testing.assert_close(features[0, 0, 0], sofa, atol=1e-5, rtol=1e-5)
 
 
+def test_label_text_object_weight_weighs_object_pixels(minilm):
+    """A patch's mean with object pixels counted `object_weight` times (brute force per patch)."""
+    from vista.sim.labels import BACKGROUND, STRUCTURAL
+
+    structural = {BACKGROUND} | {DEFAULT_LABELS.by_name(name).id for name in STRUCTURAL}
+    generator = torch.Generator().manual_seed(1)
+    labels = torch.randint(0, 15, (1, 8, 12), generator=generator, dtype=torch.int32)
+    labels[0, :4, :4] = 1  # a pure wall patch stays the wall
+    labels[0, :4, 4:8] = 1
+    labels[0, 0, 4] = 5  # one ladder pixel among 15 wall pixels
+    encoder = LabelTextEncoder(text_encoder=minilm, patch_size=4, object_weight=3.0, device="cpu")
+    features = encoder.encode(torch.zeros(8, 12, 3), frame=labels)
+    embeddings = encoder.label_embeddings()
+    index = {label_id: row for row, label_id in enumerate(sorted(DEFAULT_LABELS))}
+    expected = torch.zeros(2, 3, 384)
+    for a in range(2):
+        for c in range(3):
+            block = labels[0, a * 4 : (a + 1) * 4, c * 4 : (c + 1) * 4].reshape(-1).tolist()
+            weights = torch.tensor([1.0 if v in structural else 3.0 for v in block])
+            rows = torch.stack([embeddings[index[v]] for v in block])
+            expected[a, c] = (weights[:, None] * rows).sum(0) / weights.sum()
+    torch.testing.assert_close(features[0], F.normalize(expected, dim=-1), atol=1e-5, rtol=1e-5)
+    wall, ladder = embeddings[index[1]], embeddings[index[5]]
+    torch.testing.assert_close(features[0, 0, 0], wall, atol=1e-5, rtol=1e-5)
+    mixed = F.normalize(15 * wall + 3 * ladder, dim=0)  # 15 wall pixels, 1 ladder pixel weighing 3
+    torch.testing.assert_close(features[0, 0, 1], mixed, atol=1e-5, rtol=1e-5)
+    plain = LabelTextEncoder(text_encoder=minilm, patch_size=4, device="cpu").encode(torch.zeros(8, 12, 3), frame=labels)
+    assert float(features[0, 0, 1] @ ladder) > float(plain[0, 0, 1] @ ladder) + 0.05
+
+
 def test_label_text_uneven_patches_and_noise(minilm):
     labels = torch.full((1, 10, 7), 5, dtype=torch.int32)
     labels[0, :, 4:] = 12
@@ -164,6 +194,9 @@ def test_label_text_bad_input(minilm):
         LabelTextEncoder(text_encoder=minilm, patch_size=0, device="cpu")
     with pytest.raises(ValueError, match="description"):
         LabelTextEncoder(labels={1: ""}, text_encoder=minilm, device="cpu")
+    for weight in (0.5, float("nan"), True):
+        with pytest.raises(ValueError, match="object_weight"):
+            LabelTextEncoder(text_encoder=minilm, object_weight=weight, device="cpu")
 
 
 def test_canonical_negatives_are_lerfs():

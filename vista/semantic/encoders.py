@@ -15,6 +15,9 @@ Names (the factories `image_encoder(name, **options)` and `text_encoder(name, **
   labels' descriptions in it (one-hot labels, average-pooled over patches, times the embedding
   matrix), plus optional seeded Gaussian noise, re-normalised: a stand-in for a dense
   vision-language encoder whose open-vocabulary behaviour comes from the text model.
+  `object_weight` w > 1 weighs object pixels w times the structural ones (background, wall,
+  floor, ceiling, door frame) in that mean: CLIP's patch features are object-centric (the
+  paper's stated limitation), so a patch a third covered by a ladder reads mostly "ladder".
 - "clip": a Hugging Face `CLIPModel` from local weights (vista/semantic/clip.py).
 
 Decisions:
@@ -37,6 +40,7 @@ from __future__ import annotations
 
 import abc
 import functools
+import math
 import os
 from collections.abc import Mapping, Sequence
 
@@ -178,6 +182,15 @@ def check_rgb(rgb, device: str) -> torch.Tensor:
     return rgb
 
 
+@functools.cache
+def _structural_descriptions() -> frozenset[str]:
+    """The descriptions of the structural labels (and "nothing") of vista.sim's label table."""
+    from vista.sim.labels import BACKGROUND, DEFAULT_LABELS, STRUCTURAL
+
+    return frozenset([DEFAULT_LABELS[BACKGROUND].description]
+                     + [DEFAULT_LABELS.by_name(name).description for name in STRUCTURAL])
+
+
 def _label_descriptions(labels) -> dict[int, str]:
     """{id: description} from a LabelTable / Mapping[int, Label | str] / iterable of Labels."""
     if labels is None:
@@ -206,6 +219,8 @@ class LabelTextEncoder(ImageEncoder):
             id -> description, or Labels); default vista.sim.labels.DEFAULT_LABELS.
         text_encoder: the text model for the descriptions (default MiniLMTextEncoder on `device`).
         patch_size: pixels per patch side.
+        object_weight: weight of an object pixel against a structural one (background, wall,
+            floor, ceiling, door frame: vista.sim.labels' descriptions) in a patch's mean, >= 1.
         noise: std of Gaussian noise added per channel before re-normalisation (0 = none).
         seed: seeds the noise.
         device: default vista.device.default().
@@ -219,6 +234,7 @@ class LabelTextEncoder(ImageEncoder):
         *,
         text_encoder: TextEncoder | None = None,
         patch_size: int = 8,
+        object_weight: float = 1.0,
         noise: float = 0.0,
         seed: int = 0,
         device: str | None = None,
@@ -228,7 +244,11 @@ class LabelTextEncoder(ImageEncoder):
             raise ValueError(f"patch_size: expected a positive int, got {patch_size!r}")
         if not (noise >= 0.0):
             raise ValueError(f"noise: expected a non-negative std, got {noise!r}")
+        if isinstance(object_weight, bool) or not (isinstance(object_weight, (int, float)) and object_weight >= 1.0
+                                                   and math.isfinite(object_weight)):
+            raise ValueError(f"object_weight: expected a finite number >= 1, got {object_weight!r}")
         self.patch_size = patch_size
+        self.object_weight = float(object_weight)
         self.noise = float(noise)
         self.seed = int(seed)
         self._text = text_encoder if text_encoder is not None else MiniLMTextEncoder(device=self.device)
@@ -252,6 +272,10 @@ class LabelTextEncoder(ImageEncoder):
             lookup = torch.full((ids[-1] + 1,), -1, dtype=torch.int64)
             lookup[torch.tensor(ids)] = torch.arange(len(ids))
             self._lookup = lookup.to(self.device)
+            structural = _structural_descriptions()
+            self._pixel_weights = torch.tensor(
+                [1.0 if self.descriptions[i] in structural else self.object_weight for i in ids], device=self.device
+            )
         return self._embeddings
 
     def encode(self, rgb, frame=None) -> torch.Tensor:
@@ -277,7 +301,11 @@ class LabelTextEncoder(ImageEncoder):
             ids = torch.unique(labels[unknown]).tolist()
             raise ValueError(f"frame: labels: ids {ids} are not in the label table (ids {sorted(self.descriptions)})")
         one_hot = F.one_hot(rows, num_classes=embeddings.shape[0]).to(torch.float32)  # [B, H, W, n]
+        if self.object_weight != 1.0:
+            one_hot = one_hot * self._pixel_weights
         fractions = F.adaptive_avg_pool2d(one_hot.permute(0, 3, 1, 2), self.grid_size(height, width))
+        if self.object_weight != 1.0:
+            fractions = fractions / fractions.sum(1, keepdim=True)  # each patch's weights sum to 1
         features = torch.einsum("bnhw,nl->bhwl", fractions, embeddings)
         if self.noise > 0.0:
             if self._generator is None:
