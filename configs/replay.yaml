@@ -35,7 +35,7 @@ topics:               # vista.robot.bag.BagTopics
   camera_axes: opencv                               # opencv (ROS optical frame) | flu
   tolerance: 0.02                                   # s, stamp matching
   max_pending: 64
-map:
+map:                  # configs/map (vista.online.MapConfig, the episode's map) plus:
   update_every: 10    # frames between VoxelMap rebuilds (and at the end)
   max_cameras: 20     # training cameras integrated into the VoxelMap
 semantic:

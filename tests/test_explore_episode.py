@@ -213,7 +213,7 @@ def test_success_radius_and_wrong_detection(tiny, encoders):
     config = dataclasses.replace(tiny, detect=DetectConfig(threshold=0.5, confirm_relevance=0.9, min_voxels=4,
                                                            min_view_bins=1))
     episode = Episode(scene, "find the ladder", RandomPlanner(), config, seed=0, device="cpu", encoders=encoders)
-    from vista.explore.mapping import MapUpdate
+    from vista.online import MapUpdate
 
     ladder = scene.target_object
     def gap(o):
@@ -315,7 +315,7 @@ def test_schema_ties_outcome_fields_together():
 def test_detections_leave_the_floor_out(tiny, encoders):
     """A relevant floor (a blurred field can spread an object's features into it) forms detections
     only without the episode's height band (detect_band, vista.plan.detect_targets' z_range)."""
-    from vista.explore.mapping import MapUpdate
+    from vista.online import MapUpdate
     from vista.plan import detect_targets
     from vista.sim import labels as L
 

@@ -10,6 +10,7 @@ from tests.helpers import all_devices
 from tests.test_map_reference import reference_cast, reference_integrate, reference_rays, reference_walk
 from vista.geometry import look_at
 from vista.map.voxel_map import VoxelMap
+from vista.semantic.relevance import voxel_relevance
 from vista.splat.snapshot import MapSnapshot
 
 K_SMALL = np.array([[6.0, 0.0, 4.0], [0.0, 6.0, 3.0], [0.0, 0.0, 1.0]])  # 8 x 6 images
@@ -180,7 +181,7 @@ def test_render_matches_reference_cast(device):
 def test_batched_equals_one_camera_at_a_time(device):
     vmap, *_, c2w = _scene(device)
     vmap.integrate_cameras(K_SMALL, c2w, 8, 6)
-    vmap.set_query(np.ones(5))
+    voxel_relevance(vmap, np.ones(5), mode="cosine")
     cands = torch.as_tensor(_candidates(6, 7))
     batch = vmap.render(K_SMALL, cands, 8, 6)
     gains, sems = vmap.image_gains(K_SMALL, cands, 8, 6)
@@ -198,17 +199,18 @@ def test_batched_equals_one_camera_at_a_time(device):
 
 @all_devices
 def test_query_relevance(device):
+    """vista.semantic.voxel_relevance, the one relevance of a VoxelMap, against numpy."""
     vmap, *_ = _scene(device)
     feats = vmap.features.cpu().numpy()
     query = np.array([1.0, -0.5, 0.2, 0.0, 0.3])
     negatives = np.array([[0.1, 1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 1.0, 0.0]])
     unit = feats / np.linalg.norm(feats, axis=1, keepdims=True)
     cos = unit @ (query / np.linalg.norm(query))
-    vmap.set_query(query)
+    voxel_relevance(vmap, query, mode="cosine")
     np.testing.assert_allclose(vmap.relevance.cpu().numpy(), np.maximum(cos, 0), atol=1e-5)
     cos_neg = unit @ (negatives / np.linalg.norm(negatives, axis=1, keepdims=True)).T
     for temperature in (10.0, 1.0):
-        vmap.set_query(query, negatives, temperature=temperature)
+        voxel_relevance(vmap, query, negatives, temperature=temperature)
         pos, neg = np.exp(temperature * cos)[:, None], np.exp(temperature * cos_neg)
         np.testing.assert_allclose(vmap.relevance.cpu().numpy(), (pos / (pos + neg)).min(1), atol=1e-5)
     # A dense grid of values is read at the occupied voxels.
@@ -218,6 +220,34 @@ def test_query_relevance(device):
     np.testing.assert_allclose(vmap.relevance.cpu().numpy(), grid[tuple(ijk.T)], atol=1e-6)
     occupied = vmap.classes.cpu().numpy() == 2
     np.testing.assert_allclose(vmap.relevance_grid().cpu().numpy(), np.where(occupied, grid, 0.0), atol=1e-6)
+
+
+@all_devices
+def test_voxels_without_a_feature_direction_do_not_score(device):
+    """A voxel that received no feature, or features that cancel, scores 0 (LERF would give a
+    zero vector 0.5); the others score as their mean feature."""
+    vmap = VoxelMap([0.0, 0.0, 0.0], [1.0, 1.0, 1.0], 0.25, device=device)
+    f = np.array([0.3, -1.0, 0.5, 0.2])
+    vmap.integrate_points([[0.1, 0.1, 0.1], [0.15, 0.1, 0.1], [0.6, 0.6, 0.6]], features=[f, -f, 2 * f])
+    vmap.integrate_points([[0.9, 0.1, 0.1]])  # occupied, no feature
+    query, negatives = np.array([0.2, -1.0, 0.4, 0.0]), np.array([[1.0, 0.0, 0.0, 0.0]])
+    values = voxel_relevance(vmap, query, negatives).cpu().numpy()
+    slot = {tuple(v): n for n, v in enumerate(vmap.occupied_indices().cpu().numpy())}
+    assert values[slot[(0, 0, 0)]] == 0.0 and values[slot[(3, 0, 0)]] == 0.0
+    unit = f / np.linalg.norm(f)
+    s, s_neg = unit @ query / np.linalg.norm(query), unit @ negatives[0]
+    assert values[slot[(2, 2, 2)]] == pytest.approx(1 / (1 + np.exp(-10 * (s - s_neg))), abs=1e-6)
+    np.testing.assert_allclose(vmap.feature_sums.cpu().numpy()[slot[(2, 2, 2)]], 2 * f, atol=1e-6)
+
+
+@all_devices
+def test_locate_gives_the_occupied_slot_of_each_point(device):
+    vmap, points, *_ = _scene(device)
+    slots = vmap.locate(np.concatenate([points, [[5.0, 0.5, 0.5], [1.9, 1.9, 0.9]]])).cpu().numpy()
+    slot = {tuple(v): n for n, v in enumerate(vmap.occupied_indices().cpu().numpy())}
+    expected = [slot[tuple(v)] for v in np.floor(points / 0.25).astype(int)]  # brute force, as in the test above
+    np.testing.assert_array_equal(slots[:-2], expected)
+    assert slots[-2] == -1 and (7, 7, 3) not in slot and slots[-1] == -1  # outside; inside but not occupied
 
 
 @all_devices
@@ -313,7 +343,9 @@ def test_bad_input_raises_clear_errors():
         vmap.render(K_SMALL, pose, 8, 6, far=-1.0)
     with pytest.raises(ValueError, match="values"):
         vmap.set_relevance(np.ones(7))
-    with pytest.raises(ValueError, match="embedding"):
-        vmap.set_query(np.ones(3))
+    with pytest.raises(ValueError, match="query: expected shape"):
+        voxel_relevance(vmap, np.ones(3), mode="cosine")
+    with pytest.raises(ValueError, match="voxel_map: the map has no features"):
+        voxel_relevance(VoxelMap([0, 0, 0], [1, 1, 1], 0.25, device="cpu"), np.ones(3))
     with pytest.raises(ValueError, match="center"):
         vmap.recenter([0.0, float("nan"), 0.0])

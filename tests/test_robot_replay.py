@@ -16,7 +16,7 @@ from scipy.spatial import cKDTree
 
 from experiments import replay as replay_experiment
 
-CHEAP = ["device=cpu", "map.extent=[9.6,6.4,3.2]", "map.voxel_size=0.2", "map.train_pixel_stride=2",
+CHEAP = ["device=cpu", "map.extent=[9.6,6.4,3.2]", "map.voxel_size=0.2", "map.pixel_stride=2",
          "splat.streaming.iterations_per_frame=8", "splat.streaming.train.sh_degree=0", "splat.streaming.add_stride=3"]
 SEMANTIC = ["semantic.field.levels=8", "semantic.field.log2_table_size=14", "semantic.field.base_resolution=8",
             "semantic.field.max_resolution=256", "semantic.trainer.rays_per_frame=1024", "semantic.trainer.grid_lr=3e-2",
@@ -137,6 +137,37 @@ def test_replay_of_the_capture_bag_is_deterministic_keeps_a_truncated_bag_and_pl
     paced = replay_experiment.run(_compose("replay", cheap + [f"bag={bag}", "rate=200"]), tmp_path / "d")
     span = frames[-1].timestamp - frames[0].timestamp
     assert time.monotonic() - began >= span / 200 and paced["frames"] == 6 and paced["splat_steps"] > 0
+
+
+def test_replay_is_the_online_mapper_over_the_bags_frames(capture, tmp_path):
+    """The replay's map is vista.online's OnlineMapper (the episode's mapper), configured from
+    configs/map and driven by hand over the bag's frames: the same Gaussians and voxel classes."""
+    from omegaconf import OmegaConf
+
+    from vista.map.voxel_map import FREE, OCCUPIED
+    from vista.online import MapConfig, OnlineMapper
+    from vista.robot.bag import BagTopics, read_bag
+    from vista.splat.streaming import StreamingConfig
+
+    bag = capture / "capture.mcap"
+    cfg = _compose("replay", CHEAP + ["splat.streaming.iterations_per_frame=2", "semantic.enabled=false",
+                                      "rerun=false", f"bag={bag}"])
+    summary = replay_experiment.run(cfg, tmp_path / "replay")
+    plain = OmegaConf.to_container(cfg, resolve=True)
+    options = dict(plain["map"])
+    assert options.pop("update_every") == 10  # 6 frames: one update, at the end
+    frames, _ = read_bag(bag, BagTopics.from_dict(plain["topics"]))
+    mapper = OnlineMapper(MapConfig.from_dict(options), StreamingConfig.from_dict(plain["splat"]["streaming"]),
+                          center=frames[0].c2w[:3, 3].double().numpy(), device="cpu", seed=0)
+    for frame in frames:
+        mapper.add_frame(frame)
+        mapper.poll()
+    update = mapper.update(frames[-1].c2w[:3, 3].double().numpy())
+    classes = update.voxel_map.classes
+    expected = {"gaussians": int(update.snapshot.means.shape[0]), "occupied_voxels": int((classes == OCCUPIED).sum()),
+                "free_voxels": int((classes == FREE).sum())}
+    assert summary["map"] == expected and expected["occupied_voxels"] > 20 and expected["free_voxels"] > 100
+    assert summary["splat_steps"] == mapper.steps == 2 * len(frames)
 
 
 def test_replay_bad_input(capture, tmp_path):

@@ -13,6 +13,7 @@ from vista.geometry import c2w_to_pose6, look_at
 from vista.map.voxel_map import VoxelMap
 from vista.score.base import CameraBatch, ScoringState
 from vista.score.vista_gain import VistaScorer, trajectory_scores
+from vista.semantic.relevance import voxel_relevance
 from vista.splat.model import GaussianModel
 from vista.splat.snapshot import MapSnapshot
 
@@ -36,7 +37,7 @@ def _map(device):
     vmap = VoxelMap([-1.6] * 3, [1.6] * 3, 0.1, device=device)
     vmap.integrate_points(_points(), features=np.random.default_rng(1).normal(size=(3000, 4)))
     vmap.integrate_cameras(K, _ring(6, 1), 16, 12)
-    vmap.set_query([1.0, 0.0, 0.5, 0.0])
+    voxel_relevance(vmap, [1.0, 0.0, 0.5, 0.0], mode="cosine")
     return vmap
 
 

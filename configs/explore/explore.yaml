@@ -12,6 +12,7 @@ defaults:
   - scene: hard           # configs/scene: hard (target hidden from the start) | easy (visible)
   - splat: default        # configs/splat: its `streaming` part trains the splat online
   - semantic: default     # configs/semantic: the field and the relevance of the query
+  - map: default          # configs/map: the VoxelMap rebuilt at every replan (vista.online.MapConfig)
   - encoder: label-text-fine   # label-text (MiniLM, offline) with 4 px patches | label-text | clip (local weights)
   - robot: sim            # configs/robot: sim (simulated time) | mavlink (PX4 offboard, fake vehicle) | spot
   - _self_
@@ -20,6 +21,9 @@ seed: 0                   # training noise, the field, the planners' draws
 scene_seed: ${seed}       # scene generation: every seed is a new scene by default
 device: null              # null: vista.device.default() (cuda:0 when Warp sees a GPU)
 text_cache: null          # path of cached text embeddings (vista/explore/minilm_texts.json): no text model needed
+perception: learned       # the perception ladder, every method alike: learned | oracle_semantics (the learned
+                          # splat, the simulator's labels as relevance) | oracle_map (the simulator's depth and
+                          # labels of the captured frames, no splat); docs/explore.md
 
 scene:                    # on top of configs/scene/<name>.yaml (vista.sim.SceneLayout fields)
   layout:
@@ -48,16 +52,6 @@ camera:                   # the robot's RGB-D camera (rendered RGB, depth and la
   width: 64
   height: 48
   fov_deg: 70.0
-
-map:                      # VISTA-Map rebuilt at every replan (vista.explore.config.MapConfig)
-  voxel_size: 0.1         # m
-  extent: [10.0, 10.0, 2.4]   # m, rolling grid centred on the robot
-  z_low: -0.1             # m, bottom of the grid
-  min_opacity: 0.3        # splat points at least this opaque are surfaces
-  pixel_stride: 2         # training rays through every 2nd pixel row and column
-  max_cameras: 64         # the paper's N training poses published with the point cloud
-  far: 6.0                # m, ray draw distance
-  max_directions: 486
 
 detect:                   # the stopping rule every method shares (vista.plan.detect_targets / confirmed)
   threshold: 0.65         # relevance a voxel must exceed to join a detection
@@ -112,10 +106,10 @@ log:
 
 hydra:
   run:
-    dir: outputs/explore/${scene.name}_${scene_seed}_${scene.layout.target}_${scene.layout.distance}/${vista_slug:${query.text}}/seed${seed}
+    dir: outputs/explore/${scene.name}_${scene_seed}_${scene.layout.target}_${scene.layout.distance}/${vista_slug:${query.text}}/seed${seed}${vista_perception_suffix:${perception}}
   sweep:
     dir: outputs/explore/sweep
-    subdir: ${scene.name}_${scene_seed}_${scene.layout.target}_${scene.layout.distance}/${vista_slug:${query.text}}/seed${seed}
+    subdir: ${scene.name}_${scene_seed}_${scene.layout.target}_${scene.layout.distance}/${vista_slug:${query.text}}/seed${seed}${vista_perception_suffix:${perception}}
   job:
     chdir: false
   callbacks:

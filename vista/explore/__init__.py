@@ -5,8 +5,9 @@
     result.success, result.ttr, result.spl, result.detections
 
 - episode.py: `Episode` (the loop on the robot's clock; the robot is a vista.robot
-  RobotInterface), config.py: `EpisodeConfig`, mapping.py: `OnlineMapper` and the encoder pair,
-  truth.py: instances, goal region and SPL's shortest path, results.py: `EpisodeResult`, its JSON
+  RobotInterface), config.py: `EpisodeConfig`, mapping.py: `episode_mapper` (the episode's
+  vista.online OnlineMapper) and `episode_encoders`, truth.py: instances, goal region and SPL's
+  shortest path, results.py: `EpisodeResult`, its JSON
   schema and the run's results.json, methods.py: the methods' `_target_`s, study.py: the
   benchmark behind `python -m experiments.explore`, report.py: SR / TTR / SPL tables, plots.py:
   trajectory.png and the SR plot, recording.py: run.rrd, text_cache.py: cached text embeddings.
@@ -15,9 +16,10 @@
 
 from vista.explore.config import EpisodeConfig
 from vista.explore.episode import Episode
-from vista.explore.mapping import MapUpdate, OnlineMapper
+from vista.explore.mapping import episode_encoders, episode_mapper
 from vista.explore.results import EpisodeResult, Results, read_episodes, validate_episode, validate_results
 from vista.explore.truth import SearchTruth
+from vista.online import MapUpdate, OnlineMapper
 
 __all__ = [
     "Episode",
@@ -25,8 +27,10 @@ __all__ = [
     "EpisodeResult",
     "MapUpdate",
     "OnlineMapper",
-    "SearchTruth",
     "Results",
+    "SearchTruth",
+    "episode_encoders",
+    "episode_mapper",
     "read_episodes",
     "validate_episode",
     "validate_results",

@@ -1,7 +1,8 @@
 """Configuration of one object-search episode: frozen dataclasses that mirror the episode part of
-configs/explore/explore.yaml (`sim`, `init`, `camera`, `map`, `detect`, `success`,
-`planning.margin`) plus the mappings the other stages validate themselves (`splat.streaming`,
-`semantic`, `encoder`). The robot is the study's (configs/robot, vista.robot.make_robot).
+configs/explore/explore.yaml (`sim`, `init`, `camera`, `map` (vista.online.MapConfig, from
+configs/map), `detect`, `success`, `planning.margin`, `perception`) plus the mappings the other
+stages validate themselves (`splat.streaming`, `semantic`, `encoder`). The robot is the study's
+(configs/robot, vista.robot.make_robot).
 
     cfg = EpisodeConfig.from_dict(OmegaConf.to_container(hydra_cfg, resolve=True))
     cfg = EpisodeConfig()              # the library defaults (the CPU default setting)
@@ -19,6 +20,7 @@ import typing
 from dataclasses import dataclass, field
 
 from vista.checks import require_ints, require_non_negative, require_positive
+from vista.online.config import MapConfig, check_perception
 from vista.plan.config import DetectConfig
 from vista.plan.config import from_dict as _from_dict
 
@@ -77,36 +79,6 @@ class CameraConfig:
 
 
 @dataclass(frozen=True)
-class MapConfig:
-    """VISTA-Map of every update: a grid of `extent` metres centred on the robot (x, y) whose
-    z range is [z_low, z_low + extent_z]; splat points of opacity >= min_opacity; the training
-    cameras' rays every `pixel_stride` pixels (at most `max_cameras` cameras, the paper's N),
-    traversed up to `far` metres (null: to the grid's edge)."""
-
-    voxel_size: float = 0.1
-    extent: tuple[float, float, float] = (10.0, 10.0, 2.4)
-    z_low: float = -0.1
-    min_opacity: float = 0.3
-    pixel_stride: int = 2
-    max_cameras: int = 64
-    far: float | None = 6.0
-    max_directions: int = 486
-
-    def __post_init__(self) -> None:
-        require_positive(self, "voxel_size")
-        if len(self.extent) != 3 or not all(isinstance(v, (int, float)) and math.isfinite(v) and v > 0
-                                            for v in self.extent):
-            raise ValueError(f"extent: expected three positive sizes (x, y, z) in metres, got {self.extent!r}")
-        if not math.isfinite(self.z_low):
-            raise ValueError(f"z_low: expected a finite height, got {self.z_low!r}")
-        if not 0 <= self.min_opacity < 1:
-            raise ValueError(f"min_opacity: expected a value in [0, 1), got {self.min_opacity!r}")
-        require_ints(self, 1, "pixel_stride", "max_cameras", "max_directions")
-        if self.far is not None:
-            require_positive(self, "far")
-
-
-@dataclass(frozen=True)
 class SuccessConfig:
     """A confirmed detection succeeds when its centroid lies within `radius` metres (horizontal)
     of the footprint of an instance of the target class; the same radius defines SPL's goal region."""
@@ -132,6 +104,11 @@ class EpisodeConfig:
     layers are left out, where a blurred semantic field spreads an object's features into a
     floor "object" (two of five CPU-default episodes confirmed such a blob before this rule).
 
+    `perception` (explore.yaml: `perception`): the rung of the perception ablation ladder every
+    method runs on (vista.online.mapper): "learned" (the splat and the semantic field),
+    "oracle_semantics" (the learned splat, relevance from the simulator's labels) or
+    "oracle_map" (the simulator's depth and labels of the captured frames, no splat).
+
     `planning_margin` (explore.yaml: `planning.margin`, metres): planners inflate obstacles by the
     robot radius plus this, the usual safety margin of a navigation stack. The simulator collides
     against objects' bounding boxes while the map holds their true shape (a traffic cone's box is
@@ -150,8 +127,10 @@ class EpisodeConfig:
     semantic: dict = field(default_factory=dict)
     encoder: dict = field(default_factory=lambda: {"name": "label-text", "text": "minilm"})
     text_cache: str | None = None
+    perception: str = "learned"
 
     def __post_init__(self) -> None:
+        check_perception(self.perception)
         require_non_negative(self, "planning_margin")
         band = self.detect_band
         if len(band) != 2 or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in band) \
@@ -187,6 +166,8 @@ class EpisodeConfig:
                 kwargs[name] = dict(values[name])
         if values.get("text_cache") is not None:
             kwargs["text_cache"] = values["text_cache"]
+        if "perception" in values:
+            kwargs["perception"] = values["perception"]
         if values.get("detect_band") is not None:
             kwargs["detect_band"] = tuple(values["detect_band"])
         planning = values.get("planning") or {}

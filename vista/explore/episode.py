@@ -53,10 +53,11 @@ import torch
 from vista import device as vista_device
 from vista.data.frame import PosedFrame
 from vista.explore.config import EpisodeConfig
-from vista.explore.mapping import MapUpdate, OnlineMapper
+from vista.explore.mapping import episode_mapper
 from vista.explore.results import EpisodeResult
 from vista.explore.truth import SearchTruth
 from vista.metrics.search import spl
+from vista.online import MapUpdate
 from vista.plan import PlannerInput, confirmed, detect_targets
 from vista.plan.types import Planner
 from vista.robot.interface import RobotInterface
@@ -184,7 +185,8 @@ class Episode:
         sim = cfg.sim
         eps = 1e-6  # clock comparisons: the simulated clock sums dt in float steps
         wall_start = _time.perf_counter()
-        mapper = OnlineMapper(self.scene, cfg, self.query, device=self.device, seed=self.seed, encoders=self.encoders)
+        mapper = episode_mapper(self.scene, cfg, self.query, target=self.target, device=self.device, seed=self.seed,
+                                encoders=self.encoders)
         renderer = self.scene.renderer(self.device)
         K = intrinsics_from_fov(cfg.camera.fov_deg, cfg.camera.width, cfg.camera.height)
         self.method.reset()
@@ -243,7 +245,7 @@ class Episode:
                     next_replan += sim.replan_period
             # The map is published once the splat and the field have trained (an untrained field
             # scores every point alike).
-            if replan_due and mapper.steps > 0:
+            if replan_due and mapper.ready:
                 record = {"index": len(replans), "time": float(t), "planned": False}
                 clock = _time.perf_counter()
                 update = mapper.update(s[:2])

@@ -59,7 +59,14 @@ def slug(text) -> str:
     return re.sub(r"[^a-z0-9]+", "-", str(text).lower()).strip("-") or "query"
 
 
-for _name, _fn in (("vista_configs", lambda: str(config_dir())), ("vista_slug", slug)):
+def perception_suffix(perception) -> str:
+    """The run directory's suffix of a perception rung: none for "learned" (the layout of the
+    committed runs), "_oracle_map" and the like for the others, so rungs never share a results.json."""
+    return "" if perception == "learned" else f"_{perception}"
+
+
+for _name, _fn in (("vista_configs", lambda: str(config_dir())), ("vista_slug", slug),
+                   ("vista_perception_suffix", perception_suffix)):
     if not OmegaConf.has_resolver(_name):
         OmegaConf.register_new_resolver(_name, _fn)
 
@@ -144,7 +151,7 @@ def run(cfg: DictConfig, out_dir) -> list[dict]:
     encoders = None
     try:
         for done, name in enumerate(todo):
-            if encoders is None:
+            if encoders is None and episode_cfg.perception == "learned":  # the oracle rungs embed nothing
                 encoders = episode_encoders(episode_cfg, scene.labels, device)
             method = build_method(name, configs[name], MethodContext(name, int(cfg.seed), device))
             folder = out / name

@@ -3,7 +3,7 @@ PendingViews for the batch-aware gain; coverage of unobserved test pixels by a r
 
 from vista.map.coverage import UnobservedCoverage, unobserved_coverage
 from vista.map.pending import PendingViews
-from vista.map.voxel_map import FREE, OCCUPIED, UNOBSERVED, VoxelMap, VoxelRender, voxel_map_from_config
+from vista.map.voxel_map import FREE, OCCUPIED, UNOBSERVED, VoxelMap, VoxelRender
 
 __all__ = ["FREE", "OCCUPIED", "UNOBSERVED", "PendingViews", "UnobservedCoverage", "VoxelMap", "VoxelRender",
-           "unobserved_coverage", "voxel_map_from_config"]
+           "unobserved_coverage"]

@@ -27,17 +27,17 @@ Decisions where the spec is silent:
   occupied ones. When the splat moves, `rebuild(snapshot)` starts over.
 - Points outside the grid are the normal case of a local rolling grid: they are counted
   (`points_outside`) and logged at INFO, not an error. An empty point cloud is an error.
-- Relevance: `set_relevance` assigns the current occupied voxels (voxels that become occupied
-  later get 0 until the next call); `set_query` keeps a query and recomputes the cosine (or LERF
-  pairwise-softmax against negatives) relevance after every change of the map. Cosine relevance
-  is clamped at 0 so that irrelevant voxels never subtract from the semantic gain.
+- Relevance: the map stores values, it computes none. `set_relevance` assigns the current
+  occupied voxels (voxels that become occupied later, and every voxel after `rebuild` or
+  `clear`, get 0 until the next call); the query's relevance of the stored features is
+  vista.semantic.voxel_relevance, other models hand their own values (e.g. the simulator's
+  labels, vista.online.oracle).
 - recenter moves the grid by whole voxels (the new centre is within half a voxel of the request).
 """
 
 from __future__ import annotations
 
 import logging
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -139,7 +139,6 @@ class VoxelMap:
         self._capacity = 0
         self._num = 0
         self._feature_dim: int | None = None
-        self._query: tuple[torch.Tensor, torch.Tensor | None, float] | None = None
         self.points_outside = 0
         # Bumped by every change of classes, slots or directions: PendingViews refuses a stale map.
         self.version = 0
@@ -237,6 +236,14 @@ class VoxelMap:
         return self._feature_sums[: self._num] / counts
 
     @property
+    def feature_sums(self) -> torch.Tensor | None:
+        """[N, l] sum of the features integrated into each occupied voxel (the mean's direction,
+        what vista.semantic.voxel_relevance scores), or None when no features were integrated."""
+        if self._feature_dim is None:
+            return None
+        return self._feature_sums[: self._num].clone()
+
+    @property
     def point_counts(self) -> torch.Tensor:
         """[N] int32 number of points integrated into each occupied voxel."""
         return self._point_counts[: self._num].clone()
@@ -272,7 +279,7 @@ class VoxelMap:
         return self._bin_centers[flags]
 
     def clear(self) -> None:
-        """Forget everything: all voxels unobserved, no points, no directions (query kept)."""
+        """Forget everything: all voxels unobserved, no points, no directions, no relevance."""
         self._classes.zero_()
         self._slots.fill_(-1)
         for t in (self._masks, self._point_counts, self._color_counts, self._color_sums, self._colors,
@@ -352,9 +359,23 @@ class VoxelMap:
             )
         n = self._num
         self._colors[:n] = self._color_sums[:n] / self._color_counts[:n].clamp(min=1).unsqueeze(1).float()
-        self._update_query_relevance()
         self.version += 1
         return int(lin.numel())
+
+    def locate(self, xyz) -> torch.Tensor:
+        """[M] int64 slot of each point's voxel in the per-occupied-voxel arrays (order of
+        `occupied_indices`), -1 outside the grid or in a voxel that is not occupied. The voxel of
+        a point is the one `integrate_points` registers it in (same kernel, float32)."""
+        xyz = as_tensor(xyz, "xyz", (None, 3), device=self.device)
+        voxels = torch.empty(xyz.shape[0], dtype=torch.int32, device=self.device)
+        if xyz.shape[0]:
+            with _stream(self.device):
+                wp.launch(kv.locate_points, dim=xyz.shape[0], inputs=[self._grid(), wp.from_torch(xyz, dtype=wp.vec3)],
+                          outputs=[wp.from_torch(voxels)], device=self.device)
+        slots = torch.full((xyz.shape[0],), -1, dtype=torch.int64, device=self.device)
+        inside = voxels >= 0
+        slots[inside] = self._slots[voxels[inside].long()].long()
+        return slots
 
     def _camera_rays(self, K, c2w, width, height, pixel_stride, far):
         K = as_tensor(K, "K", (3, 3), dtype=torch.float64)
@@ -532,7 +553,7 @@ class VoxelMap:
 
     def set_relevance(self, values) -> None:
         """Set the semantic relevance: [nx, ny, nz] per voxel or [N] per occupied voxel
-        (order of `occupied_indices`). Clears a query set with `set_query`."""
+        (order of `occupied_indices`); vista.semantic.voxel_relevance computes the query's."""
         if isinstance(values, (torch.Tensor, np.ndarray)) and tuple(values.shape) == self.dims:
             grid = as_tensor(values, "values", self.dims, device=self.device)
             self._relevance[: self._num] = grid.reshape(-1)[self._slot_voxel[: self._num]]
@@ -542,43 +563,6 @@ class VoxelMap:
                 raise ValueError(f"values: expected shape {list(self.dims)} (per voxel) or [{self._num}] "
                                  f"(per occupied voxel), got {list(per_voxel.shape)}")
             self._relevance[: self._num] = per_voxel
-        self._query = None
-
-    def set_query(self, embedding, negatives=None, *, temperature: float = 10.0) -> None:
-        """Relevance from the stored mean features and a query embedding [l].
-
-        Without negatives: max(cos(feature, query), 0). With negatives [q, l] (e.g. embeddings of
-        "object", "things", "stuff", "texture"): the LERF relevance
-        min_j sigmoid(temperature (s - s_j)), s = cos(feature, query), s_j = cos(feature, negative_j)
-        (LERF's temperature 10, as vista.semantic.relevance). Voxels without features get 0.
-        Recomputed whenever points are integrated. For other relevance models compute the values
-        (e.g. vista.semantic.relevance.voxel_relevance) and call `set_relevance`.
-        """
-        if self._feature_dim is None:
-            raise ValueError("embedding: the map has no features; integrate_points(..., features=...) first")
-        query = as_tensor(embedding, "embedding", (self._feature_dim,), device=self.device)
-        if float(query.norm()) == 0.0:
-            raise ValueError("embedding: expected a non-zero query embedding")
-        neg = None
-        if negatives is not None:
-            neg = as_tensor(negatives, "negatives", (None, self._feature_dim), device=self.device)
-        check_positive(temperature, "temperature")
-        self._query = (query, neg, float(temperature))
-        self._update_query_relevance()
-
-    def _update_query_relevance(self) -> None:
-        if self._query is None or self._num == 0:
-            return
-        query, neg, temperature = self._query
-        n = self._num
-        feats = torch.nn.functional.normalize(self._feature_sums[:n], dim=1)
-        sim = feats @ torch.nn.functional.normalize(query, dim=0)
-        if neg is None:
-            rel = sim.clamp(min=0.0)
-        else:
-            sim_neg = feats @ torch.nn.functional.normalize(neg, dim=1).T
-            rel = torch.sigmoid(temperature * (sim.unsqueeze(1) - sim_neg)).min(dim=1).values
-        self._relevance[:n] = torch.where(self._feature_counts[:n] > 0, rel, torch.zeros_like(rel))
 
     # ------------------------------------------------------------------ rolling grid
 
@@ -630,7 +614,7 @@ class VoxelMap:
 
     def rebuild(self, snapshot, *, pixel_stride: int = 1, far=None, min_opacity: float = 0.0) -> "VoxelMap":
         """Start over from a MapSnapshot: points (opacity >= min_opacity), colours, features, then
-        its training cameras. The grid box and the query are kept."""
+        its training cameras. The grid box is kept; relevance is 0 until it is set again."""
         opacities = as_tensor(snapshot.opacities, "snapshot.opacities", (None,), device=self.device)
         keep = opacities >= min_opacity
         means = as_tensor(snapshot.means, "snapshot.means", (None, 3), device=self.device)[keep]
@@ -643,8 +627,7 @@ class VoxelMap:
             raise ValueError(f"snapshot.means: no point with opacity >= {min_opacity} (empty point cloud)")
         self.clear()
         if features is not None and self._feature_dim is not None and features.shape[1] != self._feature_dim:
-            self._feature_dim = None  # a new feature space: the old query no longer applies
-            self._query = None
+            self._feature_dim = None  # a new feature space
         self.integrate_points(means, colors, features)
         self.integrate_cameras(snapshot.K, snapshot.c2w, snapshot.width, snapshot.height,
                                pixel_stride=pixel_stride, far=far)
@@ -673,11 +656,3 @@ class VoxelMap:
     def __repr__(self) -> str:
         return (f"VoxelMap(dims={self.dims}, voxel_size={self.voxel_size}, lower={self.lower.tolist()}, "
                 f"occupied={self._num}, device={self.device!r})")
-
-
-def voxel_map_from_config(cfg, center, *, device=None) -> VoxelMap:
-    """A rolling VoxelMap of `cfg.extent` metres (configs/map/default.yaml) centred on `center` [3]."""
-    center = as_tensor(center, "center", (3,), dtype=torch.float64).numpy()
-    extent = as_tensor(list(cfg["extent"]), "cfg.extent", (3,), dtype=torch.float64).numpy()
-    return VoxelMap(center - extent / 2, center + extent / 2, float(cfg["voxel_size"]), device=device,
-                    max_directions=int(cfg["max_directions"]))

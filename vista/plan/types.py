@@ -269,7 +269,8 @@ class PlannerInput:
 
     Attributes:
         state: [3] robot state s = (x, y, psi), metres and radians.
-        voxel_map: the VoxelMap, with the query's relevance set (`set_query` / `set_relevance`).
+        voxel_map: the VoxelMap, with the query's relevance set (`set_relevance`, e.g. by
+            vista.semantic.voxel_relevance).
         robot: limits (max_speed, max_yaw_rate), collision radius and camera mount (height,
             pitch) shared by every method.
         replan_index: i of the receding-horizon loop (0 for the first plan of an episode).

@@ -2,19 +2,21 @@
 
     summary = replay(cfg, out_dir)      # cfg: configs/replay.yaml (python -m experiments.replay bag=PATH)
 
-Frames stream out of the bag (vista.robot.bag) into a StreamingDataset; a StreamingTrainer
-trains the splat (and, with semantics on, the hash-grid semantic field) as they arrive; every
-`map.update_every` frames and at the end the snapshot is integrated into a rolling VoxelMap
-(configs/map) re-centred on the latest camera, the query's relevance is set on it, and the
-camera, splat points, occupied voxels and scalars go to the Rerun recording.
+Frames stream out of the bag (vista.robot.bag) into the episode's online mapper
+(vista.online.OnlineMapper: the splat and, with semantics on, the hash-grid semantic field train
+as frames arrive); every `map.update_every` frames and at the end it rebuilds its rolling
+VoxelMap (configs/map, vista.online.MapConfig) re-centred on the latest camera and sets the
+query's relevance on it, and the camera, splat points, occupied voxels and scalars go to the
+Rerun recording.
 
 Decisions:
 - Pace: `rate: null` appends a frame and trains on it at once (`poll()`), as fast as the
   machine allows, and the same config + seed give the same map on one device; `rate: r` plays
   the bag at r x its recorded rate with the trainer on its background thread (training between
   frames; results depend on the machine's speed, as on a robot).
-- The semantic field's box and the map's centre come from the first frame: a box of the map's
-  extent around the first camera (grown by `semantic.bounds_margin`); the map then rolls.
+- The semantic field's box and the map's centre come from the first frame: the first grid's box,
+  the map's extent around the first camera with z from `map.z_low` (the world's floor at
+  z = 0; null: centred on the camera), grown by `semantic.bounds_margin`; the map then rolls.
 - Semantics need an encoder that works on the bag: `label-text` (the offline default) needs
   ground-truth label images (simulator bags: topics.labels plus the "vista.labels" table the
   project's writer stores); without them the field is off, with a warning and the reason in
@@ -60,54 +62,25 @@ def _encoders(cfg: dict, label_table, has_labels: bool, device: str):
     return image, text, None
 
 
-class OnlineMapper:
-    """Splat + semantic field + rolling VoxelMap over a StreamingDataset (see the module docstring)."""
+def _mapper(cfg: dict, first_frame, label_table, device: str, seed: int):
+    """(vista.online OnlineMapper of the replay, the reason the semantic field is off or None)."""
+    from vista.online import MapConfig, OnlineMapper
+    from vista.splat.streaming import StreamingConfig
 
-    def __init__(self, cfg: dict, first_frame, label_table, device: str, seed: int):
-        from vista.data import StreamingDataset
-        from vista.map.voxel_map import voxel_map_from_config
-        from vista.semantic import encode_query, field_trainer_from_config
-        from vista.splat.streaming import StreamingConfig, StreamingTrainer
-
-        self.cfg, self.device = cfg, device
-        self.dataset = StreamingDataset()
-        center = first_frame.c2w[:3, 3].double().numpy()
-        self.voxel_map = voxel_map_from_config(cfg["map"], center, device=device)
-        image, text, self.semantic_off = _encoders(cfg, label_table, first_frame.labels is not None, device)
-        if self.semantic_off:
-            log.warning("replay: semantic field off: %s", self.semantic_off)
-        field = None
-        if image is not None:
-            extent = np.asarray(cfg["map"]["extent"], dtype=np.float64)
-            field = field_trainer_from_config(cfg["semantic"], center - extent / 2, center + extent / 2, image,
-                                              device=device, seed=seed)
-        self.query = None
-        if cfg.get("query") and text is not None:
-            self.query = encode_query(text, str(cfg["query"]), cfg["semantic"]["relevance"]["negatives"])
-        elif cfg.get("query"):
-            log.warning("replay: query %r ignored: %s", cfg["query"], self.semantic_off)
-        self.trainer = StreamingTrainer(self.dataset, StreamingConfig.from_dict(cfg["splat"]["streaming"]), device=device,
-                                        seed=seed, field_trainer=field)
-        self.updates = 0
-        self.snapshot = None
-
-    def update_map(self, center) -> dict:
-        """Snapshot -> VoxelMap (re-centred on `center`) -> relevance; returns counts."""
-        from vista.map.voxel_map import FREE, OCCUPIED
-        from vista.semantic import voxel_relevance
-
-        m = self.cfg["map"]
-        snapshot = self.trainer.snapshot(max_cameras=int(m["max_cameras"]), seed=self.updates)
-        self.voxel_map.recenter(np.asarray(center, dtype=np.float64))
-        self.voxel_map.rebuild(snapshot, pixel_stride=int(m["train_pixel_stride"]), min_opacity=float(m["min_opacity"]))
-        if self.query is not None and self.voxel_map.features is not None:
-            mode = self.cfg["semantic"]["relevance"]["mode"]
-            voxel_relevance(self.voxel_map, self.query, mode=mode, temperature=float(self.cfg["semantic"]["relevance"]["temperature"]))
-        self.updates += 1
-        self.snapshot = snapshot
-        classes = self.voxel_map.classes
-        return {"gaussians": int(snapshot.means.shape[0]), "occupied_voxels": int((classes == OCCUPIED).sum()),
-                "free_voxels": int((classes == FREE).sum())}, snapshot
+    options = dict(cfg["map"])
+    options.pop("update_every", None)
+    image, text, semantic_off = _encoders(cfg, label_table, first_frame.labels is not None, device)
+    if semantic_off:
+        log.warning("replay: semantic field off: %s", semantic_off)
+    query = cfg.get("query")
+    if query and text is None:
+        log.warning("replay: query %r ignored: %s", query, semantic_off)
+        query = None
+    mapper = OnlineMapper(MapConfig.from_dict(options), StreamingConfig.from_dict(cfg["splat"]["streaming"]),
+                          center=first_frame.c2w[:3, 3].double().numpy(), device=device, seed=seed,
+                          semantic=None if image is None else cfg["semantic"],
+                          encoders=None if image is None else (image, text), query=str(query) if query else None)
+    return mapper, semantic_off
 
 
 def _planner_check(cfg: dict) -> None:
@@ -117,14 +90,14 @@ def _planner_check(cfg: dict) -> None:
         raise ValueError("planner.enabled: the planner needs the semantic field (semantic.enabled=true) for the query's relevance")
 
 
-def _plan(cfg: dict, mapper: OnlineMapper, frame, trajectory: np.ndarray, recorder) -> dict:
+def _plan(cfg: dict, mapper, semantic_off, frame, trajectory: np.ndarray, recorder) -> dict:
     """VISTA-Plan's plan from the last camera on the final map, and the target detections."""
     from vista.geometry import c2w_to_pose6
     from vista.plan import PlannerInput, VistaPlanner, VistaPlannerConfig, confirmed, detect_targets
     from vista.sim.robot import RobotModel
 
     if mapper.query is None or mapper.voxel_map.features is None:
-        raise ValueError(f"planner.enabled: no query relevance on the map ({mapper.semantic_off or 'no features'})")
+        raise ValueError(f"planner.enabled: no query relevance on the map ({semantic_off or 'no features'})")
     planner_cfg = dict(cfg["planner"])
     planner_cfg.pop("enabled")
     config = VistaPlannerConfig.from_dict(planner_cfg)
@@ -168,13 +141,13 @@ def replay(cfg: dict, out_dir) -> dict:
     reader = BagReader(cfg["bag"], BagTopics.from_dict(cfg["topics"]), downscale=int(cfg["downscale"]))
     recorder = Recorder(out / "run.rrd", application_id="vista-replay") if cfg["rerun"] else None
     every = int(cfg["map"]["update_every"])
-    mapper, bag_error, counts, trajectory = None, None, {}, []
+    mapper, semantic_off, bag_error, counts, trajectory = None, None, None, {}, []
     started_wall, first_stamp = None, None
     last = None
     try:
         for index, frame in enumerate(reader):
             if mapper is None:
-                mapper = OnlineMapper(cfg, frame, reader.label_table, device, seed)
+                mapper, semantic_off = _mapper(cfg, frame, reader.label_table, device, seed)
                 if rate is not None:
                     mapper.trainer.start()
                 started_wall, first_stamp = time.monotonic(), frame.timestamp
@@ -182,9 +155,9 @@ def replay(cfg: dict, out_dir) -> dict:
                 delay = (frame.timestamp - first_stamp) / float(rate) - (time.monotonic() - started_wall)
                 if delay > 0:
                     time.sleep(delay)
-            mapper.dataset.append(frame)
+            mapper.add_frame(frame)
             if rate is None:
-                mapper.trainer.poll()
+                mapper.poll()
             last = frame
             trajectory.append(frame.c2w[:3, 3].numpy())
             if recorder is not None:
@@ -192,7 +165,7 @@ def replay(cfg: dict, out_dir) -> dict:
                 if len(trajectory) > 1:
                     recorder.log_trajectory(entities.TRAJECTORY, np.array(trajectory))
             if (index + 1) % every == 0:
-                counts = _update(mapper, frame, recorder, rate)
+                counts = _update(mapper, frame, recorder)
     except BagReadError as error:
         bag_error = str(error)
         log.warning("replay: %s; mapping the frames read", error)
@@ -203,9 +176,9 @@ def replay(cfg: dict, out_dir) -> dict:
         raise ValueError(f"bag: {cfg['bag']!r} gave no frame ({reader.report.summary()})"
                          + (f": {bag_error}" if bag_error else ""))
     if mapper.updates == 0 or counts.get("frames") != len(mapper.dataset):
-        counts = _update(mapper, last, recorder, None)
-    plan = _plan(cfg, mapper, last, np.array(trajectory), recorder) if cfg["planner"]["enabled"] else None
-    summary = _summary(cfg, mapper, reader, counts, bag_error, device, time.perf_counter() - began, rate)
+        counts = _update(mapper, last, recorder)
+    plan = _plan(cfg, mapper, semantic_off, last, np.array(trajectory), recorder) if cfg["planner"]["enabled"] else None
+    summary = _summary(cfg, mapper, semantic_off, reader, counts, bag_error, device, time.perf_counter() - began, rate)
     summary["plan"] = plan
     if recorder is not None:
         recorder.close()
@@ -225,14 +198,15 @@ def replay(cfg: dict, out_dir) -> dict:
     return summary
 
 
-def _update(mapper: OnlineMapper, frame, recorder, rate) -> dict:
-    from vista.map.voxel_map import OCCUPIED
+def _update(mapper, frame, recorder) -> dict:
+    """Snapshot -> VoxelMap re-centred on the frame's camera -> relevance; returns counts."""
+    from vista.map.voxel_map import FREE, OCCUPIED
     from vista.viz import entities
 
-    if rate is None:
-        mapper.trainer.poll()
-    counts, snapshot = mapper.update_map(frame.c2w[:3, 3].double().numpy())
-    counts["frames"] = len(mapper.dataset)
+    update = mapper.update(frame.c2w[:3, 3].double().numpy())
+    snapshot, classes = update.snapshot, update.voxel_map.classes
+    counts = {"gaussians": int(snapshot.means.shape[0]), "occupied_voxels": int((classes == OCCUPIED).sum()),
+              "free_voxels": int((classes == FREE).sum()), "frames": mapper.frames}
     if recorder is not None:
         recorder.set_time(time=frame.timestamp)
         recorder.log_points(entities.POINTS, snapshot.means, colors=snapshot.colors, radii=0.01)
@@ -251,7 +225,7 @@ def _update(mapper: OnlineMapper, frame, recorder, rate) -> dict:
     return counts
 
 
-def _plot_top_down(path: pathlib.Path, mapper: OnlineMapper, trajectory: np.ndarray, summary: dict) -> None:
+def _plot_top_down(path: pathlib.Path, mapper, trajectory: np.ndarray, summary: dict) -> None:
     """Occupied voxels seen from above (coloured by relevance with a query, else by colour), the
     camera path (blue to red over time) and the query's best voxel."""
     import matplotlib
@@ -290,7 +264,7 @@ def _plot_top_down(path: pathlib.Path, mapper: OnlineMapper, trajectory: np.ndar
     plt.close(figure)
 
 
-def _summary(cfg, mapper: OnlineMapper, reader, counts, bag_error, device, seconds, rate) -> dict:
+def _summary(cfg, mapper, semantic_off, reader, counts, bag_error, device, seconds, rate) -> dict:
     vm = mapper.voxel_map
     query = None
     if mapper.query is not None and vm.features is not None and vm.num_occupied:
@@ -306,7 +280,7 @@ def _summary(cfg, mapper: OnlineMapper, reader, counts, bag_error, device, secon
         "bag_error": bag_error,
         "map": {key: counts[key] for key in ("gaussians", "occupied_voxels", "free_voxels")},
         "splat_steps": mapper.trainer.step_count,
-        "semantic": {"enabled": mapper.semantic_off is None, "reason": mapper.semantic_off},
+        "semantic": {"enabled": semantic_off is None, "reason": semantic_off},
         "query": query,
         "rate": rate,
         "device": device,

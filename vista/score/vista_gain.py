@@ -111,7 +111,8 @@ class VistaScorer(Scorer):
         pixel_stride: stride of candidate rays; train_pixel_stride: of training rays (default same).
         semantic: add G_S to c * G_I (needs a relevance in the map, e.g. a MapSnapshot with features
             and `query`); default False scores G_I alone, as in the paper's NBV study.
-        query: optional [l] query embedding for the built-in cosine relevance.
+        query: optional [l] query embedding: cosine relevance of the voxels' features
+            (vista.semantic.voxel_relevance, clamped at 0).
         min_opacity: drop splat points below this opacity (MapSnapshot.opacities or the model's
             `opacities()`); 0 keeps every point. Default 0.3: an RGB-only splat's random
             initialisation (opacity 0.1, untouched where no training view looks) would otherwise
@@ -229,7 +230,9 @@ class VistaScorer(Scorer):
             log.warning("VistaScorer: none of the %d Gaussians has opacity >= min_opacity=%g; the map has no "
                         "occupied voxels", every.shape[0], self.min_opacity)
         if self.query is not None and means.shape[0]:
-            vmap.set_query(self.query)
+            from vista.semantic.relevance import voxel_relevance
+
+            voxel_relevance(vmap, self.query, mode="cosine")
         vmap.integrate_cameras(K, c2w, *size, pixel_stride=self.train_pixel_stride)
         state.extras[_CACHE_KEY] = _Cached(vmap, fingerprint, c2w.clone(), K.clone(), size, config)
         return vmap

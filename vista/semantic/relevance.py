@@ -14,7 +14,8 @@ Changing the query is a text-encoder call and a matrix product: the field, its e
 the voxel map's stored features do not change.
 
 Decisions: features and query / negatives are L2-normalised here (an all-zero feature gets
-cosine 0 with everything); M = 0 features give an empty result.
+cosine 0 with everything); M = 0 features give an empty result. `voxel_relevance` is the one
+per-voxel relevance of a VoxelMap (the map stores values, it computes none).
 """
 
 from __future__ import annotations
@@ -129,6 +130,37 @@ def encode_query(text_encoder, text: str, negatives: Sequence[str] = CANONICAL_N
     return Query(text=text, positive=embeddings[0], negatives=embeddings[1:], negative_texts=negatives)
 
 
+@dataclass(frozen=True)
+class RelevanceConfig:
+    """configs/semantic's `relevance`: `mode` ("lerf" or "cosine"), LERF's `temperature` and the
+    canonical `negatives` (phrases, embedded with the query by `encode_query`)."""
+
+    mode: str = "lerf"
+    temperature: float = LERF_TEMPERATURE
+    negatives: tuple[str, ...] = CANONICAL_NEGATIVES
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise ValueError(f"relevance.mode: expected one of {list(MODES)}, got {self.mode!r}")
+        check_positive(self.temperature, "relevance.temperature")
+        if not self.negatives or not all(isinstance(n, str) and n.strip() for n in self.negatives):
+            raise ValueError(f"relevance.negatives: expected non-empty phrases, got {list(self.negatives)!r}")
+
+    @classmethod
+    def from_dict(cls, values) -> RelevanceConfig:
+        """From a mapping (None: the defaults); ValueError naming an unknown key."""
+        values = dict(values or {})
+        known = {"mode", "temperature", "negatives"}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(f"relevance: unknown key(s) {unknown}; expected some of {sorted(known)}")
+        if "negatives" in values:
+            values["negatives"] = tuple(values["negatives"])
+        if "temperature" in values:
+            values["temperature"] = float(values["temperature"])
+        return cls(**values)
+
+
 def voxel_relevance(
     voxel_map,
     query,
@@ -137,29 +169,34 @@ def voxel_relevance(
     mode: str = "lerf",
     temperature: float = LERF_TEMPERATURE,
 ) -> torch.Tensor:
-    """Per-voxel relevance from the map's stored mean features, handed to `voxel_map.set_relevance`.
+    """Per-voxel relevance from the map's stored features, handed to `voxel_map.set_relevance`:
+    the one relevance of a VoxelMap (the online mapper, the NBV scorer and the tests use it).
+
+    Each voxel is scored by the direction of its mean feature (the sum of its points' features:
+    the same direction without the division). A voxel whose features have no direction (no
+    feature, or features that cancel) scores 0: it has no cosine to compare, and LERF would give
+    it 0.5, as close to the query as to the negatives.
 
     Args:
-        voxel_map: a vista.map VoxelMap (anything with `features` [N, l] of its occupied voxels,
-            or None, and `set_relevance(values [N])`).
+        voxel_map: a vista.map VoxelMap (its `feature_sums` [N, l] of the occupied voxels, or
+            None, and `set_relevance(values [N])`).
         query: a `Query` (its negatives are used) or a query embedding [l].
         negatives: [k, l] negatives when `query` is an embedding (mode="lerf").
         mode, temperature: as `relevance`.
 
     Returns:
         [N] the values set: LERF relevance in (0, 1), or cosine clamped at 0 (so irrelevant
-        voxels never subtract from the semantic gain). Occupied voxels that received no feature
-        (an all-zero mean) get 0.
+        voxels never subtract from the semantic gain); 0 for voxels without a feature direction.
     """
-    features = voxel_map.features
-    if features is None:
+    sums = voxel_map.feature_sums
+    if sums is None:
         raise ValueError("voxel_map: the map has no features; integrate_points(..., features=...) first")
     if isinstance(query, Query):
         query, negatives = query.positive, query.negatives
-    values = relevance(features, query, negatives, mode=mode, temperature=temperature)
+    values = relevance(sums, query, negatives, mode=mode, temperature=temperature)
     if mode == "cosine":
         values = values.clamp(min=0.0)
-    values = torch.where(features.abs().sum(dim=1) > 0, values, torch.zeros_like(values))
+    values = torch.where(sums.abs().sum(dim=1) > 0, values, torch.zeros_like(values))
     voxel_map.set_relevance(values)
     return values
 
@@ -168,12 +205,13 @@ def voxel_relevance_from_points(voxel_map, points, values) -> torch.Tensor:
     """Per-voxel relevance as the mean relevance of the points inside each occupied voxel.
 
     For maps built without features: compute point relevance (e.g. `relevance` of the
-    snapshot's per-point features) and hand the voxel means to `voxel_map.set_relevance`.
+    snapshot's per-point features, or a label test) and hand the voxel means to
+    `voxel_map.set_relevance`. Points are assigned to voxels by `voxel_map.locate`, the rule
+    `integrate_points` uses.
 
     Args:
-        voxel_map: a vista.map VoxelMap (uses its public `lower`, `voxel_size`, `dims`,
-            `occupied_indices()` and `set_relevance`).
-        points: [M, 3] world points; points outside the grid are ignored.
+        voxel_map: a vista.map VoxelMap (uses `locate`, `num_occupied` and `set_relevance`).
+        points: [M, 3] world points; points outside the grid or in unoccupied voxels are ignored.
         values: [M] their relevance.
 
     Returns:
@@ -183,19 +221,11 @@ def voxel_relevance_from_points(voxel_map, points, values) -> torch.Tensor:
     device = vista_device.resolve(voxel_map.device)
     points = as_tensor(points, "points", (None, 3), device=device)
     values = as_tensor(values, "values", (points.shape[0],), device=device)
-    dims = torch.tensor(voxel_map.dims, device=device)
-    lower = torch.as_tensor(voxel_map.lower, dtype=torch.float64, device=device)
-    ijk = torch.floor((points.double() - lower) / voxel_map.voxel_size).long()
-    inside = ((ijk >= 0) & (ijk < dims)).all(dim=1)
-    linear = (ijk[:, 0] * dims[1] + ijk[:, 1]) * dims[2] + ijk[:, 2]
-    occupied = voxel_map.occupied_indices().to(device)
-    slot_of = torch.full((int(dims.prod()),), -1, dtype=torch.long, device=device)
-    occupied_linear = (occupied[:, 0] * dims[1] + occupied[:, 1]) * dims[2] + occupied[:, 2]
-    slot_of[occupied_linear] = torch.arange(occupied.shape[0], device=device)
-    slots = torch.where(inside, slot_of[linear.clamp(0, slot_of.shape[0] - 1)], -1)
+    slots = voxel_map.locate(points)
     keep = slots >= 0
-    sums = torch.zeros(occupied.shape[0], device=device).index_add_(0, slots[keep], values[keep])
-    counts = torch.zeros(occupied.shape[0], device=device).index_add_(0, slots[keep], torch.ones_like(values[keep]))
+    n = voxel_map.num_occupied
+    sums = torch.zeros(n, device=device).index_add_(0, slots[keep], values[keep])
+    counts = torch.zeros(n, device=device).index_add_(0, slots[keep], torch.ones_like(values[keep]))
     per_voxel = torch.where(counts > 0, sums / counts.clamp(min=1.0), torch.zeros_like(sums))
     voxel_map.set_relevance(per_voxel)
     return per_voxel

@@ -1,0 +1,274 @@
+"""vista.online: the one online mapper and the perception ladder. The oracle rungs against the
+simulator's truth (brute-force voxelisation of the captured depth and labels, the scene's
+footprints), the learned splat shared by "learned" and "oracle_semantics", the episode driving
+the mapper on every rung, the config and bad input."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import pathlib
+
+import numpy as np
+import pytest
+import torch
+
+from tests import explore_helpers as H
+from vista.data.frame import PosedFrame
+from vista.explore import Episode, EpisodeConfig, episode_mapper, validate_episode
+from vista.explore.study import _plain
+from vista.explore.truth import footprint_distance
+from vista.online import CapturedSurfaces, MapConfig, OnlineMapper, label_relevance
+from vista.plan.baselines import RandomPlanner
+from vista.semantic.relevance import RelevanceConfig, voxel_relevance
+from vista.splat.model import backproject_depth
+from vista.splat.streaming import StreamingConfig
+
+WIDTH, HEIGHT = 32, 24
+
+
+@pytest.fixture(scope="module", autouse=True)
+def one_thread():
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(previous)
+
+
+@pytest.fixture(scope="module")
+def tiny():
+    return EpisodeConfig.from_dict(_plain(H.tiny_config()))
+
+
+@pytest.fixture(scope="module")
+def frames():
+    """The easy scene (the ladder in view from the start) seen by a turn on the spot at the start."""
+    from vista.sim import robot_for
+    from vista.sim.render import intrinsics_from_fov
+
+    scene = H.scene()
+    c2w = robot_for(scene).camera_c2w(torch.as_tensor(H.turn_states(scene, 8), dtype=torch.float32))
+    K = intrinsics_from_fov(70.0, WIDTH, HEIGHT)
+    views = scene.renderer("cpu").render(K, c2w, WIDTH, HEIGHT)
+    return [PosedFrame(rgb=views.rgb[b], K=K, c2w=c2w[b], depth=views.depth[b], labels=views.labels[b],
+                       timestamp=0.5 * b, name=f"f{b}") for b in range(c2w.shape[0])]
+
+
+def _run(config, perception: str, frames, encoders=None, steps: int = 3):
+    scene = H.scene()
+    mapper = episode_mapper(scene, dataclasses.replace(config, perception=perception), "find the ladder",
+                            target="ladder", device="cpu", seed=0, encoders=encoders)
+    for frame in frames:
+        mapper.add_frame(frame)
+        mapper.train(steps)
+    return mapper, mapper.update(scene.start_state[:2].numpy())
+
+
+@pytest.fixture(scope="module")
+def runs(tiny, frames):
+    from vista.semantic import encoders_from_config
+
+    encoders = encoders_from_config({"name": "label-text", "text": "minilm"}, labels=H.scene().labels, device="cpu")
+    return {name: _run(tiny, name, frames, encoders if name == "learned" else None)
+            for name in ("learned", "oracle_semantics", "oracle_map")}
+
+
+def _captured(frames, label=None) -> np.ndarray:
+    """[M, 3] float32 world points of every valid depth pixel (of class `label` if given)."""
+    points = []
+    for frame in frames:
+        xyz, index = backproject_depth(frame.depth, frame.K, frame.c2w)
+        keep = torch.ones_like(index, dtype=torch.bool) if label is None else frame.labels.reshape(-1)[index] == label
+        points.append(xyz[keep])
+    return torch.cat(points).numpy().astype(np.float32)
+
+
+def _voxels_of(vmap, points: np.ndarray) -> np.ndarray:
+    """[M, 3] voxel index of each point in the kernels' float32 arithmetic (brute force)."""
+    lower = np.asarray(vmap.lower, dtype=np.float32)
+    return np.floor((points - lower) / np.float32(vmap.voxel_size)).astype(np.int64)
+
+
+def _brute_target(vmap, frames, label) -> np.ndarray:
+    """[N] bool: the occupied voxel holds a captured point of class `label` (every voxel against
+    every such point)."""
+    ijk = _voxels_of(vmap, _captured(frames, label))
+    occupied = vmap.occupied_indices().cpu().numpy()
+    return (occupied[:, None, :] == ijk[None, :, :]).all(-1).any(1)
+
+
+def _on_the_ladder(vmap) -> np.ndarray:
+    """[N] bool: the voxel's box overlaps the ladder's layout box (the scene's object record)."""
+    ladder = H.scene().target_object
+    centres = vmap.voxel_centers().cpu().numpy()
+    s = vmap.voxel_size
+    near = footprint_distance(centres[:, :2], [ladder.position[:2]], [ladder.yaw],
+                              [ladder.half_extents[:2]])[:, 0] <= s * math.sqrt(0.5) + 1e-6
+    top = ladder.position[2] + 2 * ladder.half_extents[2]
+    return near & (centres[:, 2] - s / 2 <= top)
+
+
+def test_map_yaml_is_the_dataclass_defaults_and_the_replay_and_episode_read_it():
+    from omegaconf import OmegaConf
+
+    from hydra import compose, initialize_config_dir
+
+    from vista.explore.study import compose as compose_explore
+
+    root = pathlib.Path(__file__).resolve().parents[1] / "configs"
+    assert MapConfig.from_dict(OmegaConf.to_container(OmegaConf.load(root / "map" / "default.yaml"))) == MapConfig()
+    assert EpisodeConfig.from_dict(_plain(compose_explore())).map == MapConfig()
+    assert EpisodeConfig.from_dict(_plain(compose_explore(["+preset=paper"]))).map == MapConfig(
+        extent=(12.8, 12.8, 2.4), max_cameras=100)
+    assert EpisodeConfig.from_dict(_plain(H.tiny_config())).map == MapConfig(voxel_size=0.2, extent=(8.0, 8.0, 2.4),
+                                                                              max_cameras=16)
+    with initialize_config_dir(config_dir=str(root), version_base=None):
+        replay = _plain(compose(config_name="replay")["map"])
+    assert replay.pop("update_every") == 10 and MapConfig.from_dict(replay) == MapConfig(max_cameras=20)
+    assert EpisodeConfig().perception == "learned" and compose_explore().perception == "learned"
+
+
+def test_learned_relevance_is_voxel_relevance_and_oracle_semantics_keeps_the_splat(runs, frames):
+    mapper, update = runs["learned"]
+    assert isinstance(mapper, OnlineMapper) and mapper.steps == 3 * len(frames) and mapper.ready
+    vmap = update.voxel_map
+    before = vmap.relevance.clone()
+    torch.testing.assert_close(voxel_relevance(vmap, mapper.query, mode="lerf", temperature=10.0), before, rtol=0,
+                               atol=0)
+    assert 0.0 < float(before.min()) and float(before.max()) < 1.0  # LERF relevance in (0, 1) on every voxel
+    # The same splat without the semantic field: same Gaussians, same occupancy.
+    oracle, oracle_update = runs["oracle_semantics"]
+    assert oracle.field_trainer is None and oracle_update.snapshot.features is None
+    assert torch.equal(oracle_update.snapshot.means, update.snapshot.means)
+    assert torch.equal(oracle_update.voxel_map.classes, vmap.classes)
+
+
+def test_oracle_semantics_relevance_is_one_exactly_on_the_targets_voxels(runs, frames):
+    scene = H.scene()
+    ladder = scene.labels.by_name("ladder").id
+    mapper, update = runs["oracle_semantics"]
+    vmap = update.voxel_map
+    relevance = vmap.relevance.cpu().numpy()
+    expected = _brute_target(vmap, frames, ladder)
+    assert set(np.unique(relevance)) <= {0.0, 1.0}
+    np.testing.assert_array_equal(relevance == 1.0, expected)
+    assert expected.sum() >= 4  # the ladder is in view from the start of the easy scene
+    assert _on_the_ladder(vmap)[expected].all()  # ... and they are the ladder's voxels
+    # The splat's occupied voxels that hold no captured point score 0.
+    holds = (vmap.occupied_indices().cpu().numpy()[:, None, :] == _voxels_of(vmap, _captured(frames))[None]).all(-1)
+    assert (relevance[~holds.any(1)] == 0).all()
+    # Logged point relevance: the voxel's.
+    points = mapper.point_relevance(update.snapshot).cpu().numpy()
+    slots = vmap.locate(update.snapshot.means).cpu().numpy()
+    np.testing.assert_array_equal(points, np.where(slots >= 0, relevance[np.maximum(slots, 0)], 0.0))
+
+
+def test_oracle_map_is_the_captured_depth_on_the_scenes_occupancy(runs, frames):
+    scene = H.scene()
+    mapper, update = runs["oracle_map"]
+    vmap = update.voxel_map
+    assert mapper.trainer is None and mapper.steps == 0 and mapper.gaussians == 0 and mapper.ready
+    points = _captured(frames)
+    assert update.snapshot.means.shape[0] == points.shape[0] and update.snapshot.c2w.shape[0] == len(frames)
+    # Occupied = the voxels holding a captured point (brute force over every pixel of every frame).
+    ijk = _voxels_of(vmap, points)
+    inside = ((ijk >= 0) & (ijk < np.array(vmap.dims))).all(1)
+    assert {tuple(v) for v in vmap.occupied_indices().cpu().numpy()} == {tuple(v) for v in ijk[inside]}
+    # ... and they lie on the scene's occupancy: above the floor's layer and below the lintels, every
+    # occupied voxel is within half a voxel diagonal of a layout footprint (walls, objects' boxes)
+    # overlapping its height.
+    centres, s = vmap.voxel_centers().cpu().numpy(), vmap.voxel_size
+    band = (centres[:, 2] - s / 2 > 0.0) & (centres[:, 2] + s / 2 <= scene.layout.door_height - 0.06)
+    assert band.sum() > 50
+    clearance = np.full(len(centres), np.nan)
+    for z in np.unique(centres[band, 2]):  # one footprint query per layer of voxels
+        layer = band & (centres[:, 2] == z)
+        clearance[layer] = scene.footprints.clearance(centres[layer, :2], (z - s / 2, z + s / 2))
+    assert (clearance[band] <= s * math.sqrt(0.5) + 1e-4).all()
+    # Free space from every frame's rays: the floor plan's free cells around the start are free voxels.
+    free = (vmap.classes.cpu().numpy() == 1).any(2)
+    start = scene.start_state[:2].numpy()
+    i, j = np.floor((start - vmap.lower[:2]) / s).astype(int)
+    assert free[i, j]
+    # Relevance: the same rule as oracle_semantics, on the oracle's own occupancy.
+    expected = _brute_target(vmap, frames, scene.labels.by_name("ladder").id)
+    np.testing.assert_array_equal(vmap.relevance.cpu().numpy() == 1.0, expected)
+    assert expected.sum() >= 4 and _on_the_ladder(vmap)[expected].all()
+
+
+@pytest.mark.parametrize("perception", ["oracle_map", "oracle_semantics"])
+def test_episode_runs_every_rung_and_its_detections_are_the_target(tiny, perception):
+    """An episode on an oracle rung: the episode's mapper is vista.online's, every detection lies
+    on the ladder (relevance is 1 only there) and nothing away from it is relevant."""
+
+    class Keep:
+        def frame(self, frame, t, labels):
+            pass
+
+        def update(self, update, mapper, plan, detections, t, path_xy, state):
+            self.mapper, self.update_ = mapper, update
+
+        def finish(self, result):
+            pass
+
+    config = dataclasses.replace(tiny, perception=perception, sim=dataclasses.replace(tiny.sim, budget=4.0))
+    keep = Keep()
+    result = Episode(H.scene(), "find the ladder", RandomPlanner(), config, seed=0, device="cpu", logger=keep).run()
+    record = result.to_dict()
+    validate_episode(record)
+    assert isinstance(keep.mapper, OnlineMapper) and keep.mapper.perception == perception
+    assert record["config"]["perception"] == perception
+    assert (record["train_steps"] == 0) is (perception == "oracle_map")
+    assert record["detections"] and all(d["correct"] for d in record["detections"])
+    assert all(r["other_relevance_p99"] in (0.0, None) for r in record["replans"])
+
+
+def test_bad_input_raises_clear_errors(tiny, frames):
+    stream = StreamingConfig.from_dict(tiny.streaming)
+    with pytest.raises(ValueError, match="config: expected a vista.online MapConfig"):
+        OnlineMapper({"voxel_size": 0.1}, stream, center=(0, 0), device="cpu", seed=0)
+    with pytest.raises(ValueError, match="streaming: expected"):
+        OnlineMapper(MapConfig(), {}, center=(0, 0), device="cpu", seed=0)
+    with pytest.raises(ValueError, match="perception: expected one of"):
+        OnlineMapper(MapConfig(), stream, center=(0, 0), device="cpu", seed=0, perception="oracle")
+    with pytest.raises(ValueError, match="target_label: perception 'oracle_map' needs"):
+        OnlineMapper(MapConfig(), stream, center=(0, 0), device="cpu", seed=0, perception="oracle_map")
+    with pytest.raises(ValueError, match="query: the learned map scores a query with the semantic field"):
+        OnlineMapper(MapConfig(), stream, center=(0, 0), device="cpu", seed=0, query="find the ladder")
+    with pytest.raises(ValueError, match="encoders: the semantic field needs"):
+        OnlineMapper(MapConfig(), stream, center=(0, 0), device="cpu", seed=0, semantic=tiny.semantic)
+    with pytest.raises(ValueError, match="center: expected"):
+        OnlineMapper(MapConfig(), stream, center=(0, 0, 0, 0), device="cpu", seed=0)
+    with pytest.raises(ValueError, match="center: map.z_low is null"):
+        OnlineMapper(MapConfig(z_low=None), stream, center=(0, 0), device="cpu", seed=0)
+    with pytest.raises(ValueError, match="center: contains NaN"):
+        OnlineMapper(MapConfig(), stream, center=(0, float("nan")), device="cpu", seed=0)
+    oracle = OnlineMapper(MapConfig(), stream, center=(0, 0), device="cpu", seed=0, perception="oracle_map",
+                          target_label=5)
+    with pytest.raises(ValueError, match="surfaces: no frame captured yet"):
+        oracle.update((0.0, 0.0))
+    with pytest.raises(ValueError, match="frame 'f0': the simulator's truth needs rendered depth and labels"):
+        oracle.add_frame(dataclasses.replace(frames[0], labels=None))
+    with pytest.raises(ValueError, match="depth is None"):
+        oracle.add_frame(dataclasses.replace(frames[0], depth=None))
+    oracle.add_frame(frames[0])
+    with pytest.raises(ValueError, match="expected the first frame's camera"):
+        oracle.add_frame(dataclasses.replace(frames[1], K=frames[1].K * 1.1))
+    with pytest.raises(ValueError, match="frame: expected a vista.data PosedFrame"):
+        CapturedSurfaces().add("frame")
+    with pytest.raises(ValueError, match="target_label: expected a label id"):
+        label_relevance(oracle.voxel_map, np.zeros((1, 3)), np.zeros(1), -1)
+    with pytest.raises(ValueError, match="labels: expected shape"):
+        label_relevance(oracle.voxel_map, np.zeros((2, 3)), np.zeros(3), 5)
+    for bad, match in (({"voxel_size": 0.0}, "voxel_size"), ({"extent": [1.0, 2.0]}, "extent"),
+                       ({"z_low": "floor"}, "z_low"), ({"min_opacity": 1.0}, "min_opacity"),
+                       ({"pixel_stride": 0}, "pixel_stride"), ({"far": -1.0}, "far"),
+                       ({"train_pixel_stride": 2}, "map: unknown key")):
+        with pytest.raises(ValueError, match=match):
+            MapConfig.from_dict(bad)
+    with pytest.raises(ValueError, match="perception: expected one of"):
+        EpisodeConfig.from_dict({"perception": "oracle"})
+    with pytest.raises(ValueError, match="relevance.mode"):
+        RelevanceConfig.from_dict({"mode": "softmax"})
+    with pytest.raises(ValueError, match="relevance: unknown key"):
+        RelevanceConfig.from_dict({"negative": ["object"]})
