@@ -117,6 +117,8 @@ def test_map_yaml_is_the_dataclass_defaults_and_the_replay_and_episode_read_it()
 
     root = pathlib.Path(__file__).resolve().parents[1] / "configs"
     assert MapConfig.from_dict(OmegaConf.to_container(OmegaConf.load(root / "map" / "default.yaml"))) == MapConfig()
+    semantic = OmegaConf.to_container(OmegaConf.load(root / "semantic" / "default.yaml"))
+    assert RelevanceConfig.from_dict(semantic["relevance"]) == RelevanceConfig()
     assert EpisodeConfig.from_dict(_plain(compose_explore())).map == MapConfig()
     assert EpisodeConfig.from_dict(_plain(compose_explore(["+preset=paper"]))).map == MapConfig(
         extent=(12.8, 12.8, 2.4), max_cameras=100)
@@ -126,6 +128,10 @@ def test_map_yaml_is_the_dataclass_defaults_and_the_replay_and_episode_read_it()
         replay = _plain(compose(config_name="replay")["map"])
     assert replay.pop("update_every") == 10 and MapConfig.from_dict(replay) == MapConfig(max_cameras=20)
     assert EpisodeConfig().perception == "learned" and compose_explore().perception == "learned"
+    # The rungs never share a run directory (nor its results.json); "learned" keeps the old layout.
+    dirs = {p: str(compose_explore([f"perception={p}"], hydra_config=True).hydra.run.dir)
+            for p in ("learned", "oracle_map")}
+    assert dirs["learned"].endswith("/seed0") and dirs["oracle_map"] == dirs["learned"] + "_oracle_map"
 
 
 def test_learned_relevance_is_voxel_relevance_and_oracle_semantics_keeps_the_splat(runs, frames):
@@ -270,5 +276,9 @@ def test_bad_input_raises_clear_errors(tiny, frames):
         EpisodeConfig.from_dict({"perception": "oracle"})
     with pytest.raises(ValueError, match="relevance.mode"):
         RelevanceConfig.from_dict({"mode": "softmax"})
+    with pytest.raises(ValueError, match="relevance.temperature: expected a positive number"):
+        RelevanceConfig.from_dict({"temperature": "hot"})
+    with pytest.raises(ValueError, match="relevance.negatives"):
+        RelevanceConfig.from_dict({"negatives": "object"})
     with pytest.raises(ValueError, match="relevance: unknown key"):
         RelevanceConfig.from_dict({"negative": ["object"]})

@@ -31,6 +31,7 @@ from vista.semantic.hashgrid import HashGridEncoding, HashGridLayout, encode_has
 from vista.semantic.relevance import (
     CANONICAL_NEGATIVES,
     Query,
+    RelevanceConfig,
     encode_query,
     relevance,
     voxel_relevance,
@@ -47,6 +48,7 @@ __all__ = [
     "LabelTextEncoder",
     "MiniLMTextEncoder",
     "Query",
+    "RelevanceConfig",
     "SemanticField",
     "TextEncoder",
     "TrainerConfig",

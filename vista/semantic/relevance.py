@@ -20,6 +20,7 @@ per-voxel relevance of a VoxelMap (the map stores values, it computes none).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -142,8 +143,10 @@ class RelevanceConfig:
     def __post_init__(self) -> None:
         if self.mode not in MODES:
             raise ValueError(f"relevance.mode: expected one of {list(MODES)}, got {self.mode!r}")
-        check_positive(self.temperature, "relevance.temperature")
-        if not self.negatives or not all(isinstance(n, str) and n.strip() for n in self.negatives):
+        t = self.temperature
+        if isinstance(t, bool) or not isinstance(t, (int, float)) or not (math.isfinite(t) and t > 0):
+            raise ValueError(f"relevance.temperature: expected a positive number, got {t!r}")
+        if isinstance(self.negatives, str) or not self.negatives or not all(isinstance(n, str) and n.strip() for n in self.negatives):
             raise ValueError(f"relevance.negatives: expected non-empty phrases, got {list(self.negatives)!r}")
 
     @classmethod
@@ -154,10 +157,8 @@ class RelevanceConfig:
         unknown = sorted(set(values) - known)
         if unknown:
             raise ValueError(f"relevance: unknown key(s) {unknown}; expected some of {sorted(known)}")
-        if "negatives" in values:
+        if isinstance(values.get("negatives"), (list, tuple)):
             values["negatives"] = tuple(values["negatives"])
-        if "temperature" in values:
-            values["temperature"] = float(values["temperature"])
         return cls(**values)
 
 
