@@ -89,7 +89,7 @@ def record(**fields) -> dict:
             "wall_breakdown": {"render": 0.0, "train": 5.0, "map": 2.0, "detect": 1.0, "plan": 1.0, "robot": 1.0},
             "target_room_entry": None, "min_target_distance": 1.0,
             "trajectory": {"time": [0.0], "x": [0.0], "y": [0.0], "yaw": [0.0]}, "robot": "sim", "config": {},
-            "notes": [],
+            "notes": [], "trace": trace(),
             "scene": {"name": "easy", "seed": 0, "layout": {}, "target": "ladder", "distance_class": "close",
                       "start": [0.0, 0.0, 0.0]}}
     scene = fields.pop("scene", None)
@@ -104,20 +104,45 @@ def record(**fields) -> dict:
     return base
 
 
-def detection(**fields) -> dict:
-    """A schema-valid detection record (confirmed and correct unless `fields` say otherwise)."""
+def detection(rule=None, **fields) -> dict:
+    """A schema-valid detection record (confirmed and correct unless `fields` say otherwise).
+    With `rule` (a vista.plan DetectConfig), `confirmed` and `failed` follow its values under it."""
     base = {"time": 1.0, "update": 0, "centroid": [1.0, 1.0, 0.5], "lower": [0.9, 0.9, 0.0], "upper": [1.1, 1.1, 1.0],
             "voxel_count": 10, "mean_relevance": 0.8, "max_relevance": 0.9, "view_bins": 3, "confirmed": True,
-            "distance": 0.2, "correct": True}
+            "failed": [], "distance": 0.2, "correct": True}
+    base.update(fields)
+    if rule is not None:
+        from vista.plan import failed_rules
+
+        base["failed"] = list(failed_rules(base, rule))
+        base["confirmed"] = not base["failed"]
+    return base
+
+
+def replan(time: float, target_voxels: int = 0, **fields) -> dict:
+    """A schema-valid replan record at `time` with `target_voxels` on the target."""
+    base = {"index": 0, "time": float(time), "planned": True, "map_seconds": 0.1, "detect_seconds": 0.01,
+            "gaussians": 100, "occupied": 50, "detections": 0, "target_voxels": int(target_voxels),
+            "target_relevance": 0.5 if target_voxels else None, "target_max_relevance": 0.6 if target_voxels else None,
+            "target_view_sectors": 1 if target_voxels else 0, "other_relevance_p99": 0.4}
     base.update(fields)
     return base
 
 
-def write_record(folder, *records: dict) -> None:
-    """A run directory's results.json holding `records` (the layout vista.explore.study writes)."""
+def trace(pixels=(), times=None, min_pixels: int = 4) -> dict:
+    """A schema-valid `trace` with per-frame target pixel counts (frames every 0.5 s unless `times`);
+    its events are left for vista.explore.trace.events to recompute (all None here)."""
+    times = [0.5 * i for i in range(len(pixels))] if times is None else list(times)
+    return {"min_pixels": min_pixels, "label_ids": [5], "frames": {"time": times, "target_pixels": list(pixels)},
+            "events": {"first_pixels": None, "first_voxels": None, "first_detection": None, "confirmation": None}}
+
+
+def write_record(folder, *records: dict, schema: str | None = None) -> None:
+    """A run directory's results.json holding `records` (the layout vista.explore.study writes),
+    of the current schema unless `schema` names an earlier one."""
     from vista.explore.results import SCHEMA
     from vista.study.results import write_json
 
     folder.mkdir(parents=True, exist_ok=True)
-    write_json(folder / "results.json", {"schema": SCHEMA, "code": None, "device": "cpu", "protocol": {},
+    write_json(folder / "results.json", {"schema": schema or SCHEMA, "code": None, "device": "cpu", "protocol": {},
                                          "complete": True, "trials": list(records)})

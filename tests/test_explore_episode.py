@@ -39,7 +39,7 @@ def test_every_method_runs_a_tiny_episode_and_writes_valid_results(tmp_path):
     saved = read_episodes(tmp_path / "results.json")  # schema-checked
     assert [r["episode"] for r in saved] == [r["method"] for r in records] == METHODS
     document = json.loads((tmp_path / "results.json").read_text())
-    assert document["schema"] == "vista.explore/1" and document["complete"] and document["code"]["source"]
+    assert document["schema"] == "vista.explore/2" and document["complete"] and document["code"]["source"]
     for record in saved:
         name = record["method"]
         folder = tmp_path / name
@@ -49,6 +49,7 @@ def test_every_method_runs_a_tiny_episode_and_writes_valid_results(tmp_path):
         assert record["real_time_factor"] > 0
         assert (folder / "results.md").read_text().startswith("| method")
         assert (folder / "trajectory.png").stat().st_size > 1000
+        assert (folder / "perception.png").stat().st_size > 1000
         assert (folder / "run.rrd").stat().st_size > 1000
         # The trajectory is recorded at every step and starts at the scene's start.
         traj = record["trajectory"]
@@ -328,3 +329,95 @@ def test_detections_leave_the_floor_out(tiny, encoders):
     assert episode._detections(MapUpdate(0, None, vmap), 1.0) == ([], None)
     with pytest.raises(ValueError, match="z_range"):
         detect_targets(vmap, threshold=0.5, z_range=(1.0, 0.5))
+
+
+class _Capture:
+    """An Episode logger keeping what the trace is checked against: every frame's label image, and
+    at every replan the target's voxel statistics recomputed with numpy from the VoxelMap."""
+
+    def __init__(self, scene, target: str, sectors: int):
+        self.ladder = next(o for o in scene.objects if o.name == target)
+        self.sectors = sectors
+        self.frames, self.stats = [], []
+
+    def frame(self, frame, t, labels):
+        self.frames.append((float(t), frame.labels.numpy().copy()))
+
+    def update(self, update, mapper, plan, detections, t, path_xy, state):
+        from vista.map import directions as dirs
+
+        vmap = update.voxel_map  # rebuilt in place at the next replan: read it now
+        centres = vmap.voxel_centers().numpy().astype(np.float64)
+        relevance = vmap.relevance.numpy()
+        o = self.ladder
+        c, s = math.cos(o.yaw), math.sin(o.yaw)
+        offset = centres[:, :2] - np.asarray(o.position[:2])
+        local = np.stack([c * offset[:, 0] + s * offset[:, 1], -s * offset[:, 0] + c * offset[:, 1]], 1)
+        gap = np.linalg.norm(np.maximum(np.abs(local) - np.asarray(o.half_extents[:2]), 0.0), axis=1)
+        on = (gap <= vmap.voxel_size) & (centres[:, 2] > 1.5 * vmap.voxel_size)
+        bins = np.flatnonzero(vmap.direction_masks().numpy()[on].any(0))  # the bins any target voxel stored
+        towards_camera = -dirs.bin_centers(dirs.bins_per_edge(vmap.max_directions))[bins]
+        flat = np.linalg.norm(towards_camera[:, :2], axis=1) > 1e-3
+        azimuth = np.arctan2(towards_camera[flat, 1], towards_camera[flat, 0])
+        sectors = np.unique(np.floor((azimuth + np.pi) / (2 * np.pi) * self.sectors).astype(int) % self.sectors)
+        self.stats.append({"time": float(t), "target_voxels": int(on.sum()),
+                           "target_relevance": float(relevance[on].mean()) if on.any() else None,
+                           "target_max_relevance": float(relevance[on].max()) if on.any() else None,
+                           "target_view_sectors": len(sectors)})
+
+    def finish(self, result):
+        pass
+
+
+def test_perception_trace_of_a_tiny_episode(encoders):
+    """The trace against brute force: the target's pixels recounted in every frame's label image,
+    its voxel statistics recomputed from the VoxelMap at every replan, the events in pipeline
+    order. Lax detection thresholds (the tiny field's relevance stays below 0.35) so that
+    detections form in the 5 s."""
+    from vista.explore.config import TraceConfig
+    from vista.explore.trace import events
+    from vista.plan import failed_rules
+
+    config = EpisodeConfig.from_dict(_plain(H.tiny_config("detect.threshold=0.25", "detect.confirm_relevance=0.28",
+                                                          "detect.min_view_bins=2")))
+    assert config.trace.min_pixels == TraceConfig().min_pixels == 4  # explore.yaml and the dataclass agree
+    scene = H.scene()
+    capture = _Capture(scene, "ladder", config.detect.view_sectors)
+    record = Episode(scene, "find the ladder", RandomPlanner(), config, seed=0, device="cpu", encoders=encoders,
+                     logger=capture).run().to_dict()
+    validate_episode(record)
+    trace = record["trace"]
+    ladder_id = scene.labels.by_name("ladder").id
+    assert trace["label_ids"] == [ladder_id] and trace["min_pixels"] == 4
+    # Pixels: a brute-force recount over the frames the mapper received.
+    times = [t for t, _ in capture.frames]
+    counts = [int((labels == ladder_id).sum()) for _, labels in capture.frames]
+    assert len(times) == record["frames"] and trace["frames"] == {"time": times, "target_pixels": counts}
+    first_pixels = next((t for t, n in zip(times, counts) if n >= 4), None)
+    assert trace["events"]["first_pixels"] == first_pixels is not None  # the ladder is in view from the start
+    assert 0 < max(counts) < 32 * 24
+    # Per replan: the target's voxels, mean and max relevance, view sectors.
+    assert len(capture.stats) == len(record["replans"]) >= 2
+    for replan, expected in zip(record["replans"], capture.stats):
+        assert replan["time"] == expected["time"] and replan["target_voxels"] == expected["target_voxels"]
+        assert replan["target_view_sectors"] == expected["target_view_sectors"]
+        for key in ("target_relevance", "target_max_relevance"):
+            assert (replan[key] is None) == (expected[key] is None)
+            if expected[key] is not None:
+                assert replan[key] == pytest.approx(expected[key], rel=1e-6)
+    assert any(s["target_voxels"] > 0 and s["target_view_sectors"] > 0 for s in capture.stats)
+    # Every detection names the rules it failed, as the stopping rule decides.
+    assert record["detections"]
+    for d in record["detections"]:
+        assert d["failed"] == list(failed_rules(d, config.detect)) and d["confirmed"] == (not d["failed"])
+    # Events: from the independent recounts, in pipeline order.
+    happened = trace["events"]
+    assert happened == events(record)
+    assert happened["first_voxels"] == next(s["time"] for s in capture.stats if s["target_voxels"] > 0)
+    assert happened["first_detection"] == min(d["time"] for d in record["detections"] if d["correct"])
+    if record["success"]:
+        assert happened["confirmation"] == record["ttr"]
+    order = [happened[name] for name in ("first_pixels", "first_voxels", "first_detection", "confirmation")]
+    assert None not in order[:3]
+    reached = [t for t in order if t is not None]
+    assert reached == sorted(reached)

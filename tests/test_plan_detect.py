@@ -8,8 +8,8 @@ import pytest
 from tests.helpers import all_devices
 from vista.geometry import look_at
 from vista.map.voxel_map import VoxelMap
-from vista.plan import DetectConfig, confirmed, detect_targets
-from vista.plan.detect import view_sector_of_bins
+from vista.plan import CONFIRM_RULES, DetectConfig, Detection, confirmed, detect_targets, failed_rules, rule_shortfalls
+from vista.plan.detect import covered_sectors, view_sector_of_bins
 
 K_NARROW = np.array([[100.0, 0.0, 4.0], [0.0, 100.0, 4.0], [0.0, 0.0, 1.0]])  # 8 x 8, 4.6 degrees wide
 
@@ -96,3 +96,61 @@ def test_view_sectors_of_bins():
     np.testing.assert_array_equal(sector[valid], expected)
     with pytest.raises(ValueError, match="view_sectors"):
         detect_targets(VoxelMap([0, 0, 0], [1, 1, 1], 0.5, device="cpu"), view_sectors=0)
+
+
+def _detection(mean: float = 0.9, voxels: int = 10, bins: int = 5) -> Detection:
+    """A hand-built detection with the values the stopping rule reads."""
+    return Detection(centroid=np.zeros(3), lower=np.zeros(3), upper=np.ones(3), voxel_count=voxels,
+                     mean_relevance=mean, max_relevance=max(mean, 0.95), view_bins=bins,
+                     voxels=np.zeros((voxels, 3), dtype=np.int64))
+
+
+def test_failed_rules_name_each_failing_rule_and_agree_with_confirmed():
+    rule = DetectConfig(threshold=0.5, confirm_relevance=0.8, min_voxels=4, min_view_bins=3)
+    cases = [((), _detection()),
+             ((), _detection(mean=0.8, voxels=4, bins=3)),  # exactly at every requirement: passes
+             (("relevance",), _detection(mean=0.79)),
+             (("voxels",), _detection(voxels=3)),
+             (("view_sectors",), _detection(bins=2)),
+             (("relevance", "view_sectors"), _detection(mean=0.6, bins=0)),
+             (("voxels", "view_sectors"), _detection(voxels=1, bins=1)),
+             (("relevance", "voxels", "view_sectors"), _detection(mean=0.55, voxels=1, bins=1))]
+    for expected, detection in cases:
+        assert failed_rules(detection, rule) == expected
+        assert failed_rules(detection.to_dict(), rule) == expected  # a results.json record reads the same
+        assert confirmed(detection, rule) is (expected == ())
+        short = rule_shortfalls(detection, rule)
+        assert list(short) == list(CONFIRM_RULES)
+        assert {name for name, value in short.items() if value > 0} == set(expected)
+    assert failed_rules(_detection(mean=float("nan")), rule) == ("relevance",)  # NaN never confirms
+    # The library defaults: confirm_relevance 0.6, min_voxels 4, min_view_bins 3.
+    assert failed_rules(_detection(mean=0.61, voxels=4, bins=2)) == ("view_sectors",)
+
+
+def test_rule_shortfalls_hand_worked():
+    rule = DetectConfig(threshold=0.6, confirm_relevance=0.8, min_voxels=5, min_view_bins=4)
+    # relevance (0.8 - 0.7) / (0.8 - 0.6) = 0.5; voxels (5 - 2) / (5 - 1) = 0.75; sectors (4 - 3) / 4 = 0.25.
+    assert rule_shortfalls(_detection(mean=0.7, voxels=2, bins=3), rule) == pytest.approx(
+        {"relevance": 0.5, "voxels": 0.75, "view_sectors": 0.25})
+    # At the least a detection can be (relevance at the threshold, one voxel, no sector): 1 each.
+    assert rule_shortfalls(_detection(mean=0.6, voxels=1, bins=0), rule) == pytest.approx(
+        {"relevance": 1.0, "voxels": 1.0, "view_sectors": 1.0})
+    # Below it (hand-made values no detection has): clipped to 1.
+    assert rule_shortfalls(_detection(mean=0.2, voxels=0, bins=0), rule)["relevance"] == 1.0
+    assert rule_shortfalls(_detection(), rule) == {"relevance": 0.0, "voxels": 0.0, "view_sectors": 0.0}
+    # A rule that cannot fail a real detection (one voxel required) fails only a hand-made zero.
+    one = DetectConfig(threshold=0.6, confirm_relevance=0.8, min_voxels=1, min_view_bins=4)
+    assert rule_shortfalls(_detection(voxels=0), one)["voxels"] == 1.0
+    assert rule_shortfalls(_detection(voxels=1), one)["voxels"] == 0.0
+
+
+def test_covered_sectors_of_single_bins():
+    sector = view_sector_of_bins(486, 12)
+    covered = covered_sectors(np.eye(len(sector), dtype=bool), 486, 12)  # one bin set per row
+    assert covered.shape == (len(sector), 12)
+    horizontal = sector >= 0
+    assert np.all(covered[horizontal].sum(1) == 1) and not covered[~horizontal].any()
+    assert np.all(covered[np.flatnonzero(horizontal), sector[horizontal]])
+    assert covered_sectors(np.ones(len(sector), dtype=bool), 486, 12).all()  # every bin: every sector
+    with pytest.raises(ValueError, match="bins"):
+        covered_sectors(np.ones(5, dtype=bool), 486, 12)

@@ -51,6 +51,18 @@ def test_other_code_is_stale_unless_ignored_and_legacy_is_never_kept():
     assert legacy.rerun["vista"].startswith("legacy results")
 
 
+def test_another_schema_version_is_never_kept():
+    params = {"vista": {"p": 1}}
+    old = dict(_previous(), schema="study/1")
+    assert plan_resume(old, protocol=PROTOCOL, code=CODE, params=params).nothing_to_do  # no schema asked: kept
+    for ignore in (False, True):
+        plan = plan_resume(old, protocol=PROTOCOL, code=CODE, params=params, schema="study/2", ignore_code=ignore)
+        assert plan.rerun == {"vista": "results of schema 'study/1', not 'study/2': rerun"} and not plan.keep
+    same = plan_resume(dict(_previous(), schema="study/2"), protocol=PROTOCOL, code=CODE, params=params,
+                       schema="study/2")
+    assert same.nothing_to_do
+
+
 def test_results_files_are_replaced_whole_and_bad_ones_read_as_absent(tmp_path, caplog):
     path = tmp_path / "results.json"
     study_results.write_json(path, {"a": 1})

@@ -71,6 +71,9 @@ detect_band: [0.1, 2.3]   # m: voxels with centres in this height range form det
 success:
   radius: 1.0             # m, a confirmed detection within this of an instance's footprint succeeds
 
+trace:                    # the perception trace in results.json (vista.explore.trace)
+  min_pixels: 4           # a frame shows the target from this many pixels of its class's label
+
 planning:                 # what every method shares: the map it plans on, its horizon and camera
   margin: 0.1             # m added to the robot radius when planners inflate obstacles (docs/explore.md)
   map:

@@ -1,5 +1,5 @@
 """Configuration of one object-search episode: frozen dataclasses that mirror the episode part of
-configs/explore/explore.yaml (`sim`, `init`, `camera`, `map`, `detect`, `success`,
+configs/explore/explore.yaml (`sim`, `init`, `camera`, `map`, `detect`, `success`, `trace`,
 `planning.margin`) plus the mappings the other stages validate themselves (`splat.streaming`,
 `semantic`, `encoder`). The robot is the study's (configs/robot, vista.robot.make_robot).
 
@@ -22,7 +22,7 @@ from vista.checks import require_ints, require_non_negative, require_positive
 from vista.plan.config import DetectConfig
 from vista.plan.config import from_dict as _from_dict
 
-__all__ = ["CameraConfig", "EpisodeConfig", "InitConfig", "MapConfig", "SimConfig", "SuccessConfig"]
+__all__ = ["CameraConfig", "EpisodeConfig", "InitConfig", "MapConfig", "SimConfig", "SuccessConfig", "TraceConfig"]
 
 
 @dataclass(frozen=True)
@@ -117,7 +117,18 @@ class SuccessConfig:
         require_positive(self, "radius")
 
 
-_GROUPS = ("sim", "init", "camera", "map", "detect", "success")
+@dataclass(frozen=True)
+class TraceConfig:
+    """The perception trace (vista.explore.trace): a camera frame shows the target when at least
+    `min_pixels` of its pixels carry the target class's label."""
+
+    min_pixels: int = 4
+
+    def __post_init__(self) -> None:
+        require_ints(self, 1, "min_pixels")
+
+
+_GROUPS = ("sim", "init", "camera", "map", "detect", "success", "trace")
 
 
 @dataclass(frozen=True)
@@ -144,6 +155,7 @@ class EpisodeConfig:
     map: MapConfig = field(default_factory=MapConfig)
     detect: DetectConfig = field(default_factory=DetectConfig)
     success: SuccessConfig = field(default_factory=SuccessConfig)
+    trace: TraceConfig = field(default_factory=TraceConfig)
     planning_margin: float = 0.1
     detect_band: tuple[float, float] = (0.1, 2.3)
     streaming: dict = field(default_factory=dict)

@@ -38,6 +38,9 @@ Decisions:
   `collisions` count), or a measured state inside an obstacle (robots that do not know the scene).
 - The trajectory is recorded at every step: the same seed gives the same trajectory on one
   device with the simulated robot (the CPU tests check it).
+- The perception trace (vista.explore.trace, `trace.min_pixels`): the target's pixels in every
+  frame's label image, its voxels, relevance and view sectors at every replan, the rules every
+  unconfirmed detection failed, and the times the target first reached each stage.
 """
 
 from __future__ import annotations
@@ -55,9 +58,10 @@ from vista.data.frame import PosedFrame
 from vista.explore.config import EpisodeConfig
 from vista.explore.mapping import MapUpdate, OnlineMapper
 from vista.explore.results import EpisodeResult
+from vista.explore.trace import PerceptionTrace, map_quality
 from vista.explore.truth import SearchTruth
 from vista.metrics.search import spl
-from vista.plan import PlannerInput, confirmed, detect_targets
+from vista.plan import PlannerInput, detect_targets, failed_rules
 from vista.plan.types import Planner
 from vista.robot.interface import RobotInterface
 from vista.sim.capture import robot_for
@@ -143,8 +147,9 @@ class Episode:
         distance = self.truth.distance(np.array([det.centroid[:2] for det in found]).reshape(-1, 2))
         for det, dist in zip(found, distance):
             record = det.to_dict()
-            ok = bool(confirmed(det, d))
-            record.update(time=float(t), update=update.index, confirmed=ok,
+            failed = failed_rules(det, d)
+            ok = not failed  # vista.plan.confirmed(det, d)
+            record.update(time=float(t), update=update.index, confirmed=ok, failed=list(failed),
                           distance=None if not math.isfinite(dist) else float(dist),
                           correct=bool(dist <= self.truth.radius))
             records.append(record)
@@ -153,21 +158,8 @@ class Episode:
         return records, chosen
 
     def _map_quality(self, update: MapUpdate) -> dict:
-        """Diagnostics of the map against the truth (reported, never shown to a planner): the
-        occupied voxels on an instance (within one voxel of its footprint, above the floor's
-        voxels) and their mean relevance, and the 99th percentile of the relevance of voxels
-        farther than the success radius."""
-        vmap = update.voxel_map
-        if vmap.num_occupied == 0:
-            return {"target_voxels": 0, "target_relevance": None, "other_relevance_p99": None}
-        centres = vmap.voxel_centers().cpu().numpy()
-        relevance = vmap.relevance.cpu().numpy()
-        distance = self.truth.distance(centres[:, :2])
-        on = (distance <= vmap.voxel_size) & (centres[:, 2] > 1.5 * vmap.voxel_size)
-        off = distance > self.truth.radius
-        return {"target_voxels": int(on.sum()),
-                "target_relevance": float(relevance[on].mean()) if on.any() else None,
-                "other_relevance_p99": float(np.percentile(relevance[off], 99)) if off.any() else None}
+        """The map against the truth at a replan (vista.explore.trace.map_quality)."""
+        return map_quality(update.voxel_map, self.truth, self.config.detect.view_sectors)
 
     # -------------------------------------------------------------------------------- loop
 
@@ -188,6 +180,7 @@ class Episode:
         renderer = self.scene.renderer(self.device)
         K = intrinsics_from_fov(cfg.camera.fov_deg, cfg.camera.width, cfg.camera.height)
         self.method.reset()
+        trace = PerceptionTrace(self.scene.labels, self.target, min_pixels=cfg.trace.min_pixels)
         dt = sim.dt
         max_yaw = self.model.max_yaw_rate
         init_chunks = int(math.ceil(cfg.init.turn / (max_yaw * cfg.init.chunk) - 1e-9)) if cfg.init.turn > 0 else 0
@@ -215,6 +208,7 @@ class Episode:
             if t >= next_frame - eps:
                 frame = self._frame(renderer, K, s, t, mapper.frames)
                 mapper.add_frame(frame)
+                trace.frame(t, frame.labels)
                 if self.logger is not None:
                     self.logger.frame(frame, t, self.scene.labels)
                 while next_frame <= t + eps:
@@ -328,7 +322,8 @@ class Episode:
             min_target_distance=min_distance if math.isfinite(min_distance) else None,
             trajectory={"time": traj[:, 0].tolist(), "x": traj[:, 1].tolist(), "y": traj[:, 2].tolist(),
                         "yaw": traj[:, 3].tolist()},
-            robot=getattr(self.robot, "clock", "sim"), config=cfg.to_dict(), notes=notes)
+            robot=getattr(self.robot, "clock", "sim"), config=cfg.to_dict(), notes=notes,
+            trace=trace.to_dict(replans, detections))
         if self.logger is not None:
             self.logger.finish(result)
         return result

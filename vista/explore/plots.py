@@ -4,6 +4,7 @@ figure (blue at the start, red at the end), and the success rates with their int
     plot_trajectory(scene, record, "trajectory.png")      # record: an episode's results.json record
     plot_trajectories(scene, records, "trajectories.png")  # a run's episodes side by side
     plot_success_rates(rows, "sr.png")                   # rows: vista.explore.report summaries
+    plot_perception(record, "perception.png")            # the perception trace of one episode
 
 Rendered with matplotlib's object API (no pyplot), so a notebook's backend is left alone.
 """
@@ -14,7 +15,8 @@ import pathlib
 
 import numpy as np
 
-__all__ = ["BLUE_TO_RED", "draw_trajectory", "plot_success_rates", "plot_trajectories", "plot_trajectory"]
+__all__ = ["BLUE_TO_RED", "EVENT_STYLE", "draw_perception", "draw_trajectory", "plot_perception",
+           "plot_success_rates", "plot_trajectories", "plot_trajectory"]
 
 BLUE_TO_RED = ("#1f3fff", "#ff1f1f")
 
@@ -136,5 +138,84 @@ def plot_success_rates(rows: list[dict], path) -> None:
     ax.set_ylim(0, 105)
     ax.grid(axis="y", alpha=0.3)
     ax.legend(fontsize=7, ncol=min(len(methods), 5))
+    fig.tight_layout()
+    fig.savefig(pathlib.Path(path), dpi=120)
+
+
+# Vertical lines of the perception plot: (label, colour, line style) per event.
+EVENT_STYLE = {"first_pixels": ("first pixels", "#7f7f7f", ":"),
+               "target_room_entry": ("target room entry", "#8c564b", "-."),
+               "first_voxels": ("first voxels", "#1f77b4", "--"),
+               "first_detection": ("first detection", "#ff7f0e", "--"),
+               "confirmation": ("confirmation", "#2ca02c", "-")}
+
+
+def draw_perception(ax_relevance, ax_counts, record: dict) -> None:
+    """The perception trace of an episode record (vista.explore.trace) on two Axes sharing time:
+    the target voxels' mean and max relevance per replan with detect.threshold and
+    detect.confirm_relevance; their count and view sectors with min_voxels and min_view_bins;
+    vertical lines at the events (first pixels, target room entry, first voxels, first
+    detection, confirmation). Records without a trace (an earlier schema) draw what they hold."""
+    from vista.explore.trace import detect_config_of, events
+
+    replans = record["replans"]
+    t = np.array([r["time"] for r in replans], dtype=np.float64)
+    mean = np.array([np.nan if r["target_relevance"] is None else r["target_relevance"] for r in replans])
+    peak = np.array([np.nan if r.get("target_max_relevance") is None else r["target_max_relevance"] for r in replans])
+    voxels = np.array([r["target_voxels"] for r in replans], dtype=np.float64)
+    ax_relevance.plot(t, mean, "o-", ms=3, color="#1f77b4", label="target mean relevance")
+    if "trace" in record:
+        ax_relevance.plot(t, peak, "^-", ms=3, color="#d62728", label="target max relevance")
+    try:
+        rule = detect_config_of(record)
+    except ValueError:  # a hand-made record without its config: no thresholds to draw
+        rule = None
+    if rule is not None:
+        ax_relevance.axhline(rule.threshold, color="k", lw=0.8, ls="--", label=f"detect.threshold {rule.threshold:g}")
+        ax_relevance.axhline(rule.confirm_relevance, color="k", lw=0.8, ls="-",
+                             label=f"detect.confirm_relevance {rule.confirm_relevance:g}")
+    ax_counts.plot(t, voxels, "o-", ms=3, color="#9467bd", label="target voxels")
+    if rule is not None:
+        ax_counts.axhline(rule.min_voxels, color="#9467bd", lw=0.8, ls="--",
+                          label=f"detect.min_voxels {rule.min_voxels}")
+    if "trace" in record:
+        sectors = np.array([r["target_view_sectors"] for r in replans], dtype=np.float64)
+        ax_counts.step(t, sectors, where="post", color="#17becf", label="target view sectors")
+        if rule is not None:
+            ax_counts.axhline(rule.min_view_bins, color="#17becf", lw=0.8, ls="--",
+                              label=f"detect.min_view_bins {rule.min_view_bins}")
+    happened = {**events(record), "target_room_entry": record["target_room_entry"]}
+    summary = []
+    for key, (label, colour, style) in EVENT_STYLE.items():
+        when = happened[key]
+        if key == "first_pixels" and "trace" not in record:
+            summary.append(f"{label} n/a")
+            continue
+        summary.append(f"{label} {'never' if when is None else f'{when:.1f} s'}")
+        if when is None:
+            continue
+        for ax in (ax_relevance, ax_counts):
+            ax.axvline(when, color=colour, ls=style, lw=1.2, label=label if ax is ax_relevance else None)
+    outcome = "success" if record["success"] else record["failure"]
+    title = f"{record['method']}: {outcome} at {record['end_time']:.1f} s"
+    ax_relevance.set_title(title + "\n" + ", ".join(summary), fontsize=8)
+    ax_relevance.set_ylabel("relevance")
+    ax_relevance.set_ylim(0.0, 1.05)
+    ax_relevance.grid(alpha=0.3)
+    ax_relevance.legend(fontsize=6, loc="lower right")
+    ax_counts.set_xlabel("time (s)")
+    ax_counts.set_ylabel("count")
+    ax_counts.set_xlim(0.0, 1.03 * float(record["end_time"]) + 0.2)  # a line at the end stays in view
+    ax_counts.grid(alpha=0.3)
+    ax_counts.legend(fontsize=6, loc="upper left")
+
+
+def plot_perception(record: dict, path) -> None:
+    """perception.png of one episode (see draw_perception)."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(7.0, 5.5))
+    ax_relevance, ax_counts = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 2]})
+    draw_perception(ax_relevance, ax_counts, record)
     fig.tight_layout()
     fig.savefig(pathlib.Path(path), dpi=120)

@@ -1,6 +1,7 @@
 """Aggregate a folder of search episodes: per method and map SR with 95 % Wilson intervals, TTR
 over successes, SPL, collisions, wrong detections and timeouts; Table I's per-target breakdown;
-VISTA against each baseline on the same episodes (exact McNemar test); the SR plot.
+VISTA against each baseline on the same episodes (exact McNemar test); the perception trace
+(where the target was lost, `perception_rows`); the SR plot.
 
     python -m experiments.explore report outputs/explore/sweep        # report.md, sr.png in that folder
     write_report("outputs/explore/sweep", out=None, treatment="vista")
@@ -12,6 +13,14 @@ once, the file modified last winning (with a note on stderr).
 Paired comparison: on the episodes both methods ran (same scene, seed, query), b = episodes only
 the treatment solved, c = episodes only the baseline solved; the exact two-sided McNemar p-value
 is the binomial test of b against b + c at 1/2 (no test without a discordant pair).
+
+Perception (vista.explore.trace): per method and map, the episodes whose target reached each
+stage (seen in a frame, in the map, detected, confirmed), the median latency between
+consecutive stages over the episodes that reached both, and the episodes with the target in
+the map but never confirmed by their closest miss (trace.closest_miss: the rule that failed at
+the correct detection that came closest, or "never detected"). Results of the earlier schema
+(vista.explore/1) have no camera-frame trace: their "seen" and pixels -> voxels say n/a, and
+their other stages come from the replans and detections they hold.
 """
 
 from __future__ import annotations
@@ -23,19 +32,28 @@ from collections import defaultdict
 import numpy as np
 
 from vista.explore.results import validate_results
+from vista.explore.trace import EVENTS, NEVER_DETECTED, closest_miss, events
 from vista.metrics.search import SearchOutcome, summarize_search
+from vista.plan.detect import CONFIRM_RULES
 from vista.study.collect import collect_trials
 from vista.study.provenance import short
 from vista.study.results import write_text
 from vista.study.tables import markdown_table, pm
 
-__all__ = ["collect_episodes", "main", "paired_outcomes", "summary_rows", "write_report"]
+__all__ = ["MISSES", "collect_episodes", "main", "paired_outcomes", "perception_rows", "perception_text",
+           "summary_rows", "write_report"]
 
 
 # Rows follow this method order (others after them, by name).
 METHOD_ORDER = ("vista", "rtguide", "semantic", "frontier", "random")
 MAP_ORDER = ("easy", "hard")
 DISTANCE_ORDER = ("close", "medium", "far")
+
+
+# The closest-miss classes of the perception breakdown, in column order.
+MISSES = (NEVER_DETECTED, *CONFIRM_RULES)
+# Latencies between consecutive events (vista.explore.trace.EVENTS).
+LATENCIES = tuple(zip(EVENTS[:-1], EVENTS[1:]))
 
 
 def _rank(name: str, order) -> tuple:
@@ -60,17 +78,21 @@ def _outcome(record: dict) -> SearchOutcome:
                          record["failure"])
 
 
-def summary_rows(records: list[dict], by: tuple[str, ...] = ("map", "method"), level: float = 0.95) -> list[dict]:
-    """One row per group (`map` = scene name, `target`, `distance`, `method`) with the summary."""
+def _groups(records: list[dict], by: tuple[str, ...]) -> list[tuple[tuple, list[dict]]]:
     fields = {"map": lambda r: r["scene"]["name"], "method": lambda r: r["method"], "target": lambda r: r["target"],
               "distance": lambda r: r["scene"]["distance_class"], "query": lambda r: r["query"]}
     groups: dict[tuple, list[dict]] = defaultdict(list)
     for record in records:
         groups[tuple(fields[name](record) for name in by)].append(record)
-    rows = []
     orders = {"map": MAP_ORDER, "method": METHOD_ORDER, "distance": DISTANCE_ORDER}
-    for key in sorted(groups, key=lambda k: tuple(_rank(v, orders.get(f, ())) for f, v in zip(by, k))):
-        members = groups[key]
+    keys = sorted(groups, key=lambda k: tuple(_rank(v, orders.get(f, ())) for f, v in zip(by, k)))
+    return [(key, groups[key]) for key in keys]
+
+
+def summary_rows(records: list[dict], by: tuple[str, ...] = ("map", "method"), level: float = 0.95) -> list[dict]:
+    """One row per group (`map` = scene name, `target`, `distance`, `method`) with the summary."""
+    rows = []
+    for key, members in _groups(records, by):
         s = summarize_search([_outcome(r) for r in members], level)
         wrong = sum(1 for r in members for d in r["detections"] if d["confirmed"] and not d["correct"])
         rtf = [r["real_time_factor"] for r in members if r["real_time_factor"] is not None]
@@ -80,6 +102,89 @@ def summary_rows(records: list[dict], by: tuple[str, ...] = ("map", "method"), l
                      "wrong_confirmed": wrong, "timeouts": s.count("timeout"),
                      "real_time_factor": float(np.mean(rtf)) if rtf else None})
     return rows
+
+
+def perception_rows(records: list[dict], by: tuple[str, ...] = ("map", "method")) -> list[dict]:
+    """One row per group of the perception trace (module docstring): `episodes`, `traced` (with a
+    camera-frame trace), `seen` (of the traced; None when none is), `in_map`, `detected`,
+    `confirmed`; `latency[(a, b)]`: (median seconds or None, episodes) from event a to event b;
+    `misses[name]` for MISSES over the episodes in the map and never confirmed (`unconfirmed`),
+    and `several`: how many of those failed more than one rule at their closest detection."""
+    rows = []
+    for key, members in _groups(records, by):
+        happened = [events(r) for r in members]
+        traced = [e for r, e in zip(members, happened) if "trace" in r]
+        latency = {}
+        for a, b in LATENCIES:
+            gaps = [e[b] - e[a] for e, r in zip(happened, members)
+                    if e[a] is not None and e[b] is not None and (a != "first_pixels" or "trace" in r)]
+            latency[(a, b)] = (float(np.median(gaps)) if gaps else None, len(gaps))
+        misses = dict.fromkeys(MISSES, 0)
+        several = unconfirmed = 0
+        for record in members:
+            miss = closest_miss(record)
+            if miss is None:
+                continue
+            unconfirmed += 1
+            misses[miss.rule] += 1
+            several += int(len(miss.failed) > 1)
+        rows.append({**dict(zip(by, key)), "episodes": len(members), "traced": len(traced),
+                     "seen": sum(e["first_pixels"] is not None for e in traced) if traced else None,
+                     "in_map": sum(e["first_voxels"] is not None for e in happened),
+                     "detected": sum(e["first_detection"] is not None for e in happened),
+                     "confirmed": sum(e["confirmation"] is not None for e in happened),
+                     "latency": latency, "unconfirmed": unconfirmed, "misses": misses, "several": several})
+    return rows
+
+
+def _seen(row: dict) -> str:
+    if row["seen"] is None:
+        return "n/a"
+    if row["traced"] < row["episodes"]:
+        return f"{row['seen']} (of {row['traced']} traced)"
+    return str(row["seen"])
+
+
+def _latency(value: tuple) -> str:
+    median, n = value
+    return "n/a" if median is None else f"{median:.1f} (n={n})"
+
+
+def perception_text(records: list[dict]) -> list[str]:
+    """The report's perception section (markdown lines): the definitions and two tables."""
+    rows = perception_rows(records)
+    names = {"first_pixels": "pixels", "first_voxels": "voxels", "first_detection": "detection",
+             "confirmation": "confirmation"}
+    lines = ["", "## Perception trace", "",
+             "Where the target was lost, per method and map (vista.explore.trace). An episode's target is "
+             "*seen* when a camera frame holds at least `trace.min_pixels` pixels of its class's label, *in map* "
+             "when an occupied voxel's centre lies within one voxel of an instance's footprint (above the floor's "
+             "two voxel layers), *detected* when a detection's centroid lies within the success radius of an "
+             "instance, *confirmed* when such a detection passes the stopping rule. Latencies: the median time "
+             "(s) from one stage to the next over the episodes that reached both (negative when the later stage "
+             "came first: a correct detection need not hold the target's voxels). Results written before the "
+             "trace (schema vista.explore/1) have no camera-frame trace: n/a.", ""]
+    lines.append(markdown_table(
+        ["map", "method", "episodes", "seen", "in map", "detected", "confirmed",
+         *[f"{names[a]} → {names[b]} s" for a, b in LATENCIES]],
+        [[r["map"], r["method"], r["episodes"], _seen(r), r["in_map"], r["detected"], r["confirmed"],
+          *[_latency(r["latency"][pair]) for pair in LATENCIES]] for r in rows]))
+    lines += ["", "In map but never confirmed, by the closest miss: *never detected* when no detection within the "
+              "success radius ever formed; otherwise, of every such detection of every replan, the one whose rule "
+              "shortfalls (vista.plan.rule_shortfalls: per rule (required - value) / (required - least), 0 when "
+              "it passes, 1 at the least a detection can be: relevance at detect.threshold, one voxel, no view "
+              "sector) sum lowest, the earliest among equals, counted under its failed rule of largest shortfall "
+              "(ties in the order relevance, voxels, view sectors). The rules: mean relevance >= "
+              "detect.confirm_relevance (*relevance*), >= detect.min_voxels voxels (*voxels*), seen from >= "
+              "detect.min_view_bins azimuth sectors (*view sectors*). The height band (detect_band) is no rule: "
+              "it keeps voxels out of clusters, so no detection can fail it. *Several* counts the episodes whose "
+              "closest detection failed more than one rule.", ""]
+    lines.append(markdown_table(
+        ["map", "method", "in map, never confirmed", "never detected", "relevance", "voxels", "view sectors",
+         "several"],
+        [[r["map"], r["method"], r["unconfirmed"], *[r["misses"][name] for name in MISSES], r["several"]]
+         for r in rows]))
+    return lines
 
 
 def paired_outcomes(records: list[dict], treatment: str) -> list[dict]:
@@ -153,6 +258,7 @@ def write_report(root, out=None, *, treatment: str = "vista", level: float = 0.9
             ["map", "baseline", "pairs", "b", "c", "p"],
             [[r["map"], r["baseline"], r["pairs"], r["treatment_only"], r["baseline_only"],
               "n/a" if r["p"] is None else f"{r['p']:.3g}"] for r in paired]))
+    lines += perception_text(records)
     codes = sorted({short(r["_code"]) for r in records})
     devices = sorted({r["device"] for r in records})
     lines += ["", f"Code: {', '.join(codes)}; devices: {', '.join(devices)}.", "", "![SR per method and map](sr.png)"]

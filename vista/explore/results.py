@@ -7,7 +7,7 @@
     read_episodes(path)                       # the records of a results.json, validated
 
 A run directory's results.json is the document every study of the project writes (docs/study.md):
-{"schema": "vista.explore/1", "code", "device", "protocol", "complete", "trials": [...]}, one
+{"schema": "vista.explore/2", "code", "device", "protocol", "complete", "trials": [...]}, one
 trial per episode (the run's methods on its scene, query and seed), identified by its
 `episode` field (the method's name), so vista.study's resume and collection tools read it.
 
@@ -16,19 +16,31 @@ Schema decisions: times in simulated seconds, lengths in metres; `ttr` is null u
 region exists; every detection of every map update is listed with its position (centroid, box),
 confidence (mean / max relevance), size, view sectors, whether it was confirmed and whether it
 lies within the success radius of an instance; per-replan timings are wall seconds.
+
+Schema history (every version is read by validate_results and the report; runs write the
+current one, and a rerun never keeps trials of another version, vista.study.resume):
+- "vista.explore/2": the perception trace (vista.explore.trace): `trace` (min_pixels, label_ids,
+  per-frame target pixels, the event times), per replan `target_max_relevance` and
+  `target_view_sectors`, per detection `failed` (the rules of vista.plan.CONFIRM_RULES it
+  failed; empty exactly when confirmed).
+- "vista.explore/1": without them.
 """
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import json
 import pathlib
 from dataclasses import dataclass, field
 
-__all__ = ["EPISODE_SCHEMA", "FAILURES", "SCHEMA", "EpisodeResult", "Results", "episode_table", "read_episodes",
-           "validate_episode", "validate_results"]
+from vista.plan.detect import CONFIRM_RULES
 
-SCHEMA = "vista.explore/1"
+__all__ = ["EARLIER_SCHEMAS", "EPISODE_SCHEMA", "EPISODE_SCHEMAS", "FAILURES", "SCHEMA", "EpisodeResult", "Results",
+           "episode_table", "read_episodes", "validate_episode", "validate_results"]
+
+SCHEMA = "vista.explore/2"
+EARLIER_SCHEMAS = ("vista.explore/1",)  # no perception trace
 FAILURES = ("timeout", "collision", "wrong_detection")
 
 _NUMBER = {"type": "number"}
@@ -38,7 +50,7 @@ _OPTIONAL_SECONDS = {"type": ["number", "null"], "minimum": 0}
 _VEC3 = {"type": "array", "items": _NUMBER, "minItems": 3, "maxItems": 3}
 _SERIES = {"type": "array", "items": _NUMBER}
 
-_DETECTION = {
+_DETECTION_1 = {
     "type": "object",
     "required": ["time", "update", "centroid", "lower", "upper", "voxel_count", "mean_relevance", "max_relevance",
                  "view_bins", "confirmed", "distance", "correct"],
@@ -50,7 +62,7 @@ _DETECTION = {
     },
 }
 
-_REPLAN = {
+_REPLAN_1 = {
     "type": "object",
     "required": ["index", "time", "planned", "map_seconds", "detect_seconds", "gaussians", "occupied", "detections",
                  "target_voxels", "target_relevance", "other_relevance_p99"],
@@ -63,7 +75,7 @@ _REPLAN = {
     },
 }
 
-EPISODE_SCHEMA = {
+EPISODE_SCHEMA_1 = {
     "$schema": "https://json-schema.org/draft/2020-12/schema",
     "title": "VISTA object-search episode",
     "type": "object",
@@ -90,9 +102,9 @@ EPISODE_SCHEMA = {
         "path_length": _SECONDS,
         "shortest_path": {"type": ["number", "null"], "minimum": 0},
         "target_instances": _COUNT,
-        "found": {"oneOf": [{"type": "null"}, _DETECTION]},
-        "detections": {"type": "array", "items": _DETECTION},
-        "replans": {"type": "array", "items": _REPLAN},
+        "found": {"oneOf": [{"type": "null"}, _DETECTION_1]},
+        "detections": {"type": "array", "items": _DETECTION_1},
+        "replans": {"type": "array", "items": _REPLAN_1},
         "planner_errors": {"type": "array", "items": {"type": "string"}},
         "collisions": _COUNT,
         "frames": _COUNT,
@@ -118,6 +130,44 @@ EPISODE_SCHEMA = {
          "else": {"properties": {"failure": {"enum": list(FAILURES)}, "ttr": {"const": None}, "spl": {"const": 0}}}},
     ],
 }
+
+
+def _extended(base: dict, required: list[str], properties: dict, all_of: list[dict] = ()) -> dict:
+    out = copy.deepcopy(base)
+    out["required"] = [*out["required"], *required]
+    out["properties"].update(properties)
+    if all_of:
+        out["allOf"] = [*out.get("allOf", []), *all_of]
+    return out
+
+
+# vista.explore/2: the perception trace.
+_DETECTION = _extended(
+    _DETECTION_1, ["failed"],
+    {"failed": {"type": "array", "items": {"enum": list(CONFIRM_RULES)}, "uniqueItems": True}},
+    [{"if": {"properties": {"confirmed": {"const": True}}},  # failed rules <=> not confirmed
+      "then": {"properties": {"failed": {"maxItems": 0}}}, "else": {"properties": {"failed": {"minItems": 1}}}}])
+_REPLAN = _extended(_REPLAN_1, ["target_max_relevance", "target_view_sectors"],
+                    {"target_max_relevance": {"type": ["number", "null"]}, "target_view_sectors": _COUNT})
+_TRACE = {
+    "type": "object",
+    "required": ["min_pixels", "label_ids", "frames", "events"],
+    "properties": {
+        "min_pixels": {"type": "integer", "minimum": 1},
+        "label_ids": {"type": "array", "items": _COUNT},
+        "frames": {"type": "object", "required": ["time", "target_pixels"],
+                   "properties": {"time": _SERIES, "target_pixels": {"type": "array", "items": _COUNT}}},
+        "events": {"type": "object", "required": ["first_pixels", "first_voxels", "first_detection", "confirmation"],
+                   "additionalProperties": _OPTIONAL_SECONDS},
+    },
+}
+EPISODE_SCHEMA = _extended(EPISODE_SCHEMA_1, ["trace"], {
+    "found": {"oneOf": [{"type": "null"}, _DETECTION]},
+    "detections": {"type": "array", "items": _DETECTION},
+    "replans": {"type": "array", "items": _REPLAN},
+    "trace": _TRACE,
+})
+EPISODE_SCHEMAS = {SCHEMA: EPISODE_SCHEMA, "vista.explore/1": EPISODE_SCHEMA_1}
 
 
 @dataclass
@@ -157,6 +207,7 @@ class EpisodeResult:
     robot: str
     config: dict
     notes: list[str] = field(default_factory=list)
+    trace: dict | None = None
     episode: str = ""
 
     def to_dict(self) -> dict:
@@ -171,13 +222,16 @@ def _message(error) -> str:
     return f"{where}: {error.message}"
 
 
-def validate_episode(record: dict) -> None:
-    """Check an episode record against EPISODE_SCHEMA; ValueError naming the first bad field."""
+def validate_episode(record: dict, schema: str = SCHEMA) -> None:
+    """Check an episode record against the episode schema of results version `schema` (default
+    the current EPISODE_SCHEMA); ValueError naming the first bad field."""
     import jsonschema
 
     if not isinstance(record, dict):
         raise ValueError(f"episode: expected a JSON object, got {type(record).__name__}")
-    validator = jsonschema.Draft202012Validator(EPISODE_SCHEMA)
+    if schema not in EPISODE_SCHEMAS:
+        raise ValueError(f"schema: expected one of {list(EPISODE_SCHEMAS)}, got {schema!r}")
+    validator = jsonschema.Draft202012Validator(EPISODE_SCHEMAS[schema])
     errors = sorted(validator.iter_errors(record), key=lambda e: list(e.absolute_path))
     if errors:
         more = f" (+{len(errors) - 1} more)" if len(errors) > 1 else ""
@@ -185,17 +239,19 @@ def validate_episode(record: dict) -> None:
 
 
 def validate_results(document: dict) -> None:
-    """Check a results.json document: the study layout with episode records."""
+    """Check a results.json document (the current schema or an earlier one): the study layout
+    with episode records of its version."""
     if not isinstance(document, dict):
         raise ValueError(f"results: expected a JSON object, got {type(document).__name__}")
-    if document.get("schema") != SCHEMA:
-        raise ValueError(f"results.schema: expected {SCHEMA!r}, got {document.get('schema')!r}")
+    schema = document.get("schema")
+    if schema not in EPISODE_SCHEMAS:
+        raise ValueError(f"results.schema: expected {SCHEMA!r} (or earlier {list(EARLIER_SCHEMAS)}), got {schema!r}")
     for key, kind in (("complete", bool), ("trials", list), ("protocol", dict)):
         if not isinstance(document.get(key), kind):
             raise ValueError(f"results.{key}: expected {kind.__name__}, got {type(document.get(key)).__name__}")
     for index, record in enumerate(document["trials"]):
         try:
-            validate_episode(record)
+            validate_episode(record, schema)
         except ValueError as error:
             raise ValueError(f"results.trials[{index}]: {error}") from None
 

@@ -7,7 +7,9 @@ scene, query and seed) into one run directory: python -m experiments.explore.
     out_dir/trajectories.png        every episode's top-down trajectory side by side
     out_dir/config.yaml             the resolved config
     out_dir/<method>/results.md     the episode's row; trajectory.png (top-down, blue to red by
-                                    time); run.rrd (Rerun, `log.rerun`)
+                                    time); perception.png (the perception trace: the target's
+                                    relevance and voxels over time, the events); run.rrd (Rerun,
+                                    `log.rerun`)
 
 All methods share the scene, the start, the robot, its limits, the budget, the map pipeline and
 the detection rule; they differ only in the planner. Resume (vista.study.resume): an episode
@@ -27,7 +29,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from vista.explore.config import EpisodeConfig
 from vista.explore.episode import Episode
-from vista.explore.results import Results, episode_table
+from vista.explore.results import SCHEMA, Results, episode_table
 from vista.study.configs import VERSION_BASE, config_dir
 from vista.study.methods import MethodContext, build_method, method_configs, method_params
 from vista.study.progress import Progress
@@ -115,7 +117,7 @@ def run(cfg: DictConfig, out_dir) -> list[dict]:
     validate(cfg)
     from vista import device as vista_device
     from vista.explore.mapping import episode_encoders
-    from vista.explore.plots import plot_trajectory
+    from vista.explore.plots import plot_perception, plot_trajectory
     from vista.robot import make_robot
 
     out = pathlib.Path(out_dir)
@@ -128,7 +130,7 @@ def run(cfg: DictConfig, out_dir) -> list[dict]:
     key = protocol_key(cfg, device)
     path = out / "results.json"
     previous = load_json(path)
-    plan = plan_resume(previous, protocol=key, code=code, params=params, trial_id="episode",
+    plan = plan_resume(previous, protocol=key, code=code, params=params, trial_id="episode", schema=SCHEMA,
                        force=bool(cfg.resume.force), ignore_code=bool(cfg.resume.ignore_code))
     if previous is not None and plan.rerun:
         log.warning("%s: keeping %s, rerunning %s", path, [t["episode"] for t in plan.keep], plan.rerun)
@@ -172,6 +174,7 @@ def run(cfg: DictConfig, out_dir) -> list[dict]:
             record = results.add(result.to_dict())
             write_text(folder / "results.md", episode_table([record]) + "\n")
             plot_trajectory(scene, record, folder / "trajectory.png")
+            plot_perception(record, folder / "perception.png")
             progress.done = (done + 1) * steps
             outcome = "success" if result.success else result.failure
             ttr = "" if result.ttr is None else f" in {result.ttr:.1f} s"

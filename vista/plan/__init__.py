@@ -16,7 +16,7 @@ decisions.
 
 from vista.plan.common import plan_from_goals, top_down_map
 from vista.plan.config import DetectConfig, VistaPlannerConfig
-from vista.plan.detect import confirmed, detect_targets
+from vista.plan.detect import CONFIRM_RULES, confirmed, detect_targets, failed_rules, rule_shortfalls
 from vista.plan.paths import ShortestPaths, grid_graph, horizon_waypoints, segments_clear, shortest_paths
 from vista.plan.sampling import (
     TrajectorySamples,
@@ -43,6 +43,7 @@ from vista.plan.types import (
 from vista.plan.vista_plan import VistaPlanner, geometric_weight
 
 __all__ = [
+    "CONFIRM_RULES",
     "FREE",
     "OCCUPIED",
     "UNOBSERVED",
@@ -63,6 +64,7 @@ __all__ = [
     "band_voxels",
     "confirmed",
     "detect_targets",
+    "failed_rules",
     "feasible_headings",
     "fit_gmm",
     "flatten",
@@ -73,6 +75,7 @@ __all__ = [
     "grid_graph",
     "horizon_waypoints",
     "plan_from_goals",
+    "rule_shortfalls",
     "sample_trajectories",
     "segments_clear",
     "semantic_samples",

@@ -2,6 +2,8 @@
 
     detections = detect_targets(voxel_map, threshold=0.5)     # list[Detection], best first
     done = any(confirmed(d, DetectConfig()) for d in detections)
+    failed_rules(detections[0], DetectConfig())     # ("view_sectors",): the rules it fails, () if confirmed
+    rule_shortfalls(detections[0], DetectConfig())  # {"relevance": 0.0, "voxels": 0.0, "view_sectors": 0.33}
 
 The paper stops "when the stopping condition triggers" without defining it, and names telling
 instances apart as a limitation. Here a detection is one connected cluster of occupied voxels
@@ -18,12 +20,22 @@ Decisions:
   azimuth and are not counted. One camera looking at an object fills one or two adjacent
   sectors (an object subtends a few degrees); being seen from several sides fills more.
 - `confirmed`: mean relevance >= confirm_relevance, at least min_voxels voxels, and at least
-  min_view_bins sectors: "seen well", not one noisy glimpse.
+  min_view_bins sectors: "seen well", not one noisy glimpse. The three rules (CONFIRM_RULES:
+  "relevance", "voxels", "view_sectors") live in one table that `failed_rules` reads and
+  `confirmed` calls, so a reported failure and the stopping rule cannot disagree. The height band
+  (`z_range`) is not a rule of `confirmed`: it filters voxels before clustering, so no detection
+  can fail it.
+- `rule_shortfalls`: how far a detection is from passing each rule, in [0, 1]: 0 passes, 1 is
+  the least a detection can be (relevance at `threshold`, one voxel, no view sector); linear in
+  between ((required - value) / (required - least)). It ranks unconfirmed detections (the
+  explore report's "closest" detection).
 - Order: by mean relevance, then voxel count, descending (stable for equal keys: the cluster
   whose first voxel comes first in C order).
 """
 
 from __future__ import annotations
+
+from collections.abc import Mapping
 
 import numpy as np
 from scipy import ndimage
@@ -33,7 +45,11 @@ from vista.map.voxel_map import VoxelMap
 from vista.plan.config import DetectConfig
 from vista.plan.types import Detection
 
-__all__ = ["confirmed", "detect_targets", "view_sector_of_bins"]
+__all__ = ["CONFIRM_RULES", "confirmed", "covered_sectors", "detect_targets", "failed_rules", "rule_shortfalls",
+           "view_sector_of_bins"]
+
+# The stopping rule's tests, in the order reports list them.
+CONFIRM_RULES = ("relevance", "voxels", "view_sectors")
 
 
 def view_sector_of_bins(max_directions: int, sectors: int) -> np.ndarray:
@@ -44,6 +60,19 @@ def view_sector_of_bins(max_directions: int, sectors: int) -> np.ndarray:
     azimuth = np.arctan2(towards_camera[:, 1], towards_camera[:, 0])  # [-pi, pi]
     sector = np.floor((azimuth + np.pi) / (2 * np.pi) * sectors).astype(np.int64) % sectors
     return np.where(horizontal > 1e-3, sector, -1)
+
+
+def covered_sectors(bins: np.ndarray, max_directions: int, sectors: int) -> np.ndarray:
+    """[..., sectors] bool: the azimuth sectors that direction-bin masks bins [..., K] cover (the
+    camera side of every set bin, view_sector_of_bins; vertical bins cover none)."""
+    bins = np.asarray(bins, dtype=bool)
+    sector = view_sector_of_bins(max_directions, int(sectors))
+    if bins.shape[-1] != len(sector):
+        raise ValueError(f"bins: expected [..., {len(sector)}] direction-bin masks, got shape {list(bins.shape)}")
+    valid = sector >= 0
+    onehot = np.zeros((len(sector), int(sectors)), dtype=np.int64)
+    onehot[np.flatnonzero(valid), sector[valid]] = 1
+    return (bins.astype(np.int64) @ onehot) > 0
 
 
 def detect_targets(voxel_map: VoxelMap, *, threshold: float = 0.5, view_sectors: int = 12,
@@ -94,11 +123,7 @@ def detect_targets(voxel_map: VoxelMap, *, threshold: float = 0.5, view_sectors:
     order = np.argsort(voxel_label, kind="stable")
     starts = np.concatenate([[0], np.cumsum(size)[:-1]])
     cluster_bins = np.logical_or.reduceat(masks[order], starts, axis=0)  # [count, K]
-    sector = view_sector_of_bins(voxel_map.max_directions, int(view_sectors))
-    valid = sector >= 0
-    onehot = np.zeros((len(sector), int(view_sectors)), dtype=np.int64)
-    onehot[np.flatnonzero(valid), sector[valid]] = 1
-    view_bins = ((cluster_bins.astype(np.int64) @ onehot) > 0).sum(1)
+    view_bins = covered_sectors(cluster_bins, voxel_map.max_directions, int(view_sectors)).sum(1)
     # Cluster numbers follow C order of the first voxel (scipy's labelling), the order of ties.
     rank = np.lexsort((-size, -mean_rel))
     members = np.split(indices[order], np.cumsum(size)[:-1])
@@ -110,8 +135,43 @@ def detect_targets(voxel_map: VoxelMap, *, threshold: float = 0.5, view_sectors:
     ]
 
 
+def _rule_table(detection, config: DetectConfig) -> dict[str, tuple[float, float, float]]:
+    """Per rule of CONFIRM_RULES: (the detection's value, the value required, the least value a
+    detection can have). `detection`: a Detection or its record (a mapping with mean_relevance,
+    voxel_count, view_bins, as results files hold it)."""
+    if isinstance(detection, Mapping):
+        values = (detection["mean_relevance"], detection["voxel_count"], detection["view_bins"])
+    else:
+        values = (detection.mean_relevance, detection.voxel_count, detection.view_bins)
+    relevance, voxels, sectors = (float(v) for v in values)
+    return {"relevance": (relevance, float(config.confirm_relevance), float(config.threshold)),
+            "voxels": (voxels, float(config.min_voxels), 1.0),
+            "view_sectors": (sectors, float(config.min_view_bins), 0.0)}
+
+
+def failed_rules(detection, config: DetectConfig | None = None) -> tuple[str, ...]:
+    """The rules of CONFIRM_RULES that `detection` (a Detection or its record) fails, in that
+    order; () when it is confirmed."""
+    table = _rule_table(detection, config or DetectConfig())
+    return tuple(name for name, (value, required, _) in table.items() if not value >= required)
+
+
+def rule_shortfalls(detection, config: DetectConfig | None = None) -> dict[str, float]:
+    """Per rule of CONFIRM_RULES, how far `detection` is from passing it, in [0, 1] (module
+    docstring); > 0 exactly for the rules failed_rules names."""
+    config = config or DetectConfig()
+    failed = set(failed_rules(detection, config))
+    out = {}
+    for name, (value, required, least) in _rule_table(detection, config).items():
+        if name not in failed:
+            out[name] = 0.0
+        elif required > least:
+            out[name] = float(min(1.0, max((required - value) / (required - least), np.finfo(np.float64).tiny)))
+        else:  # a value below the least a detection can have (a hand-made one): as far as can be
+            out[name] = 1.0
+    return out
+
+
 def confirmed(detection: Detection, config: DetectConfig | None = None) -> bool:
     """The stopping rule: relevant enough, big enough and seen from enough sides (module docstring)."""
-    config = config or DetectConfig()
-    return bool(detection.mean_relevance >= config.confirm_relevance and detection.voxel_count >= config.min_voxels
-                and detection.view_bins >= config.min_view_bins)
+    return not failed_rules(detection, config)

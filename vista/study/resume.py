@@ -9,7 +9,9 @@ A trial is kept when the previous document was written by the same code (`code.s
 `vista.study.provenance`; `ignore_code=True` skips that test), with the same shared protocol
 (everything every trial's numbers depend on) and the same parameters of its own (a method's
 config), and it finished. Legacy documents (no code version) are never kept: their keys predate
-the current layout, so nothing can show they match. `force=True` reruns everything. The trial
+the current layout, so nothing can show they match. With `schema` given, a document of another
+schema version is never kept either (its trials lack the current fields, even with
+`ignore_code`). `force=True` reruns everything. The trial
 id is the field named `trial_id` ("method" for the NBV study; an episode id for another study).
 """
 
@@ -38,7 +40,7 @@ class ResumePlan:
 
 
 def plan_resume(previous: dict | None, *, protocol: dict, code: dict, params: dict[str, dict], trial_id: str = "method",
-                force: bool = False, ignore_code: bool = False) -> ResumePlan:
+                force: bool = False, ignore_code: bool = False, schema: str | None = None) -> ResumePlan:
     """Split the requested trials (`params`: id -> own parameters) into kept and rerun ones."""
     plan = ResumePlan()
     wanted = list(params)
@@ -48,6 +50,8 @@ def plan_resume(previous: dict | None, *, protocol: dict, code: dict, params: di
     old_code = code_of(previous)
     if force:
         common = "force=true"
+    elif schema is not None and previous.get("schema") != schema:
+        common = f"results of schema {previous.get('schema')!r}, not {schema!r}: rerun"
     elif old_code is None:
         common = "legacy results (no code version): rerun"
     elif not ignore_code and old_code.get("source") != code.get("source"):
