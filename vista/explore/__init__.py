@@ -8,8 +8,9 @@
   RobotInterface), config.py: `EpisodeConfig`, mapping.py: `OnlineMapper` and the encoder pair,
   truth.py: instances, goal region and SPL's shortest path, results.py: `EpisodeResult`, its JSON
   schema and the run's results.json, methods.py: the methods' `_target_`s, study.py: the
-  benchmark behind `python -m experiments.explore`, report.py: SR / TTR / SPL tables, plots.py:
-  trajectory.png and the SR plot, recording.py: run.rrd, text_cache.py: cached text embeddings.
+  benchmark behind `python -m experiments.explore`, report.py: SR / TTR / SPL and perception
+  tables, trace.py: the perception trace (where the target was lost), plots.py: trajectory.png,
+  perception.png and the SR plot, recording.py: run.rrd, text_cache.py: cached text embeddings.
   docs/explore.md has the protocol and the decisions.
 """
 

@@ -155,7 +155,8 @@ def draw_perception(ax_relevance, ax_counts, record: dict) -> None:
     the target voxels' mean and max relevance per replan with detect.threshold and
     detect.confirm_relevance; their count and view sectors with min_voxels and min_view_bins;
     vertical lines at the events (first pixels, target room entry, first voxels, first
-    detection, confirmation). Records without a trace (an earlier schema) draw what they hold."""
+    detection, confirmation), whose times the title lists too (events at one time overlap).
+    Records without a trace (an earlier schema) draw what they hold."""
     from vista.explore.trace import detect_config_of, events
 
     replans = record["replans"]
@@ -202,19 +203,20 @@ def draw_perception(ax_relevance, ax_counts, record: dict) -> None:
     ax_relevance.set_ylabel("relevance")
     ax_relevance.set_ylim(0.0, 1.05)
     ax_relevance.grid(alpha=0.3)
-    ax_relevance.legend(fontsize=6, loc="lower right")
+    ax_relevance.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax_counts.set_xlabel("time (s)")
     ax_counts.set_ylabel("count")
-    ax_counts.set_xlim(0.0, 1.03 * float(record["end_time"]) + 0.2)  # a line at the end stays in view
+    end = float(record["end_time"])
+    ax_counts.set_xlim(-0.02 * end - 0.2, 1.02 * end + 0.2)  # lines at the start and the end stay in view
     ax_counts.grid(alpha=0.3)
-    ax_counts.legend(fontsize=6, loc="upper left")
+    ax_counts.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0))
 
 
 def plot_perception(record: dict, path) -> None:
     """perception.png of one episode (see draw_perception)."""
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(7.0, 5.5))
+    fig = Figure(figsize=(8.5, 5.5))
     ax_relevance, ax_counts = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 2]})
     draw_perception(ax_relevance, ax_counts, record)
     fig.tight_layout()
