@@ -311,6 +311,21 @@ def test_schema_ties_outcome_fields_together():
         bad = _valid_record()
         del bad["frames"]
         validate_episode(bad)
+    # Schema vista.explore/2: the trace is required, and a detection's failed rules match `confirmed`.
+    untraced = _valid_record()
+    del untraced["trace"]
+    with pytest.raises(ValueError, match="trace"):
+        validate_episode(untraced)
+    validate_episode(untraced, "vista.explore/1")  # results written before the trace
+    with pytest.raises(ValueError, match="detections/0"):
+        validate_episode({**_valid_record(), "detections": [H.detection(failed=["voxels"])]})  # confirmed, failed
+    with pytest.raises(ValueError, match="detections/0"):
+        validate_episode({**_valid_record(), "detections": [H.detection(confirmed=False)]})  # no rule named
+    with pytest.raises(ValueError, match="detections/0"):
+        validate_episode({**_valid_record(), "detections": [H.detection(confirmed=False, failed=["band"])]})
+    validate_episode({**_valid_record(), "detections": [H.detection(confirmed=False, failed=["view_sectors"])]})
+    with pytest.raises(ValueError, match="schema"):
+        validate_episode(_valid_record(), "vista.explore/0")
 
 
 def test_detections_leave_the_floor_out(tiny, encoders):
@@ -421,3 +436,22 @@ def test_perception_trace_of_a_tiny_episode(encoders):
     assert None not in order[:3]
     reached = [t for t in order if t is not None]
     assert reached == sorted(reached)
+
+
+def test_rerun_never_keeps_episodes_of_the_earlier_schema(tmp_path):
+    """A run directory of schema vista.explore/1 (no perception trace) with an episode of the same
+    code, protocol and parameters: even resume.ignore_code=true reruns it under the current schema."""
+    from vista.explore.study import protocol_key
+    from vista.study.methods import method_configs, method_params
+    from vista.study.provenance import code_version
+    from vista.study.results import write_json
+
+    cfg = H.tiny_config("method=[random]", "sim.budget=2.0", "resume.ignore_code=true")
+    old = H.record(episode="random", method="random", params=method_params(method_configs(cfg.method)["random"]))
+    del old["trace"]
+    write_json(tmp_path / "results.json", {"schema": "vista.explore/1", "code": code_version(), "device": "cpu",
+                                           "protocol": protocol_key(cfg, "cpu"), "complete": True, "trials": [old]})
+    (record,) = run(cfg, tmp_path)
+    assert record["trace"]["frames"]["time"] and record["wall_seconds"] != old["wall_seconds"]
+    assert json.loads((tmp_path / "results.json").read_text())["schema"] == "vista.explore/2"
+    assert read_episodes(tmp_path / "results.json") == [record]
