@@ -116,8 +116,7 @@ def perception_rows(records: list[dict], by: tuple[str, ...] = ("map", "method")
         traced = [e for r, e in zip(members, happened) if "trace" in r]
         latency = {}
         for a, b in LATENCIES:
-            gaps = [e[b] - e[a] for e, r in zip(happened, members)
-                    if e[a] is not None and e[b] is not None and (a != "first_pixels" or "trace" in r)]
+            gaps = [e[b] - e[a] for e in happened if e[a] is not None and e[b] is not None]
             latency[(a, b)] = (float(np.median(gaps)) if gaps else None, len(gaps))
         misses = dict.fromkeys(MISSES, 0)
         several = unconfirmed = 0
