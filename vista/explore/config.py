@@ -1,8 +1,8 @@
 """Configuration of one object-search episode: frozen dataclasses that mirror the episode part of
 configs/explore/explore.yaml (`sim`, `init`, `camera`, `map` (vista.online.MapConfig, from
-configs/map), `detect`, `success`, `planning.margin`, `perception`) plus the mappings the other
-stages validate themselves (`splat.streaming`, `semantic`, `encoder`). The robot is the study's
-(configs/robot, vista.robot.make_robot).
+configs/map), `detect`, `success`, `trace`, `planning.margin`, `perception`) plus the mappings the
+other stages validate themselves (`splat.streaming`, `semantic`, `encoder`). The robot is the
+study's (configs/robot, vista.robot.make_robot).
 
     cfg = EpisodeConfig.from_dict(OmegaConf.to_container(hydra_cfg, resolve=True))
     cfg = EpisodeConfig()              # the library defaults (the CPU default setting)
@@ -24,7 +24,7 @@ from vista.online.config import MapConfig, check_perception
 from vista.plan.config import DetectConfig
 from vista.plan.config import from_dict as _from_dict
 
-__all__ = ["CameraConfig", "EpisodeConfig", "InitConfig", "MapConfig", "SimConfig", "SuccessConfig"]
+__all__ = ["CameraConfig", "EpisodeConfig", "InitConfig", "MapConfig", "SimConfig", "SuccessConfig", "TraceConfig"]
 
 
 @dataclass(frozen=True)
@@ -89,7 +89,18 @@ class SuccessConfig:
         require_positive(self, "radius")
 
 
-_GROUPS = ("sim", "init", "camera", "map", "detect", "success")
+@dataclass(frozen=True)
+class TraceConfig:
+    """The perception trace (vista.explore.trace): a camera frame shows the target when at least
+    `min_pixels` of its pixels carry the target class's label."""
+
+    min_pixels: int = 4
+
+    def __post_init__(self) -> None:
+        require_ints(self, 1, "min_pixels")
+
+
+_GROUPS = ("sim", "init", "camera", "map", "detect", "success", "trace")
 
 
 @dataclass(frozen=True)
@@ -121,6 +132,7 @@ class EpisodeConfig:
     map: MapConfig = field(default_factory=MapConfig)
     detect: DetectConfig = field(default_factory=DetectConfig)
     success: SuccessConfig = field(default_factory=SuccessConfig)
+    trace: TraceConfig = field(default_factory=TraceConfig)
     planning_margin: float = 0.1
     detect_band: tuple[float, float] = (0.1, 2.3)
     streaming: dict = field(default_factory=dict)
