@@ -11,7 +11,7 @@ from vista.explore.study import _plain, compose, make_scene_of
 
 # The CPU default at a smaller camera and training budget (a few seconds per episode).
 SMALL = ["log.rerun=false", "device=cpu", "camera.width=48", "camera.height=36", "sim.train_steps_per_second=8",
-         "method.vista.trajectories.count=32"]
+         "method.vista.trajectories.count=32", "sim.budget_factor=null"]
 
 
 def _episode(method: str, overrides: list[str]):
@@ -25,7 +25,7 @@ def test_vista_confirms_a_visible_target_on_the_easy_map():
     result = _episode("vista", ["scene=easy", "scene.layout.distance=close", "sim.budget=25"])
     assert result.success, (result.failure, result.end_time)
     assert result.found["correct"] and result.found["confirmed"]
-    assert result.found["distance"] <= 1.0 and result.found["view_bins"] >= 3
+    assert result.found["distance"] <= 1.0 and result.found["view_bins"] >= compose(SMALL).detect.min_view_bins
     assert result.ttr <= 25.0 and 0 < result.spl <= 1
 
 

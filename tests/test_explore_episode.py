@@ -263,6 +263,32 @@ def test_query_without_instance_ends_without_success_and_says_so(tiny, encoders)
     assert any(f"no instance of {absent!r}" in note for note in record["notes"])
 
 
+def test_budget_rule_is_the_turn_plus_k_shortest_path_times(tiny, encoders):
+    """budget = init turn + k l / v_max (closed form), every method alike; an episode that never
+    confirms ends exactly there, and an unreachable goal falls back to sim.budget."""
+    from vista.explore.episode import episode_budget, init_duration
+    from vista.sim import robot_for
+
+    scene = H.scene()
+    model = robot_for(scene)
+    truth = SearchTruth.of(scene, "ladder", tiny.success.radius)
+    ruled = dataclasses.replace(tiny, sim=dataclasses.replace(tiny.sim, budget=60.0, budget_factor=1.5),
+                                detect=dataclasses.replace(tiny.detect, confirm_relevance=1.5))
+    turn = math.ceil(ruled.init.turn / (model.max_yaw_rate * ruled.init.chunk) - 1e-9) * ruled.init.chunk
+    expected = turn + 1.5 * truth.shortest_path / model.max_speed
+    assert init_duration(ruled, model) == pytest.approx(turn)
+    assert episode_budget(ruled, truth.shortest_path, model) == pytest.approx(expected)
+    assert episode_budget(ruled, None, model) == 60.0 and episode_budget(tiny, truth.shortest_path, model) == 5.0
+    record = Episode(scene, "find the ladder", RandomPlanner(), ruled, seed=0, device="cpu", encoders=encoders).run()
+    record = record.to_dict()
+    validate_episode(record)
+    assert record["budget"] == pytest.approx(expected) and record["failure"] == "timeout"
+    assert record["end_time"] == pytest.approx(expected, abs=0.1 + 1e-9)
+    for factor in (0.0, -1.0, float("inf"), True):
+        with pytest.raises(ValueError, match="budget_factor"):
+            EpisodeConfig.from_dict({"sim": {"budget_factor": factor}})
+
+
 def test_bad_input(tiny, encoders):
     scene = H.scene()
     with pytest.raises(ValueError, match="budget"):

@@ -39,7 +39,9 @@ query:
 
 sim:                      # simulated time (vista.explore.config.SimConfig)
   dt: 0.1                 # s, loop step
-  budget: 30.0            # s, the battery limit: timeout
+  budget: 30.0            # s, the battery limit where budget_factor is null (or no goal is reachable)
+  budget_factor: 8.0      # budget = initialisation turn + 8 x (shortest path / speed limit), every method alike:
+                          # the paper's slowest successes travelled ~7 x the shortest path (docs/explore.md)
   camera_rate: 2.0        # Hz, RGB-D frames into the StreamingDataset
   train_steps_per_second: 15.0  # splat + field steps per simulated second
   replan_period: 1.0      # s, map rebuild + detection + plan
@@ -57,7 +59,7 @@ detect:                   # the stopping rule every method shares (vista.plan.de
   threshold: 0.65         # relevance a voxel must exceed to join a detection
   confirm_relevance: 0.8  # mean relevance of a confirmed detection (docs/explore.md: why 0.8)
   min_voxels: 4
-  min_view_bins: 3        # seen from 3 of 12 azimuth sectors (30 degrees each)
+  min_view_bins: 2        # seen from 2 of 12 azimuth sectors (30 degrees each; docs/explore.md: why not 3)
   view_sectors: 12
 
 detect_band: [0.1, 2.3]   # m: voxels with centres in this height range form detections (not the floor's layers)

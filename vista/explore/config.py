@@ -32,11 +32,15 @@ class SimConfig:
     """Simulated time (seconds). The loop advances by `dt`; the camera renders every
     1 / camera_rate s, the splat trains `train_steps_per_second` steps per simulated second (the
     fractional part carries over), the map is rebuilt and the planner called every
-    `replan_period` s, and the episode ends at `budget` s (the paper's battery limit) at the latest.
+    `replan_period` s, and the episode ends at its budget at the latest: `budget` s (the paper's
+    battery limit), or, with `budget_factor` k, the initialisation turn plus k times the time the
+    shortest path to the goal region takes at the speed limit (the same rule for every method;
+    `budget` where no goal is reachable). See `episode_budget`.
     """
 
     dt: float = 0.1
     budget: float = 60.0
+    budget_factor: float | None = None
     camera_rate: float = 2.0
     train_steps_per_second: float = 10.0
     replan_period: float = 1.0
@@ -44,6 +48,10 @@ class SimConfig:
     def __post_init__(self) -> None:
         require_positive(self, "dt", "budget", "camera_rate", "replan_period")
         require_non_negative(self, "train_steps_per_second")
+        if self.budget_factor is not None and not (isinstance(self.budget_factor, (int, float))
+                                                   and not isinstance(self.budget_factor, bool)
+                                                   and math.isfinite(self.budget_factor) and self.budget_factor > 0):
+            raise ValueError(f"budget_factor: expected null or a positive number, got {self.budget_factor!r}")
         if self.replan_period < self.dt - 1e-12:
             raise ValueError(f"replan_period: expected at least one step dt={self.dt}, got {self.replan_period!r}")
         if 1.0 / self.camera_rate < self.dt - 1e-12:

@@ -70,7 +70,25 @@ from vista.sim.render import intrinsics_from_fov
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Episode"]
+__all__ = ["Episode", "episode_budget", "init_duration"]
+
+
+def init_duration(config: EpisodeConfig, model) -> float:
+    """Seconds of the initialisation turn: `init.turn` at the yaw-rate limit in `init.chunk` steps."""
+    if config.init.turn <= 0:
+        return 0.0
+    chunks = int(math.ceil(config.init.turn / (model.max_yaw_rate * config.init.chunk) - 1e-9))
+    return chunks * config.init.chunk
+
+
+def episode_budget(config: EpisodeConfig, shortest_path: float | None, model) -> float:
+    """The episode's time budget (s): `sim.budget`, or with `sim.budget_factor` k the
+    initialisation turn plus k * l / max_speed for SPL's shortest path l (`sim.budget` when no
+    goal is reachable, l = None)."""
+    factor = config.sim.budget_factor
+    if factor is None or shortest_path is None:
+        return float(config.sim.budget)
+    return init_duration(config, model) + float(factor) * float(shortest_path) / float(model.max_speed)
 
 # Errors a planner may raise on a young or degenerate map; anything else is a bug and propagates.
 PLANNER_ERRORS = (ValueError,)
@@ -186,7 +204,8 @@ class Episode:
         dt = sim.dt
         max_yaw = self.model.max_yaw_rate
         init_chunks = int(math.ceil(cfg.init.turn / (max_yaw * cfg.init.chunk) - 1e-9)) if cfg.init.turn > 0 else 0
-        init_end = init_chunks * cfg.init.chunk
+        init_end = init_duration(cfg, self.model)
+        budget = episode_budget(cfg, self.truth.shortest_path, self.model)
         state = self.robot.state()
         clock0 = state.time
         start = state.planar
@@ -204,7 +223,7 @@ class Episode:
         replan_index = 0
         spent = {"render": 0.0, "train": 0.0, "map": 0.0, "detect": 0.0, "plan": 0.0, "robot": 0.0}
         t = 0.0
-        while t < sim.budget - eps:
+        while t < budget - eps:
             s = state.planar
             clock = _time.perf_counter()
             if t >= next_frame - eps:
@@ -298,7 +317,7 @@ class Episode:
                 failure, end_time = "collision", float(t)
                 break
         if end_time is None:
-            failure, end_time = "timeout", float(min(t, sim.budget))
+            failure, end_time = "timeout", float(min(t, budget))
         success = chosen is not None and failure is None
         wall = _time.perf_counter() - wall_start
         traj = np.asarray(trajectory, dtype=np.float64)
@@ -319,7 +338,8 @@ class Episode:
             shortest_path=self.truth.shortest_path, target_instances=self.truth.count, found=chosen,
             detections=detections, replans=replans, planner_errors=errors,
             collisions=max(int(state.collisions), int(collided)), frames=mapper.frames, train_steps=mapper.steps,
-            gaussians=mapper.gaussians, init_time=float(init_end), wall_seconds=float(wall), wall_breakdown=spent,
+            gaussians=mapper.gaussians, init_time=float(init_end), budget=float(budget), wall_seconds=float(wall),
+            wall_breakdown=spent,
             real_time_factor=float(end_time / wall) if wall > 0 else None, target_room_entry=room_entry,
             min_target_distance=min_distance if math.isfinite(min_distance) else None,
             trajectory={"time": traj[:, 0].tolist(), "x": traj[:, 1].tolist(), "y": traj[:, 2].tolist(),

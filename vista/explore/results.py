@@ -161,7 +161,8 @@ _TRACE = {
                    "additionalProperties": _OPTIONAL_SECONDS},
     },
 }
-EPISODE_SCHEMA = _extended(EPISODE_SCHEMA_1, ["trace"], {
+EPISODE_SCHEMA = _extended(EPISODE_SCHEMA_1, ["trace", "budget"], {
+    "budget": {"type": "number", "exclusiveMinimum": 0},
     "found": {"oneOf": [{"type": "null"}, _DETECTION]},
     "detections": {"type": "array", "items": _DETECTION},
     "replans": {"type": "array", "items": _REPLAN},
@@ -198,6 +199,7 @@ class EpisodeResult:
     train_steps: int
     gaussians: int
     init_time: float
+    budget: float
     wall_seconds: float
     wall_breakdown: dict
     real_time_factor: float | None

@@ -28,8 +28,10 @@ import pathlib
 from omegaconf import DictConfig, OmegaConf
 
 from vista.explore.config import EpisodeConfig
-from vista.explore.episode import Episode
+from vista.explore.episode import Episode, episode_budget
 from vista.explore.results import SCHEMA, Results, episode_table
+from vista.explore.truth import SearchTruth
+from vista.sim.capture import robot_for
 from vista.study.configs import VERSION_BASE, config_dir
 from vista.study.methods import MethodContext, build_method, method_configs, method_params
 from vista.study.progress import Progress
@@ -148,7 +150,10 @@ def run(cfg: DictConfig, out_dir) -> list[dict]:
     results.save()
     todo = [name for name in names if name in plan.rerun]
     scene = make_scene_of(cfg) if todo else None
-    steps = int(round(episode_cfg.sim.budget / episode_cfg.sim.dt))
+    budget = episode_cfg.sim.budget if scene is None else episode_budget(
+        episode_cfg, SearchTruth.of(scene, str(cfg.query.target), episode_cfg.success.radius).shortest_path,
+        robot_for(scene))
+    steps = int(round(budget / episode_cfg.sim.dt))
     progress = Progress(len(todo) * steps, f"explore {cfg.scene.name} seed {int(cfg.scene_seed)} {cfg.query.text!r}")
     encoders = None
     try:

@@ -1,10 +1,11 @@
 # @package _global_
 # Paper-sized object search (Sec. V-B, Table I) for one CUDA GPU: python -m experiments.explore +preset=paper
-# The paper's maps are 2 x 2 rooms here (8 x 8 m); a 60 s battery budget (30 m at the robot's
-# 0.5 m/s); a 128 x 96 RGB-D camera at 4 Hz; 20 splat + field steps per simulated second (RT-GuIDE
+# The paper's maps are 2 x 2 rooms here (8 x 8 m); explore.yaml's budget rule (60 s where no goal is
+# reachable); a 128 x 96 RGB-D camera at 4 Hz; 20 splat + field steps per simulated second (RT-GuIDE
 # maps at 10 iterations per second); the full semantic field (configs/semantic); VISTA's 256
-# candidates scored at 64 x 48 rays. Sized so that 120 episodes (12 per method per map) fit about
-# 10 minutes of one H100 with 12 jobs side by side (docs/explore.md, GPU runbook).
+# candidates scored at 64 x 48 rays. 120 episodes (12 per method per map) were sized for about 10
+# minutes of one H100 with 12 jobs side by side at a fixed 60 s budget; the budget rule makes far
+# targets' episodes longer (docs/explore.md, GPU runbook).
 # experiments/explore_sweep.sh runs it for both maps, three targets and several seeds side by side.
 scene:
   layout:

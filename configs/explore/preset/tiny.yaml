@@ -2,6 +2,7 @@
 # A seconds-long episode per method for tests and smoke runs: python -m experiments.explore +preset=tiny
 sim:
   budget: 5.0
+  budget_factor: null      # the fixed 5 s budget
   train_steps_per_second: 4.0
 init:
   turn: 2.0               # rad: a part of the circle is enough to test the phase
