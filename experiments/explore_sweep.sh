@@ -26,7 +26,8 @@ out=${1:-outputs/explore/paper}
 [ $# -gt 0 ] && shift
 jobs=${JOBS:-12}
 seeds=${SEEDS:-0 1}
-preset=${PRESET:-paper}   # PRESET=tiny DEVICE=cpu SEEDS=0: the whole script in a few minutes on a CPU
+preset=${PRESET:-paper}   # PRESET=tiny DEVICE=cpu SEEDS=0: the whole script in a few minutes on a CPU;
+                          # PRESET=none: explore.yaml as it is (the CPU study: JOBS=2 DEVICE=cpu)
 device=${DEVICE:-cuda:0}
 mkdir -p "$out/logs"
 if [ -n "${FROM:-}" ]; then
@@ -36,7 +37,8 @@ if [ -n "${FROM:-}" ]; then
   echo "resuming from $FROM"
 fi
 # One torch CPU thread per job: the jobs run side by side on the cores.
-export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1} PYTHONUNBUFFERED=1 VISTA_SWEEP_OUT=$out VISTA_SWEEP_PRESET=$preset
+export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1} PYTHONUNBUFFERED=1 VISTA_SWEEP_OUT=$out
+export VISTA_SWEEP_PRESET=$([ "$preset" = none ] || echo "+preset=$preset")
 export VISTA_SWEEP_OVERRIDES="text_cache=vista/explore/minilm_texts.json device=$device $*"
 
 smoke=${TMPDIR:-/tmp}/explore-smoke-$$
@@ -53,6 +55,14 @@ job_list() {
       done
     done
   done
+  # PARAPHRASE_SEEDS: the paraphrase queries of the ladder and the sofa on these seeds' scenes, after
+  # the rest (the same scenes as the plain queries: scene_seed follows seed).
+  for seed in ${PARAPHRASE_SEEDS:-}; do
+    for map in easy hard; do
+      echo "$map-ladder-climb-seed$seed scene=$map scene.layout.target=ladder scene.layout.distance=close seed=$seed query.text='something to climb up'"
+      echo "$map-sofa-sit-seed$seed scene=$map scene.layout.target=sofa scene.layout.distance=medium seed=$seed query.text='a place to sit'"
+    done
+  done
 }
 
 run_job() {
@@ -64,7 +74,7 @@ run_job() {
     [ "$left" -gt 20 ] || { echo "$name skipped (LIMIT reached)"; return; }
   fi
   # shellcheck disable=SC2086
-  ${left:+timeout --signal=INT $left} python -m experiments.explore +preset=$VISTA_SWEEP_PRESET "$@" \
+  ${left:+timeout --signal=INT $left} python -m experiments.explore $VISTA_SWEEP_PRESET "$@" \
     $VISTA_SWEEP_OVERRIDES hydra.run.dir="$VISTA_SWEEP_OUT/$name" > "$VISTA_SWEEP_OUT/logs/$name.log" 2>&1
   echo "$name rc=$? $((SECONDS - start)) s"
 }

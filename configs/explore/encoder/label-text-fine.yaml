@@ -6,3 +6,4 @@ defaults:
   - /encoder/label-text@_here_
   - _self_
 patch_size: 4
+object_weight: 3.0       # object pixels weigh 3 structural ones: CLIP patches are object-centric (docs/explore.md)
