@@ -74,6 +74,29 @@ def test_report_text_and_plot(tmp_path):
     assert (tmp_path / "sr.png").stat().st_size > 1000
 
 
+def test_oracle_rungs_have_their_own_table_and_stay_out_of_the_method_tables(tmp_path):
+    """The same episodes on three rungs: the method tables count the learned ones, the rung table
+    each rung apart, and no rung's episode replaces another's (the key holds the rung)."""
+    _sweep(tmp_path)  # learned: vista 4 of 6, semantic 1 of 6
+    for rung, wins in (("oracle_semantics", 5), ("oracle_map", 6)):
+        for seed in range(6):
+            fields = dict(method="vista", seed=seed, scene={"seed": seed}, config={"perception": rung},
+                          path_length=3.0, shortest_path=3.0)
+            if seed < wins:
+                fields.update(success=True, ttr=8.0, end_time=8.0, spl=1.0)
+            else:
+                fields.update(failure="timeout", end_time=40.0)
+            H.write_record(tmp_path / rung / f"seed{seed}", H.record(**fields))
+    assert len(collect_episodes(tmp_path)) == 12 + 12
+    text = write_report(tmp_path)
+    assert "| easy | vista | 6 | 66.7 [30.0, 90.3] |" in text  # the learned rows, unchanged
+    assert "perception: learned" in text
+    assert "| learned | easy | vista | 6 | 66.7 [30.0, 90.3] |" in text
+    assert f"| oracle_semantics | easy | vista | 6 | {100 * wilson_interval(5, 6)[0]:.1f} [" in text
+    assert "| oracle_map | easy | vista | 6 | 100.0 [" in text
+    assert text.index("| learned | easy | vista |") < text.index("| oracle_semantics |") < text.index("| oracle_map |")
+
+
 def test_duplicates_count_once_and_bad_files_are_errors(tmp_path, capsys):
     rec = H.record(method="vista")
     H.write_record(tmp_path / "a", rec)

@@ -34,6 +34,7 @@ import numpy as np
 from vista.explore.results import validate_results
 from vista.explore.trace import EVENTS, NEVER_DETECTED, closest_miss, events
 from vista.metrics.search import SearchOutcome, summarize_search
+from vista.online.config import PERCEPTIONS
 from vista.plan.detect import CONFIRM_RULES
 from vista.study.collect import collect_trials
 from vista.study.provenance import short
@@ -60,10 +61,17 @@ def _rank(name: str, order) -> tuple:
     return (order.index(name), "") if name in order else (len(order), str(name))
 
 
+def perception_of(record: dict) -> str:
+    """The episode's perception rung (`config.perception`; records from before the ladder: learned)."""
+    return record.get("config", {}).get("perception", "learned")
+
+
 def episode_key(record: dict) -> tuple:
-    """What identifies an episode across files: (method, map, scene seed, target, query, seed)."""
+    """What identifies an episode across files: (method, map, scene seed, target, query, seed,
+    perception rung)."""
     s = record["scene"]
-    return (record["method"], s["name"], int(s["seed"]), record["target"], record["query"], int(record["seed"]))
+    return (record["method"], s["name"], int(s["seed"]), record["target"], record["query"], int(record["seed"]),
+            perception_of(record))
 
 
 def collect_episodes(root) -> list[dict]:
@@ -80,11 +88,12 @@ def _outcome(record: dict) -> SearchOutcome:
 
 def _groups(records: list[dict], by: tuple[str, ...]) -> list[tuple[tuple, list[dict]]]:
     fields = {"map": lambda r: r["scene"]["name"], "method": lambda r: r["method"], "target": lambda r: r["target"],
-              "distance": lambda r: r["scene"]["distance_class"], "query": lambda r: r["query"]}
+              "distance": lambda r: r["scene"]["distance_class"], "query": lambda r: r["query"],
+              "perception": perception_of}
     groups: dict[tuple, list[dict]] = defaultdict(list)
     for record in records:
         groups[tuple(fields[name](record) for name in by)].append(record)
-    orders = {"map": MAP_ORDER, "method": METHOD_ORDER, "distance": DISTANCE_ORDER}
+    orders = {"map": MAP_ORDER, "method": METHOD_ORDER, "distance": DISTANCE_ORDER, "perception": PERCEPTIONS}
     keys = sorted(groups, key=lambda k: tuple(_rank(v, orders.get(f, ())) for f, v in zip(by, k)))
     return [(key, groups[key]) for key in keys]
 
@@ -230,12 +239,17 @@ def write_report(root, out=None, *, treatment: str = "vista", level: float = 0.9
     """report.md and sr.png of the episodes under `root` (into `out`, default `root`); returns the text."""
     from vista.explore.plots import plot_success_rates
 
-    records = collect_episodes(root)
+    everything = collect_episodes(root)
     out = pathlib.Path(out or root)
     out.mkdir(parents=True, exist_ok=True)
+    rungs = {perception_of(r) for r in everything}
+    # The method tables are of the learned map; the oracle rungs have a table of their own.
+    records = [r for r in everything if perception_of(r) == "learned"] if "learned" in rungs else everything
+    shown = "learned" if "learned" in rungs else ", ".join(sorted(rungs, key=lambda m: _rank(m, PERCEPTIONS)))
     main_rows = summary_rows(records, ("map", "method"), level)
-    lines = [f"# Object search: {len(records)} episodes under {root}", "",
-             f"Per method and map; SR with its {int(round(100 * level))} % Wilson interval, TTR (s) over successes, "
+    lines = [f"# Object search: {len(everything)} episodes under {root}", "",
+             f"Per method and map ({len(records)} episodes, perception: {shown}); SR with its "
+             f"{int(round(100 * level))} % Wilson interval, TTR (s) over successes, "
              "SPL (%) over all episodes (mean ± population std).", ""]
     lines.append(markdown_table(
         ["map", "method", "episodes", "SR %", "TTR s", "SPL %", "collisions", "wrong detections", "timeouts",
@@ -257,9 +271,17 @@ def write_report(root, out=None, *, treatment: str = "vista", level: float = 0.9
             ["map", "baseline", "pairs", "b", "c", "p"],
             [[r["map"], r["baseline"], r["pairs"], r["treatment_only"], r["baseline_only"],
               "n/a" if r["p"] is None else f"{r['p']:.3g}"] for r in paired]))
+    if len(rungs) > 1:
+        rung_rows = summary_rows(everything, ("perception", "map", "method"), level)
+        lines += ["", "Per perception rung (`perception`: the learned map, then oracle semantics on the learned "
+                  "splat, then the simulator's map; the gap between rungs is what each perception stage loses):", ""]
+        lines.append(markdown_table(
+            ["perception", "map", "method", "episodes", "SR %", "TTR s", "SPL %", "wrong detections", "timeouts"],
+            [[r["perception"], r["map"], r["method"], r["episodes"], _sr(r), _ttr(r), _spl(r), r["wrong_detections"],
+              r["timeouts"]] for r in rung_rows]))
     lines += perception_text(records)
-    codes = sorted({short(r["_code"]) for r in records})
-    devices = sorted({r["device"] for r in records})
+    codes = sorted({short(r["_code"]) for r in everything})
+    devices = sorted({r["device"] for r in everything})
     lines += ["", f"Code: {', '.join(codes)}; devices: {', '.join(devices)}.", "", "![SR per method and map](sr.png)"]
     text = "\n".join(lines) + "\n"
     write_text(out / "report.md", text)
