@@ -20,6 +20,7 @@ host time per renderer stage (cProfile, cumulative) and the GPU time of the heav
 from __future__ import annotations
 
 import cProfile
+import dataclasses
 import math
 import pathlib
 import pstats
@@ -33,14 +34,16 @@ import warp as wp
 
 from benchmarks.common import parser, report, table, time_median
 from vista import device as vista_device
-from vista.splat import reference, renderer
-from vista.splat.renderer import fisher_diagonal, rasterize
+from vista.splat import inputs, renderer, tiles
+from vista.splat.renderer import RasterSettings, fisher_diagonal, rasterize
+
+DEFAULT = RasterSettings()
 
 # Renderer stages whose host time --stages reports (cumulative: callees and sync waits included).
 STAGES = {
-    "prepare_inputs (validation)": reference.prepare_inputs,
+    "prepare_inputs (validation)": inputs.prepare_inputs,
     "project": renderer._ProjectGaussians.forward,
-    "bin_tiles (scan, sync, sort)": renderer._bin_tiles,
+    "bin_tiles (scan, sync, sort)": tiles.bin_tiles,
     "rasterize": renderer._RasterizeTiles.forward,
     "rasterize backward": renderer._RasterizeTiles.backward,
     "project backward": renderer._ProjectGaussians.backward,
@@ -66,6 +69,7 @@ def random_scene(n: int, width: int, height: int, n_features: int | None, seed: 
 
 
 def make_calls(n, width, height, n_features, device, seed=0):
+    """forward(settings=None), forward_backward(settings=None), fisher(settings=None) closures."""
     (means, quats, scales, opacities, colors), viewmat, K, features = random_scene(
         n, width, height, n_features, seed, device
     )
@@ -75,24 +79,25 @@ def make_calls(n, width, height, n_features, device, seed=0):
     params = [means, quats, scales, opacities, colors] + ([features] if features is not None else [])
     leaves = [p.clone().requires_grad_(True) for p in params]
 
-    def forward():
+    def forward(settings=None):
         with torch.no_grad():
-            return rasterize(means, quats, scales, opacities, colors, viewmat, K, width, height, features=features)
+            return rasterize(means, quats, scales, opacities, colors, viewmat, K, width, height, features=features,
+                             settings=settings)
 
     gen = torch.Generator().manual_seed(seed + 1)
     cot_rgb = torch.randn(height, width, 3, generator=gen).to(device)
     cot_feat = None if features is None else torch.randn(height, width, n_features, generator=gen).to(device)
 
-    def forward_backward():
+    def forward_backward(settings=None):
         feats = leaves[5] if features is not None else None
-        out = rasterize(*leaves[:5], viewmat, K, width, height, features=feats)
+        out = rasterize(*leaves[:5], viewmat, K, width, height, features=feats, settings=settings)
         loss = (out.rgb * cot_rgb).sum() + out.depth.sum()
         if feats is not None:
             loss = loss + (out.features * cot_feat).sum()
         return torch.autograd.grad(loss, leaves)
 
-    def fisher():
-        return fisher_diagonal(means, quats, scales, opacities, colors, viewmat, K, width, height)
+    def fisher(settings=None):
+        return fisher_diagonal(means, quats, scales, opacities, colors, viewmat, K, width, height, settings=settings)
 
     return forward, forward_backward, fisher
 
@@ -109,23 +114,19 @@ def run_timings(args) -> None:
             forward, forward_backward, fisher = make_calls(n, width, height, n_features, device)
             t_fwd = time_median(forward, device, args.repeats, args.warmup)
             t_fb = time_median(forward_backward, device, args.repeats, args.warmup)
-            renderer.REDUCED_BACKWARD = False  # the plain one-atomic-per-pixel kernels, for comparison
-            t_fb_atomic = time_median(forward_backward, device, args.repeats, args.warmup)
-            renderer.REDUCED_BACKWARD = True
-            tiled = renderer.TILED_FORWARD
-            renderer.TILED_FORWARD = not tiled  # the other forward kernels, for comparison
-            t_fwd_other = time_median(forward, device, args.repeats, args.warmup)
-            t_fb_other = time_median(forward_backward, device, args.repeats, args.warmup)
-            renderer.TILED_FORWARD = tiled
+            atomic = dataclasses.replace(DEFAULT, reduced_backward=False)  # one atomic per pixel, for comparison
+            t_fb_atomic = time_median(lambda: forward_backward(atomic), device, args.repeats, args.warmup)
+            tiled = DEFAULT.tiled_forward
+            other = dataclasses.replace(DEFAULT, tiled_forward=not tiled)  # the other forward kernels
+            t_fwd_other = time_median(lambda: forward(other), device, args.repeats, args.warmup)
+            t_fb_other = time_median(lambda: forward_backward(other), device, args.repeats, args.warmup)
             if not tiled:  # the columns read (tiled, pixel) whatever the default
                 t_fwd, t_fwd_other, t_fb, t_fb_other = t_fwd_other, t_fwd, t_fb_other, t_fb
             t_fisher = f"{1e3 * time_median(fisher, device, args.repeats, args.warmup):.4g}" if n_features is None else "-"
-            tiled_backward = renderer.TILED_BACKWARD
-            renderer.TILED_BACKWARD = True  # the block-per-tile backward kernels, for comparison
-            t_fb_tiled_bwd = time_median(forward_backward, device, args.repeats, args.warmup)
-            t_fisher_tiled = (f"{1e3 * time_median(fisher, device, args.repeats, args.warmup):.4g}"
+            tiled_bwd = dataclasses.replace(DEFAULT, tiled_backward=True)  # the block-per-tile backward kernels
+            t_fb_tiled_bwd = time_median(lambda: forward_backward(tiled_bwd), device, args.repeats, args.warmup)
+            t_fisher_tiled = (f"{1e3 * time_median(lambda: fisher(tiled_bwd), device, args.repeats, args.warmup):.4g}"
                               if n_features is None else "-")
-            renderer.TILED_BACKWARD = tiled_backward
             hits = int((forward().radii > 0).sum())
             rows.append([
                 n, f"{width}x{height}", "rgb" if n_features is None else f"rgb+{n_features}", hits,
@@ -139,13 +140,13 @@ def run_timings(args) -> None:
         f"Random small Gaussians in view (see bench_splat.py); median of {args.repeats} after {args.warmup} warm-up; "
         "fwd+bwd includes the loss and autograd; 'atomic bwd' uses the one-atomic-per-pixel backward kernels "
         "instead of the 32-lane block sums; 'tiled fwd' uses the 256-thread tile blocks with shared-memory batches "
-        "(renderer.TILED_FORWARD = True; on CPU only with wp.config.enable_cpu_blocks, else both columns time the "
+        "(RasterSettings(tiled_forward=True); on CPU only with wp.config.enable_cpu_blocks, else both columns time the "
         "pixel kernels), 'pixel fwd' uses the one-thread-per-pixel forward kernels "
-        "(renderer.TILED_FORWARD = False); 'tiled bwd' uses the 256-thread tile blocks for the backward and the "
-        "Fisher pass (renderer.TILED_BACKWARD = True; on CPU only with wp.config.enable_cpu_blocks, else it times "
+        "(tiled_forward=False); 'tiled bwd' uses the 256-thread tile blocks for the backward and the "
+        "Fisher pass (tiled_backward=True; on CPU only with wp.config.enable_cpu_blocks, else it times "
         "the 32-lane kernels again), every other column the "
-        f"{'tiled' if renderer.TILED_BACKWARD else '32-lane reduced'} backward; atomic bwd, tiled bwd and fisher use "
-        f"the {'tiled' if renderer.TILED_FORWARD else 'pixel'} forward."
+        f"{'tiled' if DEFAULT.tiled_backward else '32-lane reduced'} backward; atomic bwd, tiled bwd and fisher use "
+        f"the {'tiled' if DEFAULT.tiled_forward else 'pixel'} forward."
     )
     report("bench_splat: Warp rasterizer", device, table(headers, rows), args.record, notes=notes)
 
@@ -184,9 +185,9 @@ def run_compare(args) -> None:
             **{f"fisher {k}": v for k, v in fisher.items()},
         }
         if device == "cuda:0":  # the tiled backward too, compared below with the CPU's (per-pixel) gradients
-            tiled_backward = renderer.TILED_BACKWARD
-            renderer.TILED_BACKWARD = not tiled_backward
-            out = rasterize(*leaves[:5], viewmat, K, width, height, features=leaves[5])
+            tiled_backward = DEFAULT.tiled_backward
+            settings = dataclasses.replace(DEFAULT, tiled_backward=not tiled_backward)
+            out = rasterize(*leaves[:5], viewmat, K, width, height, features=leaves[5], settings=settings)
             gen = torch.Generator().manual_seed(5)
             loss = sum(
                 (o * torch.randn(o.shape, generator=gen).to(device)).sum()
@@ -194,8 +195,7 @@ def run_compare(args) -> None:
             )
             other = "pixel" if tiled_backward else "tiled"
             grads = torch.autograd.grad(loss, leaves)
-            fisher = fisher_diagonal(means, quats, scales, opacities, sh, viewmat, K, width, height)
-            renderer.TILED_BACKWARD = tiled_backward
+            fisher = fisher_diagonal(means, quats, scales, opacities, sh, viewmat, K, width, height, settings=settings)
             results[device].update({f"grad {k} ({other} bwd)": g for k, g in zip(GRAD_NAMES, grads)})
             results[device].update({f"fisher {k} ({other} bwd)": v for k, v in fisher.items()})
     if not has_cuda:
@@ -211,7 +211,7 @@ def run_compare(args) -> None:
         rows.append([key, list(value.shape), diff, diff / max(scale, 1e-30)])
     notes = (f"{n} Gaussians, SH degree 3, {n_features} features, {width}x{height}. CPU: the per-pixel backward "
              "kernels; rows marked '(tiled bwd)' / '(pixel bwd)' ran the other backward on cuda:0 "
-             f"(renderer.TILED_BACKWARD = {not renderer.TILED_BACKWARD}) and compare it with the same CPU tensor.")
+             f"(tiled_backward={not DEFAULT.tiled_backward}) and compare it with the same CPU tensor.")
     report("bench_splat --compare: cpu vs cuda:0", "cuda:0", table(["tensor", "shape", "max abs diff", "relative"],
            rows), args.record, notes=notes)
 
@@ -374,7 +374,7 @@ def _cotangents(width, height, n_features, device, seed):
     return torch.randn(height, width, 3 if n_features is None else n_features, generator=gen).to(device)
 
 
-def _ours_vs_calls(n, width, height, n_features, device, seed=0):
+def _ours_vs_calls(n, width, height, n_features, device, seed=0, settings=None):
     """Our rasterize on the same inputs and loss as _gsplat_calls (features composited beside RGB)."""
     (means, quats, scales, opacities, colors), viewmat, K, features = random_scene(
         n, width, height, n_features, seed, device
@@ -388,9 +388,9 @@ def _ours_vs_calls(n, width, height, n_features, device, seed=0):
 
     def render(tensors, rgb):
         if features is None:
-            out = rasterize(*tensors, viewmat, K, width, height)
+            out = rasterize(*tensors, viewmat, K, width, height, settings=settings)
             return out.rgb, out.depth
-        out = rasterize(*tensors[:4], rgb, viewmat, K, width, height, features=tensors[4])
+        out = rasterize(*tensors[:4], rgb, viewmat, K, width, height, features=tensors[4], settings=settings)
         return out.features, out.depth
 
     def forward():
@@ -457,10 +457,10 @@ def run_vs_gsplat(args) -> None:
             ours_fwd, ours_fb = _ours_vs_calls(n, width, height, n_features, device)
             times = {"ours": (time_median(ours_fwd, device, args.repeats, args.warmup),
                               time_median(ours_fb, device, args.repeats, args.warmup))}
-            tiled_backward = renderer.TILED_BACKWARD
-            renderer.TILED_BACKWARD = not tiled_backward  # the other backward kernels, for comparison
-            other_backward_fb = time_median(ours_fb, device, args.repeats, args.warmup)
-            renderer.TILED_BACKWARD = tiled_backward
+            other = dataclasses.replace(DEFAULT, tiled_backward=not DEFAULT.tiled_backward)  # the other backward
+            _, other_fb = _ours_vs_calls(n, width, height, n_features, device, settings=other)
+            other_backward_fb = time_median(other_fb, device, args.repeats, args.warmup)
+            del other_fb
             theirs = {}
             for packed in (True, False):
                 g_fwd, g_fb = _gsplat_calls(gsplat, n, width, height, n_features, device, packed)
@@ -503,7 +503,7 @@ def run_vs_gsplat(args) -> None:
             del ours_fwd, ours_fb, theirs
             torch.cuda.empty_cache()
     headers = ["gaussians", "channels", "fwd ms", "gsplat fwd ms", "fwd ratio", "fwd+bwd ms", "gsplat fwd+bwd ms",
-               "fwd+bwd ratio", f"fwd+bwd ms ({'pixel' if renderer.TILED_BACKWARD else 'tiled'} bwd)",
+               "fwd+bwd ratio", f"fwd+bwd ms ({'pixel' if DEFAULT.tiled_backward else 'tiled'} bwd)",
                "peak MiB", "gsplat peak MiB", "memory ratio", "gswarp fwd ms", "gswarp fwd+bwd ms", "gswarp peak MiB",
                "gsplat fwd packed / unpacked", "gsplat fwd+bwd packed / unpacked"]
     text = table(headers, rows)
@@ -518,8 +518,8 @@ def run_vs_gsplat(args) -> None:
              "ratio = ours / gsplat's faster layout (packed or not; both listed). fwd+bwd: loss = <image, random "
              "cotangent> + sum(depth), gradients of every Gaussian tensor. RGB: all render colour + accumulated "
              "depth; 64: gsplat renders 64 channels + depth, ours RGB + depth + alpha + 64 feature channels; "
-             "gswarp (Inria API) renders 3 channels only. fwd+bwd ms: renderer.TILED_BACKWARD = "
-             f"{renderer.TILED_BACKWARD}; the column after the ratio times the other backward kernels. peak: GPU memory a fwd+bwd call adds above its inputs.")
+             "gswarp (Inria API) renders 3 channels only. fwd+bwd ms: RasterSettings().tiled_backward = "
+             f"{DEFAULT.tiled_backward}; the column after the ratio times the other backward kernels. peak: GPU memory a fwd+bwd call adds above its inputs.")
     report("bench_splat --vs-gsplat: side by side with gsplat and gswarp", device, text, args.record, notes=notes)
 
 

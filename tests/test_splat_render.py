@@ -7,9 +7,10 @@ import pytest
 import torch
 
 from tests.helpers import all_devices
-from vista.splat.reference import rasterize_reference
-from vista.splat.renderer import _bin_tiles, _camera, rasterize
-from vista.splat.reference import prepare_inputs, project_reference
+from vista.splat.inputs import prepare_inputs
+from vista.splat.reference import project_reference, rasterize_reference
+from vista.splat.renderer import RasterSettings, _camera, rasterize
+from vista.splat.tiles import bin_tiles
 
 OUTPUTS = ("rgb", "depth", "alpha", "features")
 
@@ -37,13 +38,14 @@ def random_scene(n=200, width=64, height=48, sh_degree=None, n_features=5, seed=
     return tensors, viewmat.to(device), K.to(device), width, height
 
 
-def render_both(tensors, viewmat, K, width, height, grad=False, **kwargs):
+def render_both(tensors, viewmat, K, width, height, grad=False, settings=None, **kwargs):
+    """(tensors, Warp render with `settings`, torch-twin render) of one scene."""
     if grad:
         tensors = {k: None if v is None else v.clone().requires_grad_(True) for k, v in tensors.items()}
     args = (tensors["means"], tensors["quats"], tensors["scales"], tensors["opacities"], tensors["colors"],
             viewmat, K, width, height)
     kw = dict(features=tensors["features"], background=tensors["background"], **kwargs)
-    return tensors, rasterize(*args, **kw), rasterize_reference(*args, **kw)
+    return tensors, rasterize(*args, settings=settings, **kw), rasterize_reference(*args, **kw)
 
 
 def assert_outputs_close(ours, ref, atol=1e-4):
@@ -200,7 +202,7 @@ def test_tile_binning_matches_brute_force(device):
     y0 = torch.clamp(torch.floor((means2d[:, 1] - r) / 16), 0, cam.tiles_y)
     y1 = torch.clamp(torch.ceil((means2d[:, 1] + r) / 16), 0, cam.tiles_y)
     counts = torch.where(radii > 0, (x1 - x0) * (y1 - y0), torch.zeros_like(x0)).to(torch.int32)
-    bins = _bin_tiles(means2d.detach().contiguous(), radii, depths.detach().contiguous(), counts, cam, device)
+    bins = bin_tiles(means2d.detach().contiguous(), radii, depths.detach().contiguous(), counts, cam, device)
     ranges = bins.ranges.cpu()
     ids = bins.gaussian_ids.cpu()
     assert bins.count == int(counts.sum())
@@ -258,13 +260,11 @@ def test_backward_variants_match_reference(device, variant, monkeypatch):
     """
     import warp as wp
 
-    from vista.splat import renderer
-
-    monkeypatch.setattr(renderer, "REDUCED_BACKWARD", variant != "atomic")
     if variant != "atomic":
         monkeypatch.setattr(wp.config, "enable_cpu_blocks", True)
     scene = random_scene(n=120, width=40, height=30, sh_degree=2, n_features=20, seed=9, device=device)
-    tensors, ours, ref = render_both(*scene, grad=True)
+    settings = RasterSettings(reduced_backward=variant != "atomic")
+    tensors, ours, ref = render_both(*scene, grad=True, settings=settings)
     gen = torch.Generator().manual_seed(3)
     cots = [torch.randn(getattr(ref, k).shape, generator=gen).to(device) for k in OUTPUTS]
     params = list(tensors.values())
@@ -376,15 +376,15 @@ def test_validation_accepts_large_finite_values():
 @pytest.mark.parametrize("sh_degree, n_features", [(None, None), (2, 7), (None, 16)])
 def test_value_report_kernel_matches_torch(device, sh_degree, n_features):
     """The one-launch validation kernel (used on CUDA) flags exactly what the torch report flags."""
-    from vista.splat.reference import NUM_FLAGS, value_report_torch
-    from vista.splat.renderer import _value_report_warp
+    from vista.splat.value_checks import NUM_FLAGS, value_report_torch
+    from vista.splat.value_checks import value_report_warp
 
     tensors, viewmat, K, _, _ = random_scene(n=23, sh_degree=sh_degree, n_features=n_features, device=device)
     order = ("means", "quats", "scales", "opacities", "colors", "features", "background")
     clean = [tensors[name] for name in order] + [viewmat, K]
 
     def reports(inputs):
-        ours, ref = _value_report_warp(*inputs), value_report_torch(*inputs)
+        ours, ref = value_report_warp(*inputs), value_report_torch(*inputs)
         assert np.array_equal(ours, ref, equal_nan=True), (ours[:NUM_FLAGS], ref[:NUM_FLAGS])
         return ours
 
@@ -451,15 +451,15 @@ def test_deferred_value_checks_raise_the_same_errors(device, camera_on, call):
 @all_devices
 def test_value_report_kernel_without_camera_matches_torch_flags(device):
     """The deferred report (camera checked on the host) flags what the torch report flags."""
-    from vista.splat.reference import NUM_FLAGS, value_report_torch
-    from vista.splat.renderer import _launch_value_checks
+    from vista.splat.value_checks import NUM_FLAGS, value_report_torch
+    from vista.splat.value_checks import launch_value_checks
 
     tensors, viewmat, K, _, _ = random_scene(n=9, n_features=3, device=device)
     order = ("means", "quats", "scales", "opacities", "colors", "features", "background")
     for slot in range(len(order)):
         inputs = [tensors[name].clone() for name in order]
         inputs[slot].view(-1)[min(slot, inputs[slot].numel() - 1)] = float("nan")
-        ours = _launch_value_checks(*inputs, None, None).cpu().double().numpy()
+        ours = launch_value_checks(*inputs, None, None).cpu().double().numpy()
         ref = value_report_torch(*inputs, viewmat, K)
         assert np.array_equal(ours[:NUM_FLAGS], ref[:NUM_FLAGS]) and ours[slot] == 1.0
         assert not ours[NUM_FLAGS:].any()  # camera slots untouched

@@ -16,8 +16,9 @@ from tests.helpers import all_devices
 from tests.test_splat_render import OUTPUTS, assert_outputs_close, random_scene, relative_error, render_both
 from vista import device as vista_device
 from vista.splat import renderer
-from vista.splat.reference import prepare_inputs
-from vista.splat.renderer import fisher_diagonal
+from vista.splat.inputs import prepare_inputs
+from vista.splat.renderer import RasterSettings, fisher_diagonal
+from vista.splat.tiles import bin_tiles
 
 LANES = [1, 256]
 
@@ -29,7 +30,7 @@ def use_lanes(device, cpu_lanes, monkeypatch):
         if device != "cpu":
             pytest.skip("CPU fibers only")
         monkeypatch.setattr(wp.config, "enable_cpu_blocks", True)
-    monkeypatch.setattr(renderer, "_tiled", lambda _device: renderer.TILED_FORWARD)
+    monkeypatch.setattr(renderer, "_tiled", lambda settings, _device: settings.tiled_forward)
 
 
 def raw_forward(scene, tiled):
@@ -45,7 +46,7 @@ def raw_forward(scene, tiled):
         means2d, conics, depths, radii, counts = renderer._ProjectGaussians.apply(
             inp.means, inp.quats, inp.scales, cam, device
         )
-        bins = renderer._bin_tiles(means2d, radii, depths, counts, cam, device)
+        bins = bin_tiles(means2d, radii, depths, counts, cam, device)
         colors = inp.colors  # raw RGB scenes only: the colour stage is not under test here
         data = renderer._raster_data(
             means2d, conics, colors, inp.opacities, depths, inp.background, bins, width, height, cam.tiles_x
@@ -133,12 +134,10 @@ def test_tiled_forward_matches_reference_and_old_path(device, cpu_lanes, sh_degr
     use_lanes(device, cpu_lanes, monkeypatch)
     scene = random_scene(n=200, width=64 + 3, height=48 + 7, sh_degree=sh_degree, n_features=n_features, seed=2,
                          device=device)
-    monkeypatch.setattr(renderer, "TILED_FORWARD", True)
-    _, new, ref = render_both(*scene)
+    _, new, ref = render_both(*scene, settings=RasterSettings(tiled_forward=True))
     assert float(ref.alpha.max()) > 0.9
     assert_outputs_close(new, ref)
-    monkeypatch.setattr(renderer, "TILED_FORWARD", False)
-    _, old, _ = render_both(*scene)
+    _, old, _ = render_both(*scene, settings=RasterSettings(tiled_forward=False))
     for name in OUTPUTS:
         a, b = getattr(old, name), getattr(new, name)
         assert a.shape == b.shape, name
@@ -151,10 +150,9 @@ def test_tiled_forward_matches_reference_and_old_path(device, cpu_lanes, sh_degr
 @pytest.mark.parametrize("reduced", [False, True])
 def test_backward_after_tiled_forward_matches_reference(device, cpu_lanes, reduced, monkeypatch):
     use_lanes(device, cpu_lanes, monkeypatch)
-    monkeypatch.setattr(renderer, "TILED_FORWARD", True)
-    monkeypatch.setattr(renderer, "REDUCED_BACKWARD", reduced)
+    settings = RasterSettings(tiled_forward=True, reduced_backward=reduced)
     scene = random_scene(n=120, width=40, height=30, sh_degree=2, n_features=20, seed=9, device=device)
-    tensors, ours, ref = render_both(*scene, grad=True)
+    tensors, ours, ref = render_both(*scene, grad=True, settings=settings)
     gen = torch.Generator().manual_seed(3)
     cots = [torch.randn(getattr(ref, k).shape, generator=gen).to(device) for k in OUTPUTS]
     params = list(tensors.values())
@@ -174,8 +172,8 @@ def test_fisher_same_with_either_forward(device, cpu_lanes, monkeypatch):
             K, width, height)
     results = {}
     for tiled in (False, True):
-        monkeypatch.setattr(renderer, "TILED_FORWARD", tiled)
-        results[tiled] = fisher_diagonal(*args, background=tensors["background"])
+        results[tiled] = fisher_diagonal(*args, background=tensors["background"],
+                                         settings=RasterSettings(tiled_forward=tiled))
     for name, a in results[False].items():
         b = results[True][name]
         assert float(a.abs().max()) > 0, name
@@ -183,11 +181,11 @@ def test_fisher_same_with_either_forward(device, cpu_lanes, monkeypatch):
 
 
 def test_default_kernel_choice(monkeypatch):
-    """Tiled on CUDA; on CPU only with cooperative CPU blocks; never with TILED_FORWARD off."""
-    monkeypatch.setattr(renderer, "TILED_FORWARD", True)
+    """Tiled on CUDA; on CPU only with cooperative CPU blocks; never with tiled_forward off."""
+    on, off = RasterSettings(tiled_forward=True), RasterSettings(tiled_forward=False)
+    assert RasterSettings().tiled_forward is True
     monkeypatch.setattr(wp.config, "enable_cpu_blocks", False)
-    assert renderer._tiled("cuda:0") and not renderer._tiled("cpu")
+    assert renderer._tiled(on, "cuda:0") and not renderer._tiled(on, "cpu")
     monkeypatch.setattr(wp.config, "enable_cpu_blocks", True)
-    assert renderer._tiled("cpu")
-    monkeypatch.setattr(renderer, "TILED_FORWARD", False)
-    assert not renderer._tiled("cuda:0") and not renderer._tiled("cpu")
+    assert renderer._tiled(on, "cpu")
+    assert not renderer._tiled(off, "cuda:0") and not renderer._tiled(off, "cpu")

@@ -15,22 +15,23 @@ from tests.helpers import all_devices
 from tests.test_splat_render import random_scene, relative_error, render_both
 from tests.test_splat_render_tiled import raw_forward
 from vista.splat import renderer
-from vista.splat.renderer import fisher_diagonal
+from vista.splat.renderer import RasterSettings, fisher_diagonal
 from vista_kernels import splat_backward_tiled as sbt
 
 OUTPUTS = ("rgb", "depth", "alpha", "features")
 INPUTS = ("means", "quats", "scales", "opacities", "colors", "features", "background")
 
 
-def tiled_backward(device, monkeypatch, on=True):
+def tiled_backward(device, monkeypatch, on=True) -> RasterSettings:
+    """The settings with the tiled backward on or off (cooperative CPU blocks on the CPU)."""
     if device == "cpu":
         monkeypatch.setattr(wp.config, "enable_cpu_blocks", True)
-    monkeypatch.setattr(renderer, "TILED_BACKWARD", on)
+    return RasterSettings(tiled_backward=on)
 
 
-def gradients(scene, outputs, seed=3):
+def gradients(scene, outputs, seed=3, settings=None):
     """{input: (kernel gradient, torch-twin gradient)} of sum_k <out_k, random cotangent_k>."""
-    tensors, ours, ref = render_both(*scene, grad=True)
+    tensors, ours, ref = render_both(*scene, grad=True, settings=settings)
     gen = torch.Generator().manual_seed(seed)
     device = tensors["means"].device
     cots = {k: torch.randn(getattr(ref, k).shape, generator=gen).to(device) for k in OUTPUTS}
@@ -54,10 +55,8 @@ def assert_gradients_agree(pixel, tiled, check_reference=True):
 
 
 def both_backwards(scene, outputs, device, monkeypatch):
-    tiled_backward(device, monkeypatch, on=False)
-    pixel = gradients(scene, outputs)
-    tiled_backward(device, monkeypatch, on=True)
-    return pixel, gradients(scene, outputs)
+    pixel = gradients(scene, outputs, settings=tiled_backward(device, monkeypatch, on=False))
+    return pixel, gradients(scene, outputs, settings=tiled_backward(device, monkeypatch, on=True))
 
 
 def scene_with_culled(device, n_features=20):
@@ -154,8 +153,8 @@ def test_tiled_fisher_matches_pixel_fisher(device, sh_degree, monkeypatch):
             K, width, height)
     results = {}
     for on in (False, True):
-        tiled_backward(device, monkeypatch, on=on)
-        results[on] = fisher_diagonal(*args, background=tensors["background"])
+        settings = tiled_backward(device, monkeypatch, on=on)
+        results[on] = fisher_diagonal(*args, background=tensors["background"], settings=settings)
     for name, a in results[False].items():
         b = results[True][name]
         assert float(a.abs().max()) > 0, name
@@ -233,13 +232,12 @@ def test_footprint_contains_every_composited_pixel(device):
 def test_tiled_backward_selection(monkeypatch):
     """Off by default; when on, used on CUDA and on CPU only with cooperative CPU blocks, whose
     absence the launch refuses rather than reduce over one-lane blocks."""
-    assert renderer.TILED_BACKWARD is False
-    monkeypatch.setattr(renderer, "TILED_BACKWARD", True)
+    assert RasterSettings().tiled_backward is False
+    on, off = RasterSettings(tiled_backward=True), RasterSettings(tiled_backward=False)
     monkeypatch.setattr(wp.config, "enable_cpu_blocks", False)
-    assert renderer._tiled_backward("cuda:0") and not renderer._tiled_backward("cpu")
+    assert renderer._tiled_backward(on, "cuda:0") and not renderer._tiled_backward(on, "cpu")
     with pytest.raises(RuntimeError, match="enable_cpu_blocks"):
         renderer._launch_tiled_backward(sbt.rasterize_pixels_backward_tiled, (1, 256), [], [], "cpu")
     monkeypatch.setattr(wp.config, "enable_cpu_blocks", True)
-    assert renderer._tiled_backward("cpu")
-    monkeypatch.setattr(renderer, "TILED_BACKWARD", False)
-    assert not renderer._tiled_backward("cuda:0") and not renderer._tiled_backward("cpu")
+    assert renderer._tiled_backward(on, "cpu")
+    assert not renderer._tiled_backward(off, "cuda:0") and not renderer._tiled_backward(off, "cpu")

@@ -11,8 +11,9 @@ import torch
 
 from tests.helpers import all_devices
 from vista.geometry import look_at
+from vista.splat.inputs import SplatInputs
 from vista.splat.model import GaussianModel, make_optimizer
-from vista.splat.reference import SplatInputs, project_reference
+from vista.splat.reference import project_reference
 from vista.splat.strategy import Strategy, StrategyConfig, pixel_gradients, projection_jacobian
 
 @pytest.fixture(autouse=True)

@@ -12,7 +12,8 @@ with z up, units are metres and radians. This module converts from the outside c
   looks along body +x (OpenCV axes: cam x = -body y, cam y = -body z, cam z = body x).
 
 All functions take numpy arrays or torch tensors with arbitrary leading batch dimensions and
-return torch tensors (float32 unless the input was float64).
+return torch tensors (float32 unless the input was float64); `quat_to_rotmat` (quaternions
+(w, x, y, z) to rotation matrices, used inside autograd graphs) takes torch tensors only.
 """
 
 from __future__ import annotations
@@ -78,6 +79,22 @@ def rotation_rpy(roll, pitch, yaw) -> torch.Tensor:
     row1 = torch.stack([sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr], -1)
     row2 = torch.stack([-sp, cp * sr, cp * cr], -1)
     return torch.stack([row0, row1, row2], -2)
+
+
+def quat_to_rotmat(quats: torch.Tensor, *, normalize: bool = True) -> torch.Tensor:
+    """Rotation matrices [..., 3, 3] of quaternions [..., 4] (w, x, y, z), differentiable.
+
+    Takes torch tensors only (it sits inside autograd graphs). normalize: divide by the norm
+    first; False when the caller passes unit quaternions already.
+    """
+    q = quats / quats.norm(dim=-1, keepdim=True) if normalize else quats
+    w, x, y, z = q.unbind(-1)
+    rows = [
+        1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
+        2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
+        2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
+    ]
+    return torch.stack(rows, dim=-1).reshape(q.shape[:-1] + (3, 3))
 
 
 def pose6_to_c2w(pose) -> torch.Tensor:

@@ -39,7 +39,7 @@ Block layout: launch dim (tiles, 256) (features: (G, tiles, 256)) with block_dim
 exactly; lane l is pixel l of the tile (row l // 16, column l % 16). The kernels rely on the
 block's 256 lanes (the reduction maps 32 lanes to each of the 8 Gaussians), so on CPU they
 need wp.config.enable_cpu_blocks (256 cooperative fibers per block, as on a GPU);
-vista/splat/renderer.py selects them only where blocks cooperate (renderer.TILED_BACKWARD).
+vista/splat/renderer.py selects them only where blocks cooperate (RasterSettings.tiled_backward).
 """
 
 import warp as wp

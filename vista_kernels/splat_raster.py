@@ -13,8 +13,8 @@ FEATURE_CHUNK channels held in registers (launch dim pixels x chunks); F is padd
 multiple of the chunk by the caller.
 
 vista_kernels/splat_raster_tiled.py holds block-per-tile twins of both kernels (shared-memory
-batches, early stop per block) with the same outputs; vista/splat/renderer.TILED_FORWARD
-selects between them.
+batches, early stop per block) with the same outputs; RasterSettings.tiled_forward in
+vista/splat/renderer.py selects between them.
 """
 
 import warp as wp

@@ -8,7 +8,10 @@ import importlib
 _EXPORTS = {
     "rasterize": "vista.splat.renderer",
     "fisher_diagonal": "vista.splat.renderer",
-    "RenderOutput": "vista.splat.reference",
+    "RasterSettings": "vista.splat.renderer",
+    "RenderOutput": "vista.splat.inputs",
+    "SplatInputs": "vista.splat.inputs",
+    "prepare_inputs": "vista.splat.inputs",
     "rasterize_reference": "vista.splat.reference",
     "fisher_diagonal_reference": "vista.splat.reference",
     "GaussianModel": "vista.splat.model",

@@ -2,11 +2,11 @@
 
 `rasterize_reference` evaluates every pixel against every Gaussian (memory H*W*N), so it is for
 small images and tests only; it is differentiable by autograd and follows exactly the rules of
-the kernels in kernels/splat_*.py, which are tested against it. `fisher_diagonal_reference`
-is the FisherRF diagonal by autograd over pixels. `prepare_inputs` is the input validation
-shared with the Warp renderer (vista/splat/renderer.py).
+the kernels in vista_kernels/splat_*.py, which are tested against it. `fisher_diagonal_reference`
+is the FisherRF diagonal by autograd over pixels. Input validation is shared with the Warp
+renderer (vista/splat/inputs.py); the renderer does not use this module.
 
-The rules (identical in the kernels; constants from gsplat / Inria 3DGS, ../shared ANCHORS.md):
+The rules (identical in the kernels; constants as in gsplat and Inria's 3DGS rasterizer):
 
 Projection (per Gaussian)
 - quats are (w, x, y, z), normalised inside; Sigma = R diag(s)^2 R^T.
@@ -44,15 +44,11 @@ Compositing (per pixel, Gaussians in increasing depth t.z; ties keep the input o
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
-
-import numpy as np
 import torch
 
-from vista import checks
-from vista import device as vista_device
-from vista.splat.sh import num_sh_bases, sh_to_color
+from vista.geometry import quat_to_rotmat
+from vista.splat.inputs import RenderOutput, SplatInputs, prepare_inputs
+from vista.splat.sh import sh_to_color
 
 TILE_SIZE = 16
 ALPHA_MIN = 1.0 / 255.0
@@ -62,257 +58,6 @@ COV2D_BLUR = 0.3
 FRUSTUM_MARGIN = 1.3
 RADIUS_SIGMAS = 3.0
 EIGEN_FLOOR = 0.01
-
-
-@dataclass
-class RenderOutput:
-    """Images rendered from one camera.
-
-    Attributes:
-        rgb: [H, W, 3] colour composited over the background.
-        depth: [H, W] accumulated depth sum_i w_i z_i (metres; 0 where nothing is hit).
-        alpha: [H, W] opacity 1 - T_final.
-        features: [H, W, F] accumulated features sum_i w_i f_i, or None without features.
-        means2d: [N, 2] projected means in pixels (zero rows for culled Gaussians). It is part of
-            the autograd graph: call `means2d.retain_grad()` before backward to read the
-            screen-space gradient (Inria densification).
-        radii: [N] int32 screen radius in pixels, 0 for culled Gaussians (not differentiable).
-    """
-
-    rgb: torch.Tensor
-    depth: torch.Tensor
-    alpha: torch.Tensor
-    features: torch.Tensor | None
-    means2d: torch.Tensor
-    radii: torch.Tensor
-
-
-@dataclass
-class SplatInputs:
-    """Validated rasterizer inputs: float32 contiguous tensors on one device.
-
-    colors is [N, 3] when sh_degree is None, else SH coefficients [N, K, 3].
-    """
-
-    means: torch.Tensor
-    quats: torch.Tensor
-    scales: torch.Tensor
-    opacities: torch.Tensor
-    colors: torch.Tensor
-    viewmat: torch.Tensor
-    K: torch.Tensor
-    width: int
-    height: int
-    sh_degree: int | None
-    features: torch.Tensor | None
-    background: torch.Tensor
-    near: float
-    far: float
-    device: str
-    # [4, 4] / [3, 3] float64 host copies for the kernels' camera struct (None: read from the tensors)
-    viewmat_host: np.ndarray | None = None
-    K_host: np.ndarray | None = None
-    # [REPORT_SIZE] device tensor of value checks not yet read back (see prepare_inputs'
-    # deferred_report); the renderer reads it with the intersection count and calls check_report.
-    pending_report: torch.Tensor | None = None
-
-    def host_camera(self) -> tuple[np.ndarray, np.ndarray]:
-        """(viewmat, K) as float64 numpy arrays on the host."""
-        if self.viewmat_host is None or self.K_host is None:
-            self.viewmat_host = self.viewmat.detach().cpu().double().numpy()
-            self.K_host = self.K.detach().cpu().double().numpy()
-        return self.viewmat_host, self.K_host
-
-
-# The value checks' report (one host array): one NaN / inf flag per input in INPUT_NAMES order,
-# the three range flags of RANGE_MESSAGES, then viewmat [16] and K [9] row-major. The Warp
-# kernel (vista_kernels/splat_checks.py) writes the same layout.
-INPUT_NAMES = ("means", "quats", "scales", "opacities", "colors", "features", "background", "viewmat", "K")
-RANGE_MESSAGES = (
-    "scales: expected positive values (scales, not log-scales)",
-    "opacities: expected values in [0, 1] (opacities, not logits)",
-    "quats: expected non-zero quaternions (w, x, y, z)",
-)
-NUM_FLAGS = len(INPUT_NAMES) + len(RANGE_MESSAGES)
-
-
-def value_report_torch(means, quats, scales, opacities, colors, features, background, viewmat, K) -> np.ndarray:
-    """[NUM_FLAGS + 25] float64 report of the value checks (layout above), in torch.
-
-    Rules: a NaN / inf element flags its input (features may be None); among the finite values,
-    scales must be > 0 and opacities in [0, 1]; quaternions need a non-zero float32 squared norm
-    (one whose components all square to zero cannot be normalised).
-    """
-    inputs = (means, quats, scales, opacities, colors, features, background, viewmat, K)  # INPUT_NAMES order
-    # A sum is non-finite iff an element is or the sum overflows (re-checked exactly below): one
-    # read of each tensor and no [N, F]-sized temporary.
-    flags = [torch.zeros((), dtype=torch.bool, device=means.device) if t is None else ~torch.isfinite(t.sum())
-             for t in inputs]
-    flags += [((scales <= 0) & torch.isfinite(scales)).any(),
-              (((opacities < 0) | (opacities > 1)) & torch.isfinite(opacities)).any(),
-              ((quats * quats).sum(dim=-1) == 0).any()]
-    report = torch.cat([torch.stack(flags).float(), viewmat.flatten(), K.flatten()]).cpu().double().numpy()
-    for slot, t in enumerate(inputs):
-        if report[slot] and bool(torch.isfinite(t).all()):
-            report[slot] = 0.0
-    return report
-
-
-def check_report(report: np.ndarray) -> None:
-    """Raise the ValueError of the first problem a value-check report (layout above) flags."""
-    problems = [f"{name}: contains NaN or infinite values" for name, bad in zip(INPUT_NAMES, report) if bad]
-    problems += [message for message, bad in zip(RANGE_MESSAGES, report[len(INPUT_NAMES):NUM_FLAGS]) if bad]
-    if problems:
-        raise ValueError(problems[0])
-
-
-def _host_matrix(value, name: str, size: int) -> np.ndarray | None:
-    """value as a float64 [size, size] host array if it lives on the host, else None (a CUDA tensor)."""
-    if isinstance(value, torch.Tensor):
-        if value.device.type != "cpu":
-            return None
-        value = value.detach().double().numpy()
-    array = np.asarray(value, dtype=np.float64)
-    if array.shape != (size, size):
-        raise ValueError(f"{name}: expected shape [{size}, {size}], got {list(array.shape)}")
-    if not np.isfinite(array).all():
-        raise ValueError(f"{name}: contains NaN or infinite values")
-    return array
-
-
-def _positive_int(value, name: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) and not (
-        hasattr(value, "__index__") and not isinstance(value, float)
-    ):
-        raise ValueError(f"{name}: expected a positive integer, got {value!r}")
-    value = int(value)
-    if value <= 0:
-        raise ValueError(f"{name}: expected a positive integer, got {value!r}")
-    return value
-
-
-def prepare_inputs(
-    means,
-    quats,
-    scales,
-    opacities,
-    colors,
-    viewmat,
-    K,
-    width,
-    height,
-    *,
-    sh_degree=None,
-    features=None,
-    background=None,
-    near=0.01,
-    far=1e10,
-    device=None,
-    value_report=None,
-    deferred_report=None,
-) -> SplatInputs:
-    """Validate and convert the arguments of rasterize / fisher_diagonal.
-
-    The device is `device` when given, else the device of `means` when it is a tensor, else
-    vista.device.default(). Tensors that require grad keep their autograd graph. All value
-    checks (NaN / inf, ranges) and the host copy of viewmat and K share one device-to-host
-    transfer (none with `deferred_report`, below).
-
-    value_report: the function that computes the report of the value checks (layout and rules:
-        `value_report_torch`); the Warp renderer passes its one-kernel version, the default is
-        the torch one.
-    deferred_report: optional; when given and viewmat and K are on the host (numpy or CPU
-        tensors), the camera is checked on the host and stays there
-        (`SplatInputs.viewmat` / `K` are CPU tensors then), and the other value checks are
-        queued on the GPU by `deferred_report(means, quats, scales, opacities, colors, features,
-        background)`, which returns the report as a device tensor without reading it: the
-        caller reads it back with its next transfer and passes it to `check_report`, so the
-        whole call costs one sync. Errors are the same, raised by that later check.
-
-    Raises:
-        ValueError naming the argument: wrong shape, NaN / inf, non-positive scales, opacities
-        outside [0, 1], zero quaternions, inconsistent SH degree, bad image size or clip planes.
-    """
-    if device is None:
-        device = str(means.device) if isinstance(means, torch.Tensor) else vista_device.default()
-    else:
-        device = vista_device.resolve(device)
-    if device == "cuda":
-        device = "cuda:0"
-    # Conversion and shape checks only; the value checks below share one device-to-host copy.
-    means = checks.as_tensor(means, "means", (None, 3), device=device, finite=False)
-    n = means.shape[0]
-    quats = checks.as_tensor(quats, "quats", (n, 4), device=device, finite=False)
-    scales = checks.as_tensor(scales, "scales", (n, 3), device=device, finite=False)
-    opacities = checks.as_tensor(opacities, "opacities", (n,), device=device, finite=False)
-    viewmat_host = K_host = None
-    if deferred_report is not None:
-        viewmat_host, K_host = _host_matrix(viewmat, "viewmat", 4), _host_matrix(K, "K", 3)
-        if viewmat_host is None or K_host is None:  # a camera on the GPU is read back with the checks
-            viewmat_host = K_host = None
-    camera_device = "cpu" if viewmat_host is not None else device
-    viewmat = checks.as_tensor(viewmat, "viewmat", (4, 4), device=camera_device, finite=False)
-    K = checks.as_tensor(K, "K", (3, 3), device=camera_device, finite=False)
-    width = _positive_int(width, "width")
-    height = _positive_int(height, "height")
-    if not (math.isfinite(near) and near > 0):
-        raise ValueError(f"near: expected a positive finite number, got {near!r}")
-    if not (far > near):
-        raise ValueError(f"far: expected a number greater than near={near}, got {far!r}")
-
-    if not isinstance(colors, torch.Tensor):
-        colors = torch.as_tensor(np.asarray(colors))
-    if colors.ndim == 2:
-        colors = checks.as_tensor(colors, "colors", (n, 3), device=device, finite=False)
-        if sh_degree is not None:
-            raise ValueError(f"sh_degree: given ({sh_degree}) but colors is [N, 3] RGB; pass SH [N, K, 3]")
-    elif colors.ndim == 3:
-        colors = checks.as_tensor(colors, "colors", (n, None, 3), device=device, finite=False)
-        k = colors.shape[1]
-        if sh_degree is None:
-            degree = math.isqrt(k) - 1
-            if (degree + 1) ** 2 != k or degree > 3:
-                raise ValueError(f"colors: SH with K={k} coefficients; expected K in (1, 4, 9, 16) or sh_degree")
-            sh_degree = degree
-        elif num_sh_bases(sh_degree) > k:
-            raise ValueError(f"colors: sh_degree={sh_degree} needs K >= {num_sh_bases(sh_degree)}, got K={k}")
-    else:
-        raise ValueError(f"colors: expected shape [N, 3] or [N, K, 3], got {list(colors.shape)}")
-    if features is not None:
-        features = checks.as_tensor(features, "features", (n, None), device=device, finite=False)
-    if background is None:
-        background = torch.zeros(3, device=device)
-    else:
-        background = checks.as_tensor(background, "background", (3,), device=device, finite=False)
-
-    pending = None
-    with torch.no_grad():
-        if viewmat_host is not None:
-            pending = deferred_report(means, quats, scales, opacities, colors, features, background)
-        else:
-            report = (value_report or value_report_torch)(means, quats, scales, opacities, colors, features,
-                                                          background, viewmat, K)
-            check_report(report)
-            viewmat_host = report[NUM_FLAGS:NUM_FLAGS + 16].reshape(4, 4)
-            K_host = report[NUM_FLAGS + 16:].reshape(3, 3)
-    if K_host[0, 0] <= 0 or K_host[1, 1] <= 0:
-        raise ValueError("K: expected positive focal lengths K[0, 0] and K[1, 1]")
-    return SplatInputs(
-        means, quats, scales, opacities, colors, viewmat, K, width, height, sh_degree, features,
-        background, float(near), float(far), device, viewmat_host, K_host, pending,
-    )
-
-
-def quat_to_rotmat(quats: torch.Tensor) -> torch.Tensor:
-    """Rotation matrices [N, 3, 3] of quaternions [N, 4] (w, x, y, z), normalised first."""
-    q = quats / quats.norm(dim=-1, keepdim=True)
-    w, x, y, z = q.unbind(-1)
-    rows = [
-        1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
-        2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
-        2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
-    ]
-    return torch.stack(rows, dim=-1).reshape(-1, 3, 3)
 
 
 def project_reference(inputs: SplatInputs):

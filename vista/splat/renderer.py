@@ -18,26 +18,13 @@ are documented there once.
 `fisher_diagonal` is the FisherRF diagonal H_j = sum_p (d sum_c rgb[p, c] / d theta_j)^2 for
 one camera, in one pass (vista_kernels/splat_fisher.py).
 
-Decisions:
-- The device is that of `means` (or `device=`); every tensor input is moved there as
-  contiguous float32. On CUDA the kernels run on torch's current stream, so no extra syncs.
-- One host sync per call on a GPU when viewmat and K come from the host (numpy or CPU
-  tensors, as the trainer passes them): the value checks (NaN / range flags, one kernel,
-  vista_kernels/splat_checks.py) are queued, and their report comes back in the same transfer
-  as the number of tile intersections, which sizes the sort buffers; a bad input raises the
-  same ValueError from there. A camera given on the GPU costs a second sync (its values are
-  needed for the camera struct before the projection). On CPU the report comes from torch
-  reductions, which are multi-threaded there.
-- Feature channels are padded with zeros to a multiple of 16 (the per-thread register chunk)
-  when F is not one already; F = 16, 64, 384, 512 need no copy.
-- The background gradient sum_p T_final(p) v_rgb(p) is a torch reduction (one atomic target
-  hit by every pixel would serialise on the GPU).
-- Kernel choice: TILED_FORWARD (on) and TILED_BACKWARD (off until verified on a GPU) select the
-  block-per-tile kernels, which run where a block's 256 threads cooperate (CUDA, or the CPU with
-  wp.config.enable_cpu_blocks); elsewhere the per-pixel kernels run. Both give the same results
-  up to float rounding; docs/performance.md says what each costs.
-- `RenderOutput.means2d` is the projection's differentiable output: `retain_grad()` it before
-  backward to read the screen-space gradient used by Inria densification.
+Both take `settings=RasterSettings(...)` to choose between kernel variants with the same
+results up to float rounding (default `RasterSettings()`). The device is that of `means` (or
+`device=`); the kernels run on torch's current stream. Pass viewmat and K from the host (numpy or
+CPU tensors, as the trainer does): a call then costs one host sync on a GPU (a camera on the GPU
+costs a second). `RenderOutput.means2d` is the projection's differentiable output:
+`retain_grad()` it before backward to read the screen-space gradient used by Inria
+densification. Design notes: docs/decisions.md (vista/splat/renderer.py).
 """
 
 from __future__ import annotations
@@ -48,41 +35,58 @@ import torch
 import warp as wp
 
 from vista_kernels import (
-    splat_backward, splat_backward_tiled, splat_checks, splat_fisher, splat_project, splat_raster, splat_raster_tiled,
-    splat_sh, splat_tiles,
+    splat_backward, splat_backward_tiled, splat_fisher, splat_project, splat_raster, splat_raster_tiled, splat_sh,
 )
 from vista import device as vista_device
-from vista.splat import reference
-from vista.splat.reference import TILE_SIZE, RenderOutput, SplatInputs
+from vista.splat import inputs as splat_inputs
+from vista.splat.inputs import RenderOutput, SplatInputs
+from vista.splat.tiles import TileBins, bin_tiles
+from vista.splat.value_checks import check_report, deferred_value_report, value_report
 
-__all__ = ["RenderOutput", "fisher_diagonal", "rasterize"]
+__all__ = ["RasterSettings", "RenderOutput", "fisher_diagonal", "rasterize"]
 
 _CHUNK = splat_raster.FEATURE_CHUNK
+TILE_SIZE = splat_project.TILE_SIZE
 
-# Backward kernels with a 32-lane block sum before each atomic (vista_kernels/splat_backward.py);
-# False selects the plain one-atomic-per-pixel kernels (same results up to float rounding).
-REDUCED_BACKWARD = True
+@dataclass(frozen=True)
+class RasterSettings:
+    """Which kernels `rasterize` and `fisher_diagonal` run. Every choice gives the same outputs and
+    gradients up to float rounding; docs/performance.md says what each costs.
 
-# Forward kernels with one 256-thread block per image tile, Gaussians batched through shared
-# memory and a per-block early stop (vista_kernels/splat_raster_tiled.py); False selects the
-# one-thread-per-pixel kernels of splat_raster.py. Same outputs up to float rounding, and the
-# same t_final / last that the backward consumes. On CPU the tiled kernels run only with
-# wp.config.enable_cpu_blocks (256 fibers, as on a GPU): with Warp's default one-lane CPU
-# blocks they gain nothing and cost about 2x in per-Gaussian tile overhead.
-# On by default: it passed the CUDA tests (H100) and its forward is 1.1-2.7x faster than the
-# per-pixel kernels at 640x480 with 100k-1M Gaussians (more with feature channels), forward +
-# backward equal within 8 % for RGB and up to 1.2x faster with features (benchmarks/RESULTS.md).
-TILED_FORWARD = True
+    Attributes:
+        tiled_forward: forward kernels with one 256-thread block per image tile, Gaussians batched
+            through shared memory and a per-block early stop (vista_kernels/splat_raster_tiled.py);
+            False: one thread per pixel (splat_raster.py). Both give the t_final / last that the
+            backward consumes. Used only where a block's threads cooperate (CUDA, or the CPU with
+            wp.config.enable_cpu_blocks); elsewhere the per-pixel kernels run.
+        tiled_backward: backward kernels (colour / depth / alpha, features, Fisher) with one
+            256-thread block per tile: the list walked back to front in shared-memory batches, one
+            atomic per Gaussian and component per block (vista_kernels/splat_backward_tiled.py);
+            it follows either forward. Same cooperation rule, else `reduced_backward` applies. Off
+            until it has passed the CUDA tests and been timed on a GPU (the CPU tests cover it with
+            cooperative CPU blocks).
+        reduced_backward: per-pixel backward kernels with a 32-lane block sum before each atomic
+            (vista_kernels/splat_backward.py); False: one atomic per pixel.
+        defer_checks: queue the value checks and read them back with the intersection count (one
+            host sync per call on a GPU when the camera comes from the host); False: read them back
+            at once, as the CPU does.
+    """
 
-# Backward kernels (colour / depth / alpha, features, Fisher) with one 256-thread block per image
-# tile: the list walked back to front in shared-memory batches, each Gaussian's per-pixel terms
-# summed over its footprint in the tile and added with one atomic per Gaussian and component per
-# block (vista_kernels/splat_backward_tiled.py). Same gradients up to float rounding; it consumes
-# the t_final / last of either forward. Runs where blocks cooperate (CUDA, or the CPU with
-# wp.config.enable_cpu_blocks), else the REDUCED_BACKWARD choice applies.
-# Off until it has passed the CUDA tests and been timed on a GPU (bench_splat's
-# "fwd+bwd (tiled bwd) ms" column); the CPU tests cover it with cooperative CPU blocks.
-TILED_BACKWARD = False
+    tiled_forward: bool = True
+    tiled_backward: bool = False
+    reduced_backward: bool = True
+    defer_checks: bool = True
+
+
+DEFAULT_SETTINGS = RasterSettings()
+
+
+def _settings(settings) -> RasterSettings:
+    if settings is None:
+        return DEFAULT_SETTINGS
+    if not isinstance(settings, RasterSettings):
+        raise ValueError(f"settings: expected a RasterSettings, got {type(settings).__name__}")
+    return settings
 
 
 _stream = vista_device.torch_stream
@@ -109,77 +113,17 @@ def _camera_position(inp: SplatInputs) -> wp.vec3:
     return wp.vec3(*centre.tolist())
 
 
-def _value_report(*inputs):
-    """reference.value_report_torch's report; on a GPU from one kernel launch (see below)."""
-    if inputs[0].device.type == "cuda" and _value_report_threads(*inputs) < 2**31:  # a launch's thread limit
-        return _value_report_warp(*inputs)
-    return reference.value_report_torch(*inputs)
-
-
-def _value_report_threads(means, quats, scales, opacities, colors, features, *_) -> int:
-    """Threads of flag_invalid_inputs: one per element of the inputs laid end to end."""
-    return splat_checks.CAMERA_ELEMENTS + means.shape[0] * 11 + colors.numel() + (0 if features is None else features.numel())
-
-
-def _value_report_warp(means, quats, scales, opacities, colors, features, background, viewmat, K):
-    """reference.value_report_torch's report from one kernel launch and one device-to-host copy.
-
-    Used on CUDA, where it replaces a dozen small reductions. Warp runs CPU kernels on one thread,
-    and torch's reductions are 5-10x faster there from 1000 Gaussians up, so the CPU keeps the
-    torch report (tests compare the two on CPU).
-    """
-    return _launch_value_checks(means, quats, scales, opacities, colors, features, background, viewmat, K).cpu().double().numpy()
-
-
-def _deferred_value_report(means, quats, scales, opacities, colors, features, background):
-    """The value checks of everything but the (host-checked) camera, queued: a device tensor.
-
-    The CPU computes the torch report at once but is checked at the same later point as a GPU's,
-    so the tests run the deferred path's control flow on the CPU."""
-    if means.device.type != "cuda" or _value_report_threads(means, quats, scales, opacities, colors, features) >= 2**31:
-        report = reference.value_report_torch(means, quats, scales, opacities, colors, features, background,
-                                              torch.eye(4, device=means.device), torch.eye(3, device=means.device))
-        return torch.as_tensor(report, dtype=torch.float32, device=means.device)
-    return _launch_value_checks(means, quats, scales, opacities, colors, features, background, None, None)
-
-
-def _launch_value_checks(means, quats, scales, opacities, colors, features, background, viewmat, K) -> torch.Tensor:
-    """flag_invalid_inputs' report [REPORT_SIZE] on the device (viewmat / K None: not checked)."""
-    n = means.shape[0]
-    arrays = splat_checks.SplatInputArrays()
-    arrays.means, arrays.quats, arrays.scales = _arr(means.view(-1)), _arr(quats.view(-1)), _arr(scales.view(-1))
-    arrays.opacities, arrays.colors, arrays.background = _arr(opacities), _arr(colors.view(-1)), _arr(background)
-    empty = torch.empty(0, device=means.device)
-    arrays.viewmat = _arr(empty if viewmat is None else viewmat.view(-1))
-    arrays.K = _arr(empty if K is None else K.view(-1))
-    if features is None:
-        features = torch.empty(0, device=means.device)
-    arrays.features = _arr(features.view(-1))
-    arrays.n = n
-    arrays.color_width = colors[0].numel() if n else 0
-    report = torch.zeros(splat_checks.REPORT_SIZE, device=means.device)
-    threads = _value_report_threads(means, quats, scales, opacities, colors, features)
-    with _stream(str(means.device)):
-        wp.launch(splat_checks.flag_invalid_inputs, dim=threads, inputs=[arrays], outputs=[_arr(report)],
-                  device=vista_device.warp_device(means.device))
-    return report
-
-
-# Queue the value checks and read them back with the intersection count (one sync per call on a
-# GPU; see the module docstring). False: read them back at once, as the CPU does.
-DEFER_CHECKS = True
-
-
-def prepare_inputs(*args, **kwargs) -> SplatInputs:
-    """reference.prepare_inputs with the value checks in one Warp kernel."""
-    deferred = _deferred_value_report if DEFER_CHECKS else None
-    return reference.prepare_inputs(*args, **kwargs, value_report=_value_report, deferred_report=deferred)
+def prepare_inputs(*args, settings: RasterSettings = DEFAULT_SETTINGS, **kwargs) -> SplatInputs:
+    """vista.splat.inputs.prepare_inputs with the value checks in one Warp kernel on a GPU
+    (vista.splat.value_checks), deferred to the intersection count when `settings.defer_checks`."""
+    deferred = deferred_value_report if settings.defer_checks else None
+    return splat_inputs.prepare_inputs(*args, **kwargs, value_report=value_report, deferred_report=deferred)
 
 
 def _check_pending(inp: SplatInputs) -> None:
     """Read back and check a deferred value report now (calls that sort nothing)."""
     if inp.pending_report is not None:
-        reference.check_report(inp.pending_report.cpu().double().numpy())
+        check_report(inp.pending_report.cpu().double().numpy())
         inp.pending_report = None
 
 
@@ -265,53 +209,7 @@ class _ShadeGaussians(torch.autograd.Function):
         return v_means, v_sh, None, None, None
 
 
-@dataclass
-class _Bins:
-    """Sorted intersection list and per-tile ranges of one camera (not differentiable)."""
-
-    gaussian_ids: torch.Tensor  # [max(M, 1)] int32, sorted by (tile, depth)
-    ranges: torch.Tensor  # [tiles, 2] int32
-    n_tiles: int
-    count: int
-
-
-def _bin_tiles(means2d, radii, depths, counts, cam, device, pending_report=None) -> _Bins:
-    """Sorted intersections; pending_report: a deferred value report, read back with the count."""
-    n = means2d.shape[0]
-    n_tiles = cam.tiles_x * cam.tiles_y
-    offsets = torch.empty(n, dtype=torch.int32, device=device)
-    with _stream(device):
-        wp.utils.array_scan(_arr(counts), _arr(offsets), inclusive=True)
-    # The one host sync: the intersection count sizes the sort buffers (with the value checks' report).
-    if pending_report is None:
-        count = int(offsets[-1].item())
-    else:
-        host = torch.cat([pending_report, offsets[-1:].view(torch.float32)]).cpu()
-        reference.check_report(host[:-1].double().numpy())
-        count = int(host[-1:].view(torch.int32))
-    ranges = torch.zeros(n_tiles, 2, dtype=torch.int32, device=device)
-    if count == 0:
-        return _Bins(torch.zeros(1, dtype=torch.int32, device=device), ranges, n_tiles, 0)
-    keys = torch.empty(2 * count, dtype=torch.int64, device=device)
-    ids = torch.empty(2 * count, dtype=torch.int32, device=device)
-    keys_wp, ids_wp = _arr(keys), _arr(ids)
-    with _stream(device):
-        wp.launch(
-            splat_tiles.emit_tile_keys,
-            dim=n,
-            inputs=[_arr(means2d, wp.vec2), _arr(radii), _arr(depths.view(torch.int32)), _arr(offsets), cam],
-            outputs=[keys_wp, ids_wp],
-            device=device,
-        )
-        # Only the tile bits above the 32 depth bits need sorting passes.
-        wp.utils.radix_sort_pairs(keys_wp, ids_wp, count, end_bit=32 + max(1, (n_tiles - 1).bit_length()))
-        wp.launch(
-            splat_tiles.find_tile_ranges, dim=count, inputs=[keys_wp, count], outputs=[_arr(ranges)], device=device
-        )
-    return _Bins(ids[:count], ranges, n_tiles, count)
-
-
-def _raster_data(means2d, conics, colors, opacities, depths, background, bins: _Bins, width, height, tiles_x):
+def _raster_data(means2d, conics, colors, opacities, depths, background, bins: TileBins, width, height, tiles_x):
     data = splat_raster.RasterData()
     data.means2d = _arr(means2d, wp.vec2)
     data.conics = _arr(conics, wp.vec3)
@@ -330,12 +228,14 @@ def _cooperative_blocks(device: str) -> bool:
     return device.startswith("cuda") or wp.config.enable_cpu_blocks
 
 
-def _tiled(device: str) -> bool:
-    return TILED_FORWARD and _cooperative_blocks(device)
+def _tiled(settings: RasterSettings, device: str) -> bool:
+    """Whether the forward runs the block-per-tile kernels (RasterSettings.tiled_forward)."""
+    return settings.tiled_forward and _cooperative_blocks(device)
 
 
-def _tiled_backward(device: str) -> bool:
-    return TILED_BACKWARD and _cooperative_blocks(device)
+def _tiled_backward(settings: RasterSettings, device: str) -> bool:
+    """Whether the backward runs the block-per-tile kernels (RasterSettings.tiled_backward)."""
+    return settings.tiled_backward and _cooperative_blocks(device)
 
 
 def _launch_tiled_backward(kernel, dim, inputs, outputs, device):
@@ -360,10 +260,10 @@ def _launch_features_backward_tiled(data, features, v_feats, t_final, last, g_fe
     )
 
 
-def _launch_forward(data, rgb, depth, t_final, last, n_tiles, device, tiled=None):
-    """rgb / depth / t_final / last of every pixel; tiled=None: the kernel _tiled(device) selects."""
+def _launch_forward(data, rgb, depth, t_final, last, n_tiles, device, tiled: bool):
+    """rgb / depth / t_final / last of every pixel; tiled: the block-per-tile kernel (see _tiled)."""
     outputs = [_arr(rgb, wp.vec3), _arr(depth), _arr(t_final), _arr(last)]
-    if _tiled(device) if tiled is None else tiled:
+    if tiled:
         wp.launch(
             splat_raster_tiled.rasterize_pixels_tiled, dim=(n_tiles, splat_raster.TILE_PIXELS), inputs=[data],
             outputs=outputs, device=device, block_dim=splat_raster_tiled.BLOCK_DIM,
@@ -375,10 +275,10 @@ def _launch_forward(data, rgb, depth, t_final, last, n_tiles, device, tiled=None
         )
 
 
-def _launch_features(data, features, last, feats, n_tiles, device, tiled=None):
+def _launch_features(data, features, last, feats, n_tiles, device, tiled: bool):
     """The [H, W, F] feature image (F a multiple of 16) over the lists `last` bounds."""
     chunks = features.shape[1] // _CHUNK
-    if _tiled(device) if tiled is None else tiled:
+    if tiled:
         per_group, kernel, group = next(g for g in splat_raster_tiled.FEATURE_GROUPS if chunks % g[0] == 0)
         width = per_group * _CHUNK
         out = _arr(feats.view(*feats.shape[:-1], feats.shape[-1] // width, width), group)
@@ -401,7 +301,7 @@ def _chunks(tensor: torch.Tensor):
 
 class _RasterizeTiles(torch.autograd.Function):
     @staticmethod
-    def forward(ctx, means2d, conics, colors, opacities, depths, features, background, bins, cam, device):
+    def forward(ctx, means2d, conics, colors, opacities, depths, features, background, bins, cam, device, settings):
         h, w = cam.height, cam.width
         data = _raster_data(means2d, conics, colors, opacities, depths, background, bins, w, h, cam.tiles_x)
         rgb = torch.empty(h, w, 3, device=device)
@@ -409,13 +309,15 @@ class _RasterizeTiles(torch.autograd.Function):
         t_final = torch.empty(h, w, device=device)
         last = torch.empty(h, w, dtype=torch.int32, device=device)
         feats = None
+        tiled = _tiled(settings, device)
         with _stream(device):
-            _launch_forward(data, rgb, depth, t_final, last, bins.n_tiles, device)
+            _launch_forward(data, rgb, depth, t_final, last, bins.n_tiles, device, tiled)
             if features is not None:
                 feats = torch.empty(h, w, features.shape[1], device=device)
-                _launch_features(data, features, last, feats, bins.n_tiles, device)
+                _launch_features(data, features, last, feats, bins.n_tiles, device, tiled)
         ctx.save_for_backward(means2d, conics, colors, opacities, depths, features, background, t_final, last)
         ctx.bins, ctx.cam, ctx.device, ctx.data = bins, cam, device, data  # data's tensors are saved
+        ctx.settings = settings
         return rgb, depth, 1.0 - t_final, feats
 
     @staticmethod
@@ -435,8 +337,8 @@ class _RasterizeTiles(torch.autograd.Function):
         data = ctx.data
         threads = bins.n_tiles * splat_raster.TILE_PIXELS
         g_features = None
-        reduced = REDUCED_BACKWARD
-        tiled = _tiled_backward(device)
+        reduced = ctx.settings.reduced_backward
+        tiled = _tiled_backward(ctx.settings, device)
         block = {"block_dim": splat_backward.REDUCE_LANES} if reduced else {}
         with _stream(device):
             if v_rgb is not None or v_depth is not None or v_alpha is not None:  # else: a features-only loss
@@ -482,7 +384,7 @@ class _RasterizeTiles(torch.autograd.Function):
             g_background = (t_final[..., None] * v_rgb).sum(dim=(0, 1))
         return (
             v_gauss[:, 0:2], v_gauss[:, 2:5], v_gauss[:, 6:9], v_gauss[:, 5], v_gauss[:, 9], g_features,
-            g_background, None, None, None,
+            g_background, None, None, None, None,
         )
 
 
@@ -503,6 +405,7 @@ def rasterize(
     near=0.01,
     far=1e10,
     device=None,
+    settings: RasterSettings | None = None,
 ) -> RenderOutput:
     """Render one camera with the Warp tile rasterizer.
 
@@ -520,6 +423,7 @@ def rasterize(
         background: [3] colour behind the Gaussians (default black).
         near, far: clip distances along the camera z axis (metres).
         device: "cpu" / "cuda:0" (default: the device of `means`, else vista.device.default()).
+        settings: which kernels run (RasterSettings; default RasterSettings()).
     Returns:
         RenderOutput: rgb [H, W, 3], depth [H, W] (sum_i w_i z_i), alpha [H, W],
         features [H, W, F] or None, means2d [N, 2], radii [N] int32. Differentiable w.r.t.
@@ -527,14 +431,15 @@ def rasterize(
     Raises:
         ValueError naming the argument for wrong shapes, NaN / inf, invalid ranges.
     """
+    settings = _settings(settings)
     inp = prepare_inputs(
         means, quats, scales, opacities, colors, viewmat, K, width, height, sh_degree=sh_degree,
-        features=features, background=background, near=near, far=far, device=device,
+        features=features, background=background, near=near, far=far, device=device, settings=settings,
     )
-    return _render(inp)
+    return _render(inp, settings)
 
 
-def _render(inp: SplatInputs) -> RenderOutput:
+def _render(inp: SplatInputs, settings: RasterSettings) -> RenderOutput:
     device = vista_device.resolve(inp.device)  # also initialises Warp
     n = inp.means.shape[0]
     h, w = inp.height, inp.width
@@ -548,23 +453,24 @@ def _render(inp: SplatInputs) -> RenderOutput:
             torch.zeros(0, 2, device=device), torch.zeros(0, dtype=torch.int32, device=device),
         )
     with _stream(device):
-        return _render_on_stream(inp, device, n, h, w, n_feat)
+        return _render_on_stream(inp, device, n, h, w, n_feat, settings)
 
 
-def _render_on_stream(inp: SplatInputs, device: str, n: int, h: int, w: int, n_feat: int | None) -> RenderOutput:
+def _render_on_stream(inp: SplatInputs, device: str, n: int, h: int, w: int, n_feat: int | None,
+                      settings: RasterSettings) -> RenderOutput:
     cam = _camera(inp)
     means2d, conics, depths, radii, counts = _ProjectGaussians.apply(inp.means, inp.quats, inp.scales, cam, device)
     if inp.sh_degree is None:
         colors = inp.colors
     else:
         colors = _ShadeGaussians.apply(inp.means, inp.colors, _camera_position(inp), inp.sh_degree, device)
-    bins = _bin_tiles(means2d.detach(), radii, depths.detach(), counts, cam, device, inp.pending_report)
+    bins = bin_tiles(means2d.detach(), radii, depths.detach(), counts, cam, device, inp.pending_report)
     inp.pending_report = None
     features = inp.features if n_feat else None  # F = 0 renders an empty [H, W, 0] image
     if features is not None and n_feat % _CHUNK:
         features = torch.nn.functional.pad(features, (0, _CHUNK - n_feat % _CHUNK))
     rgb, depth, alpha, feats = _RasterizeTiles.apply(
-        means2d, conics, colors, inp.opacities, depths, features, inp.background, bins, cam, device
+        means2d, conics, colors, inp.opacities, depths, features, inp.background, bins, cam, device, settings
     )
     if n_feat == 0:
         feats = torch.zeros(h, w, 0, device=device)
@@ -591,10 +497,11 @@ def fisher_diagonal(
     far=1e10,
     wrt="inputs",
     device=None,
+    settings: RasterSettings | None = None,
 ) -> dict[str, torch.Tensor]:
     """FisherRF diagonal of one camera: H_j = sum_p (d sum_c rgb[p, c] / d theta_j)^2.
 
-    Same arguments as `rasterize` (features are accepted and ignored: the Fisher information is
+    Same arguments as `rasterize` (settings included; features are accepted and ignored: the Fisher information is
     that of the colour image), plus:
         wrt: "inputs" -> derivatives w.r.t. the arguments as given (scales, opacities);
             "training" -> w.r.t. log-scales and opacity logits, the usual training
@@ -607,16 +514,17 @@ def fisher_diagonal(
     """
     if wrt not in ("inputs", "training"):
         raise ValueError(f"wrt: expected 'inputs' or 'training', got {wrt!r}")
+    settings = _settings(settings)
     inp = prepare_inputs(
         means, quats, scales, opacities, colors, viewmat, K, width, height, sh_degree=sh_degree,
-        features=None, background=background, near=near, far=far, device=device,
+        features=None, background=background, near=near, far=far, device=device, settings=settings,
     )
     device = vista_device.resolve(inp.device)
     with torch.no_grad():
-        return _fisher(inp, device, wrt)
+        return _fisher(inp, device, wrt, settings)
 
 
-def _fisher(inp: SplatInputs, device: str, wrt: str) -> dict[str, torch.Tensor]:
+def _fisher(inp: SplatInputs, device: str, wrt: str, settings: RasterSettings) -> dict[str, torch.Tensor]:
     n = inp.means.shape[0]
     means, quats, scales = inp.means.detach(), inp.quats.detach(), inp.scales.detach()
     opacities, colors = inp.opacities.detach(), inp.colors.detach()
@@ -639,7 +547,7 @@ def _fisher(inp: SplatInputs, device: str, wrt: str) -> dict[str, torch.Tensor]:
     else:
         degree, sh = inp.sh_degree, colors
         view_colors = _ShadeGaussians.apply(means, sh, campos, degree, device)
-    bins = _bin_tiles(means2d, radii, depths, counts, cam, device, inp.pending_report)
+    bins = bin_tiles(means2d, radii, depths, counts, cam, device, inp.pending_report)
     inp.pending_report = None
     h, w = inp.height, inp.width
     data = _raster_data(
@@ -659,7 +567,7 @@ def _fisher(inp: SplatInputs, device: str, wrt: str) -> dict[str, torch.Tensor]:
     jac.scale = _arr(jac_tensors[2], wp.mat33)
     sums = torch.zeros(n, 14, device=device)
     with _stream(device):
-        _launch_forward(data, rgb, depth, t_final, last, bins.n_tiles, device)
+        _launch_forward(data, rgb, depth, t_final, last, bins.n_tiles, device, _tiled(settings, device))
         wp.launch(
             splat_fisher.compute_fisher_jacobians,
             dim=n,
@@ -670,7 +578,7 @@ def _fisher(inp: SplatInputs, device: str, wrt: str) -> dict[str, torch.Tensor]:
             outputs=[jac],
             device=device,
         )
-        if _tiled_backward(device):
+        if _tiled_backward(settings, device):
             _launch_tiled_backward(
                 splat_backward_tiled.accumulate_fisher_tiled, (bins.n_tiles, splat_raster.TILE_PIXELS),
                 [data, _arr(t_final), _arr(last), jac], [_arr(sums)], device,

@@ -52,6 +52,7 @@ import torch
 
 from vista.checks import as_tensor, check_positive
 from vista import checks
+from vista.geometry import quat_to_rotmat
 from vista.splat.model import GaussianModel
 
 __all__ = [
@@ -197,7 +198,7 @@ def screen_radii(
         jac[:, 1, 1] = fy / zs
         jac[:, 1, 2] = -fy * torch.clamp(y / zs, -lim_y, lim_y) / zs
         q = model.normalized_quats().detach()
-        rot = _quat_to_matrix(q)
+        rot = quat_to_rotmat(q, normalize=False)
         scales = model.scales().detach()
         m = rot * scales[:, None, :]
         cov_world = m @ m.transpose(1, 2)
@@ -239,18 +240,6 @@ def pixel_gradients(mean_grads: torch.Tensor, pixel_jacobian: torch.Tensor) -> t
     gx = (d * jg[:, 0] - b * jg[:, 1]) / det
     gy = (a * jg[:, 1] - b * jg[:, 0]) / det
     return torch.stack([gx, gy], dim=-1)
-
-
-def _quat_to_matrix(q: torch.Tensor) -> torch.Tensor:
-    w, x, y, z = q.unbind(-1)
-    return torch.stack(
-        [
-            1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
-            2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
-            2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
-        ],
-        dim=-1,
-    ).reshape(q.shape[:-1] + (3, 3))
 
 
 class Strategy:
@@ -407,7 +396,7 @@ class Strategy:
         if n_split:
             reps = cfg.split_samples
             scales = model.scales().detach()[split].repeat(reps, 1)
-            rot = _quat_to_matrix(model.normalized_quats().detach()[split]).repeat(reps, 1, 1)
+            rot = quat_to_rotmat(model.normalized_quats().detach()[split], normalize=False).repeat(reps, 1, 1)
             noise = torch.randn(scales.shape, device=model.device, generator=self._generator(model.device)) * scales
             new_rows = {
                 name: param.detach()[split].repeat((reps,) + (1,) * (param.ndim - 1)) for name, param in params.items()
