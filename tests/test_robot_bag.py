@@ -15,8 +15,9 @@ from vista.data import StreamingDataset
 from vista.data.nerfstudio import normalize_label_table
 from vista.data.undistort import Distortion, undistort_image
 from vista.robot import ros2_msgs
-from vista.robot.bag import (BagError, BagReadError, BagReader, BagTopics, BagWriter, _FLU_FROM_OPENCV, pose6_matrix,
-                             quaternion_xyzw, read_bag, write_bag)
+from vista.robot.bag import (BagError, BagReadError, BagReader, BagTopics, BagWriter, pose6_matrix, quaternion_xyzw,
+                             read_bag, write_bag)
+from vista.robot.bag.tf import FLU_FROM_OPENCV
 
 SIM_TOPICS = BagTopics(labels="/camera/labels/image_raw")
 
@@ -284,17 +285,17 @@ def test_tf_chain_world_base_camera(tmp_path):
     mount = pose6_matrix([0.2, 0.0, 0.5, 0.0, 0.3, 0.0])
     records = [("/info", INFO, 0.0, _info(0.0, K, 16, 12)),
                ("/tf_static", "tf2_msgs/msg/TFMessage", 0.0, _tf(0.0, "base_link", "camera_link", mount)),
-               ("/tf_static", "tf2_msgs/msg/TFMessage", 0.0, _tf(0.0, "camera_link", "optical", _FLU_FROM_OPENCV))]
+               ("/tf_static", "tf2_msgs/msg/TFMessage", 0.0, _tf(0.0, "camera_link", "optical", FLU_FROM_OPENCV))]
     for t in (0.1, 0.2):
         records += [("/pose", POSE, t, _pose(t, _pose_at(t))), ("/rgb", IMAGE, t, _image(t, rgb, "rgb8", frame="optical"))]
     topics = BagTopics(image="/rgb", depth=None, camera_info="/info", pose="/pose", pose_frame="base_link")
     frames, _ = read_bag(_write(tmp_path / "tf.mcap", records), topics)
     for frame in frames:
-        np.testing.assert_allclose(frame.c2w.numpy(), _pose_at(frame.timestamp) @ mount @ _FLU_FROM_OPENCV, atol=1e-6)
+        np.testing.assert_allclose(frame.c2w.numpy(), _pose_at(frame.timestamp) @ mount @ FLU_FROM_OPENCV, atol=1e-6)
     # camera_axes="flu": the image frame is camera_link itself (x forward, y left, z up).
     flu = BagTopics(image="/rgb", depth=None, camera_info="/info", pose="/pose", camera_frame="camera_link", camera_axes="flu")
     frames, _ = read_bag(tmp_path / "tf.mcap", flu)
-    np.testing.assert_allclose(frames[0].c2w.numpy(), _pose_at(0.1) @ mount @ _FLU_FROM_OPENCV, atol=1e-6)
+    np.testing.assert_allclose(frames[0].c2w.numpy(), _pose_at(0.1) @ mount @ FLU_FROM_OPENCV, atol=1e-6)
     unknown = BagTopics(image="/rgb", depth=None, camera_info="/info", pose="/pose", camera_frame="nowhere")
     with pytest.raises(BagError, match="no transform chain"):
         read_bag(tmp_path / "tf.mcap", unknown)

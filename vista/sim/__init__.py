@@ -13,7 +13,8 @@ from vista.sim.labels import DEFAULT_LABELS, Label, LabelTable
 from vista.sim.occupancy import OccupancyGrid
 from vista.sim.render import DepthSensorModel, RenderedViews, Renderer, RenderSettings, intrinsics_from_fov
 from vista.sim.robot import PathFollower, RobotModel, Trajectory, step
-from vista.sim.scene import PRESETS, Scene, SceneLayout, Target, make_scene
+from vista.sim.layout import PRESETS, SceneLayout, Target
+from vista.sim.scene import Scene, make_scene
 
 __all__ = [
     "DEFAULT_LABELS",

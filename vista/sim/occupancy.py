@@ -66,6 +66,16 @@ class OccupancyGrid:
     radius: float
     _graph: object = field(default=None, repr=False)
 
+    @classmethod
+    def from_footprints(cls, footprints, lower, upper, resolution: float, radius: float, band) -> "OccupancyGrid":
+        """The grid over the box lower / upper [2] (x, y) of the clearances of `footprints`
+        (vista.sim.shapes.Footprints) in the height band (z0, z1)."""
+        shape = np.maximum(np.ceil((upper - lower) / resolution).astype(int), 1)
+        grid = cls(np.asarray(lower, dtype=np.float64), resolution, np.zeros((shape[1], shape[0])), radius)
+        centres = grid.cell_centres().reshape(-1, 2)
+        grid.clearance = footprints.clearance(centres, band).reshape(shape[1], shape[0])
+        return grid
+
     @property
     def shape(self) -> tuple[int, int]:
         return self.clearance.shape

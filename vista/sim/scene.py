@@ -1,203 +1,40 @@
-"""Procedural indoor scenes: rooms, doorways, furniture and one target object, from (layout, seed).
+"""A generated indoor scene (triangle mesh with labels and materials, floor plan, target) and its I/O.
 
-A scene is a grid of `rooms` rectangular rooms. Interior walls get doorways along a random
-spanning tree of the rooms (so every room is reachable) plus extra doorways with probability
-`extra_door_prob`; each doorway has a wooden frame. Floor, ceiling and walls are textured.
-Furniture from the object library is scattered over the rooms; the target's class never
-appears among it, so the target's label is unique in the scene.
+    scene = make_scene("hard", seed=0, target="sofa", distance="medium")
+    scene.renderer().render(K, c2w, width, height)       # vista.sim.render
+    scene.clearance(xy), scene.at_target(xy), scene.occupancy()
+    Scene.from_json(scene.to_json()); scene.save(path); Scene.load(path); scene.export_obj(path)
 
-Difficulty and distance (the paper's easy / hard maps and close / medium / far targets):
-- The target's path distance is the length of the shortest collision-free path of the disc
-  robot (grid Dijkstra at `grid_resolution`, see vista.sim.occupancy) from the start to the
-  nearest free cell within `approach_radius` = target radius + robot radius + 0.3 m of the
-  target. Classes: close < distance_bounds[0] <= medium < distance_bounds[1] <= far.
-- Visibility is measured by ray casting from the start camera (start (x, y), camera_height):
-  towards every target vertex pulled 10 % towards the target's box centre; a ray sees the
-  target when the first triangle it hits belongs to the target. `easy` needs at least
-  `easy_visible_fraction` of those rays to see it, and the start heading faces the target;
-  `hard` needs none of them, and no pixel of a 36-view panorama (12 headings x 3 pitches)
-  rendered from the start camera may show the target. Verified on the final mesh.
-- Generation retries deterministically: attempt k draws everything from
-  numpy.random.default_rng([seed, k]); the first attempt whose target satisfies the requested
-  difficulty and distance class is kept; RuntimeError after `max_attempts`.
-
-Scenes are generated on the CPU (the ray casts above run in Warp on the CPU), so a (layout,
-seed) gives bit-identical meshes whatever device renders them later. `to_json()` stores the
-layout and seed (plus a hash of the mesh to detect a generator change); `from_json()`
-regenerates the same scene.
+Generation (rooms, doorways, furniture, the target's difficulty and distance class, the
+deterministic retries) is in vista/sim/generation.py, its parameters (`SceneLayout`, `PRESETS`)
+in vista/sim/layout.py. A (layout, seed) gives bit-identical meshes whatever device renders them
+later, so `to_json()` stores the layout and seed (plus a hash of the mesh to detect a generator
+change) and `from_json()` regenerates the same scene.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import json
-import math
 import pathlib
 import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 import torch
-from scipy.ndimage import minimum_filter
 
-from vista.sim import labels as L
+from vista.sim.generation import generate_layout, target_points
 from vista.sim.labels import DEFAULT_LABELS, LabelTable
-from vista.sim.objects import OBJECTS, SceneObject
+from vista.sim.layout import DIFFICULTIES, DISTANCE_CLASSES, PRESETS, Door, SceneLayout, Target
+from vista.sim.objects import SceneObject
 from vista.sim.occupancy import OccupancyGrid
-from vista.sim.shapes import Footprints, Material, MeshBuilder, box, rotation_z
+from vista.sim.shapes import Footprints, Material
 
-DIFFICULTIES = ("any", "easy", "hard")
-DISTANCE_CLASSES = ("any", "close", "medium", "far")
+__all__ = ["DIFFICULTIES", "DISTANCE_CLASSES", "PRESETS", "Door", "Scene", "SceneLayout", "Target", "generate",
+           "make_scene", "target_points"]
+
 FORMAT = "vista-scene"
 VERSION = 1
-
-
-@dataclass(frozen=True)
-class SceneLayout:
-    """Parameters of a procedural scene (all lengths in metres).
-
-    Attributes:
-        rooms: (nx, ny) rooms in a grid.
-        room_size: (sx, sy) of every room.
-        wall_height, wall_thickness: walls; the ceiling sits at wall_height.
-        door_width, door_height: doorway opening (frame included).
-        extra_door_prob: probability of a doorway in an interior wall off the spanning tree.
-        furniture_per_room: clutter objects tried per room.
-        target: object class of the target (a name of vista.sim.objects.OBJECTS).
-        difficulty: "any", "easy" (target visible from the start) or "hard" (hidden).
-        distance: "any", "close", "medium" or "far".
-        distance_bounds: (close/medium, medium/far) path-length thresholds.
-        min_target_distance: smallest path distance of the target.
-        robot_radius: disc robot radius for occupancy and path lengths.
-        robot_height: top of the robot's collision band (obstacles below it block it).
-        camera_height: start camera height for the visibility test.
-        grid_resolution: occupancy cell size.
-        easy_visible_fraction: share of target rays that must see it in `easy` scenes.
-        max_attempts: deterministic retries before giving up.
-    """
-
-    rooms: tuple[int, int] = (2, 1)
-    room_size: tuple[float, float] = (4.0, 3.5)
-    wall_height: float = 2.6
-    wall_thickness: float = 0.1
-    door_width: float = 1.0
-    door_height: float = 2.1
-    extra_door_prob: float = 0.3
-    furniture_per_room: int = 3
-    target: str = "wagon"
-    difficulty: str = "any"
-    distance: str = "any"
-    distance_bounds: tuple[float, float] = (2.5, 5.0)
-    min_target_distance: float = 1.0
-    robot_radius: float = 0.25
-    robot_height: float = 1.2
-    camera_height: float = 1.0
-    grid_resolution: float = 0.1
-    easy_visible_fraction: float = 0.5
-    max_attempts: int = 60
-
-    def __post_init__(self) -> None:
-        for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            numbers = value if isinstance(value, tuple) else (value,)
-            if f.name in ("target", "difficulty", "distance"):
-                if not isinstance(value, str):
-                    raise ValueError(f"{f.name}: expected a string, got {value!r}")
-            elif not all(isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
-                         for v in numbers):
-                raise ValueError(f"{f.name}: expected number(s), got {value!r}")
-        if len(self.rooms) != 2 or min(self.rooms) < 1 or any(int(r) != r for r in self.rooms):
-            raise ValueError(f"rooms: expected two positive ints (nx, ny), got {self.rooms!r}")
-        if len(self.room_size) != 2 or min(self.room_size) < 2.0:
-            raise ValueError(f"room_size: expected two sizes >= 2 m, got {self.room_size!r}")
-        for name in ("wall_height", "wall_thickness", "door_width", "door_height", "robot_radius",
-                     "robot_height", "camera_height", "grid_resolution"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"{name}: expected a positive number, got {value!r}")
-        if self.door_height >= self.wall_height:
-            raise ValueError(f"door_height: expected < wall_height={self.wall_height}, got {self.door_height}")
-        if self.door_width - 0.12 <= 2 * self.robot_radius:
-            raise ValueError(f"door_width: expected > 2 * robot_radius + 0.12 (frame), got {self.door_width}")
-        if self.door_width + 0.8 > min(self.room_size):
-            raise ValueError(f"door_width: expected at least 0.8 m less than the room size, got {self.door_width}")
-        if self.target not in OBJECTS:
-            raise ValueError(f"target: expected one of {sorted(OBJECTS)}, got {self.target!r}")
-        if self.difficulty not in DIFFICULTIES:
-            raise ValueError(f"difficulty: expected one of {DIFFICULTIES}, got {self.difficulty!r}")
-        if self.distance not in DISTANCE_CLASSES:
-            raise ValueError(f"distance: expected one of {DISTANCE_CLASSES}, got {self.distance!r}")
-        if len(self.distance_bounds) != 2 or not 0 < self.distance_bounds[0] < self.distance_bounds[1]:
-            raise ValueError(f"distance_bounds: expected 0 < close < far, got {self.distance_bounds!r}")
-        if not 0 <= self.extra_door_prob <= 1:
-            raise ValueError(f"extra_door_prob: expected a probability, got {self.extra_door_prob!r}")
-        if not 0 < self.easy_visible_fraction <= 1:
-            raise ValueError(f"easy_visible_fraction: expected a value in (0, 1], got {self.easy_visible_fraction!r}")
-        if int(self.furniture_per_room) != self.furniture_per_room or self.furniture_per_room < 0:
-            raise ValueError(f"furniture_per_room: expected an int >= 0, got {self.furniture_per_room!r}")
-        if int(self.max_attempts) != self.max_attempts or self.max_attempts < 1:
-            raise ValueError(f"max_attempts: expected an int >= 1, got {self.max_attempts!r}")
-
-    def to_dict(self) -> dict:
-        return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
-
-    @classmethod
-    def from_dict(cls, data: dict, where: str = "layout") -> SceneLayout:
-        if not isinstance(data, dict):
-            raise ValueError(f"{where}: expected a mapping, got {type(data).__name__}")
-        known = {f.name: f for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - set(known))
-        if unknown:
-            raise ValueError(f"{where}: unknown layout parameter(s) {unknown}; expected some of {sorted(known)}")
-        values = {}
-        for key, value in data.items():
-            if isinstance(getattr(cls, key, None), tuple) or known[key].type.startswith("tuple"):
-                if not isinstance(value, (list, tuple)):
-                    raise ValueError(f"{where}.{key}: expected a list of two numbers, got {value!r}")
-                value = tuple(value)
-            values[key] = value
-        return cls(**values)
-
-
-PRESETS: dict[str, dict] = {
-    # Two rooms, small enough for a 30-frame CPU capture in a few seconds.
-    "default": dict(rooms=(2, 1), room_size=(4.0, 3.5), furniture_per_room=3, target="wagon"),
-    "easy": dict(rooms=(2, 2), room_size=(4.0, 4.0), furniture_per_room=3, target="wagon", difficulty="easy"),
-    "hard": dict(rooms=(2, 2), room_size=(4.0, 4.0), furniture_per_room=4, target="wagon", difficulty="hard"),
-}
-"""Scene names accepted by `make_scene` and their layout parameters."""
-
-
-@dataclass(frozen=True)
-class Target:
-    """The object to search for.
-
-    Attributes:
-        label_id, name: its label.
-        position: [3] centre of its box (x, y on the floor plan, z at half its height).
-        distance_class: "close", "medium" or "far".
-        path_distance: shortest collision-free path length from the start, metres.
-        approach_radius: the robot counts as at the target within this distance of `position` (xy).
-        visible_fraction: share of start-camera rays towards its vertices that see it.
-    """
-
-    label_id: int
-    name: str
-    position: tuple[float, float, float]
-    distance_class: str
-    path_distance: float
-    approach_radius: float
-    visible_fraction: float
-
-
-@dataclass(frozen=True)
-class Door:
-    """A doorway: centre (x, y) of the opening, wall axis ("x": wall runs along x), clear width."""
-
-    center: tuple[float, float]
-    axis: str
-    width: float
 
 
 @dataclass
@@ -287,8 +124,8 @@ class Scene:
         key = ("occupancy", resolution, radius)
         if key not in self._cache:
             lower, upper = self.bounds
-            self._cache[key] = _occupancy(self.footprints, lower[:2].numpy(), upper[:2].numpy(), resolution, radius,
-                                          (0.05, self.layout.robot_height))
+            self._cache[key] = OccupancyGrid.from_footprints(self.footprints, lower[:2].numpy(), upper[:2].numpy(),
+                                                             resolution, radius, (0.05, self.layout.robot_height))
         return self._cache[key]
 
     def renderer(self, device=None, **kwargs):
@@ -387,9 +224,6 @@ class Scene:
         return path
 
 
-# -- generation ----------------------------------------------------------------------------------
-
-
 def make_scene(name: str = "default", seed: int = 0, **layout) -> Scene:
     """Generate the preset scene `name` ("default", "easy", "hard") with layout overrides.
 
@@ -405,389 +239,17 @@ def make_scene(name: str = "default", seed: int = 0, **layout) -> Scene:
     return generate(name, int(seed), SceneLayout.from_dict(params, f"make_scene({name!r})"))
 
 
-def _occupancy(footprints, lower, upper, resolution, radius, band) -> OccupancyGrid:
-    shape = np.maximum(np.ceil((upper - lower) / resolution).astype(int), 1)
-    grid = OccupancyGrid(np.asarray(lower, dtype=np.float64), resolution, np.zeros((shape[1], shape[0])), radius)
-    centres = grid.cell_centres().reshape(-1, 2)
-    grid.clearance = footprints.clearance(centres, band).reshape(shape[1], shape[0])
-    return grid
-
-
-def _pastel(rng) -> tuple[float, float, float]:
-    return tuple(float(c) for c in 0.55 + 0.4 * rng.random(3))
-
-
-def _wall_box(builder: MeshBuilder, a: float, b: float, fixed: float, axis: str, z0: float, z1: float,
-              thickness: float, label: int, material: Material, obstacle: bool) -> None:
-    """Box spanning [a, b] along `axis` ("x" or "y") at the other coordinate `fixed`, z in [z0, z1]."""
-    length, centre = b - a, 0.5 * (a + b)
-    if length <= 1e-6:
-        return
-    if axis == "x":
-        size, cx, cy = (length, thickness, z1 - z0), centre, fixed
-    else:
-        size, cx, cy = (thickness, length, z1 - z0), fixed, centre
-    builder.add(box(size), label, material, translation=(cx, cy, 0.5 * (z0 + z1)))
-    if obstacle:
-        builder.add_rect(cx, cy, 0.5 * size[0], 0.5 * size[1], 0.0, z0, z1)
-
-
-def _structure(rng, layout: SceneLayout, builder: MeshBuilder):
-    nx, ny = layout.rooms
-    sx, sy = layout.room_size
-    t, height = layout.wall_thickness, layout.wall_height
-    width_x, width_y = nx * sx, ny * sy
-    floor = Material("checker", (0.75, 0.72, 0.65), (0.45, 0.42, 0.38), scale=0.5)
-    ceiling = Material("noise", (0.95, 0.95, 0.93), (0.8, 0.8, 0.78), scale=0.4)
-    frame = Material("noise", (0.45, 0.3, 0.18), (0.3, 0.2, 0.1), scale=0.05)
-    builder.add(box((width_x + 2 * t, width_y + 2 * t, 0.05)), L.FLOOR, floor,
-                translation=(0.5 * width_x, 0.5 * width_y, -0.025))
-    builder.add(box((width_x + 2 * t, width_y + 2 * t, 0.05)), L.CEILING, ceiling,
-                translation=(0.5 * width_x, 0.5 * width_y, height + 0.025))
-
-    def wall_material(axis: str) -> Material:
-        kind = "stripes" if rng.random() < 0.5 else "noise"
-        a = _pastel(rng)
-        b = tuple(0.62 * c for c in a)
-        stripe_axis = (1.0, 0.0, 0.0) if axis == "x" else (0.0, 1.0, 0.0)
-        return Material(kind, a, b, scale=0.3 if kind == "stripes" else 0.25, axis=stripe_axis)
-
-    # Outer walls, extended over the corners.
-    for fixed in (-0.5 * t, width_y + 0.5 * t):
-        _wall_box(builder, -t, width_x + t, fixed, "x", 0.0, height, t, L.WALL, wall_material("x"), True)
-    for fixed in (-0.5 * t, width_x + 0.5 * t):
-        _wall_box(builder, -t, width_y + t, fixed, "y", 0.0, height, t, L.WALL, wall_material("y"), True)
-
-    # Interior walls: edges of the room-adjacency graph; a random spanning tree gets doorways.
-    edges = []
-    for ix in range(nx):
-        for iy in range(ny):
-            if ix + 1 < nx:
-                edges.append(((ix, iy), (ix + 1, iy)))
-            if iy + 1 < ny:
-                edges.append(((ix, iy), (ix, iy + 1)))
-    parent = {(ix, iy): (ix, iy) for ix in range(nx) for iy in range(ny)}
-
-    def root(node):
-        while parent[node] != node:
-            node = parent[node]
-        return node
-
-    doors: list[Door] = []
-    for k in rng.permutation(len(edges)):
-        a, b = edges[k]
-        ra, rb = root(a), root(b)
-        tree = ra != rb
-        if tree:
-            parent[ra] = rb
-        has_door = tree or rng.random() < layout.extra_door_prob
-        if a[0] != b[0]:  # rooms side by side in x: the wall runs along y at x = b.x * sx
-            axis, fixed, lo = "y", b[0] * sx, a[1] * sy
-            span = sy
-        else:
-            axis, fixed, lo = "x", b[1] * sy, a[0] * sx
-            span = sx
-        material = wall_material(axis)
-        if not has_door:
-            _wall_box(builder, lo, lo + span, fixed, axis, 0.0, height, t, L.WALL, material, True)
-            continue
-        w, margin = layout.door_width, 0.4
-        u = lo + rng.uniform(margin + 0.5 * w, span - margin - 0.5 * w)
-        _wall_box(builder, lo, u - 0.5 * w, fixed, axis, 0.0, height, t, L.WALL, material, True)
-        _wall_box(builder, u + 0.5 * w, lo + span, fixed, axis, 0.0, height, t, L.WALL, material, True)
-        _wall_box(builder, u - 0.5 * w, u + 0.5 * w, fixed, axis, layout.door_height, height, t, L.WALL, material, False)
-        post, depth = 0.06, t + 0.04
-        _wall_box(builder, u - 0.5 * w, u - 0.5 * w + post, fixed, axis, 0.0, layout.door_height, depth,
-                  L.DOOR_FRAME, frame, True)
-        _wall_box(builder, u + 0.5 * w - post, u + 0.5 * w, fixed, axis, 0.0, layout.door_height, depth,
-                  L.DOOR_FRAME, frame, True)
-        _wall_box(builder, u - 0.5 * w, u + 0.5 * w, fixed, axis, layout.door_height - post, layout.door_height,
-                  depth, L.DOOR_FRAME, frame, False)
-        centre = (u, fixed) if axis == "x" else (fixed, u)
-        doors.append(Door(centre, axis, w - 2 * post))
-    rooms = np.array([[[ix * sx, iy * sy], [(ix + 1) * sx, (iy + 1) * sy]] for iy in range(ny) for ix in range(nx)])
-    return doors, rooms
-
-
-@dataclass(frozen=True)
-class _ObjectGeometry:
-    """A new object's parts rotated by yaw; its local box (centre [3], half extents [3]), each
-    part's local box ([K, 2, 3] lower / upper corners) and the largest xy distance [K] of a part's
-    vertices from its box's centre (equal to the box's half width for a round part)."""
-
-    parts: list
-    centre: np.ndarray
-    half: np.ndarray
-    rotation: np.ndarray
-    part_boxes: np.ndarray
-    part_radii: np.ndarray
-
-
-def _object_geometry(name: str, rng, yaw: float) -> _ObjectGeometry:
-    parts = OBJECTS[name](rng)
-    local = np.concatenate([p[0] for p in parts])
-    lo, hi = local.min(0), local.max(0)
-    rotation = rotation_z(yaw)
-    rotated = [(v @ rotation.T, f, m) for v, f, m in parts]
-    part_boxes = np.stack([np.stack([v.min(0), v.max(0)]) for v, _, _ in parts])
-    part_radii = np.array([np.linalg.norm(v[:, :2] - 0.5 * (b[0, :2] + b[1, :2]), axis=1).max()
-                           for (v, _, _), b in zip(parts, part_boxes)])
-    return _ObjectGeometry(rotated, 0.5 * (lo + hi), 0.5 * (hi - lo), rotation, part_boxes, part_radii)
-
-
-def _add_object(builder: MeshBuilder, name: str, geometry: _ObjectGeometry, xy, yaw) -> SceneObject:
-    """Place rotated parts so that the footprint centre lands on xy; returns the record."""
-    half = geometry.half
-    offset = geometry.rotation @ geometry.centre
-    translation = np.array([xy[0] - offset[0], xy[1] - offset[1], 0.0])
-    label_id = DEFAULT_LABELS.by_name(name).id
-    first = builder.face_count
-    for vertices, faces, material in geometry.parts:
-        builder.add((vertices, faces), label_id, material, translation=translation)
-    end = builder.face_count
-    box = (float(xy[0]), float(xy[1]), float(half[0]), float(half[1]), float(yaw), 0.0, 2.0 * float(half[2]))
-    lower, upper = geometry.part_boxes[:, 0], geometry.part_boxes[:, 1]
-    centres = 0.5 * (lower + upper) @ geometry.rotation.T + translation
-    halves = 0.5 * (upper - lower)
-    # A part round about the vertical (a cone, a post, a sphere) is a disc; anything else its box.
-    width = halves[:, :2].max(1)
-    round_ = (geometry.part_radii <= width * 1.001) & (halves[:, :2].min(1) >= width * 0.999)
-    rects = np.column_stack([centres[:, :2], halves[:, :2], np.full(len(centres), float(yaw)), lower[:, 2], upper[:, 2]])
-    discs = np.column_stack([centres[:, :2], geometry.part_radii, lower[:, 2], upper[:, 2]])
-    builder.add_object_footprint(box, rects[~round_], discs[round_])
-    return SceneObject(name, label_id, (float(xy[0]), float(xy[1]), float(half[2])), float(yaw),
-                       tuple(float(h) for h in half), float(np.hypot(half[0], half[1])), (first, end))
-
-
-def _visible_fraction(cast, eye: np.ndarray, points: np.ndarray, target_faces: tuple[int, int] | None,
-                      groups: int = 1) -> np.ndarray:
-    """Share of rays eye -> points that reach their point (target_faces None) or hit the target first.
-
-    points: [groups * P, 3]; returns [groups].
-    """
-    directions = points - eye
-    distance = np.linalg.norm(directions, axis=1)
-    origins = np.ascontiguousarray(np.broadcast_to(eye, points.shape))
-    if target_faces is None:
-        _, face, _ = cast(origins, directions, np.maximum(distance - 1e-3, 1e-4))
-        seen = face.numpy() < 0
-    else:
-        _, face, _ = cast(origins, directions, distance + 1e-3)
-        face = face.numpy()
-        seen = (face >= target_faces[0]) & (face < target_faces[1])
-    return seen.reshape(groups, -1).mean(1)
-
-
-def _proxy_points(parts, centre_local, rotation, count: int, rng) -> np.ndarray:
-    """Up to `count` vertices of the (rotated, not yet translated) object pulled 10 % to its centre."""
-    vertices = np.concatenate([p[0] for p in parts])
-    centre = rotation @ centre_local
-    if len(vertices) > count:
-        vertices = vertices[rng.choice(len(vertices), count, replace=False)]
-    return centre + 0.9 * (vertices - centre)
-
-
-def _cpu_renderer(builder: MeshBuilder):
-    """A CPU Renderer of the builder's current mesh (generation always ray-casts on the CPU)."""
-    from types import SimpleNamespace
-
-    from vista.sim.render import Renderer
-
-    vertices, faces, face_labels, face_materials, materials, _ = builder.build()
-    mesh = SimpleNamespace(vertices=vertices, faces=faces, face_labels=face_labels,
-                           face_materials=face_materials, materials=materials)
-    return Renderer(mesh, device="cpu")
-
-
-def _distance_class(distance: float, bounds) -> str:
-    return "close" if distance < bounds[0] else ("medium" if distance < bounds[1] else "far")
-
-
-def _place_clutter(rng, layout: SceneLayout, builder: MeshBuilder, rooms, start_xy, door_xy, band) -> list[SceneObject]:
-    """Scatter `furniture_per_room` non-target objects per room by rejection sampling: clear of
-    other obstacles (circle around the footprint + 0.1 m), of the start and of the doorways."""
-    objects: list[SceneObject] = []
-    classes = [c for c in OBJECTS if c != layout.target]
-    for lo, hi in rooms:
-        for _ in range(layout.furniture_per_room):
-            cls = classes[rng.integers(len(classes))]
-            yaw = float(rng.integers(4) * np.pi / 2 + rng.normal(0.0, 0.15))
-            geometry = _object_geometry(cls, rng, yaw)
-            radius = float(np.hypot(geometry.half[0], geometry.half[1]))
-            inset = radius + layout.wall_thickness / 2 + 0.05
-            if np.any(hi - lo <= 2 * inset):
-                continue
-            for _ in range(20):
-                xy = rng.uniform(lo + inset, hi - inset)
-                if builder.footprints().clearance(xy[None], band)[0] < radius + 0.1:
-                    continue
-                if np.linalg.norm(xy - start_xy) < radius + layout.robot_radius + 0.4:
-                    continue
-                if len(door_xy) and np.min(np.linalg.norm(door_xy - xy, axis=1)) < radius + layout.door_width:
-                    continue
-                objects.append(_add_object(builder, cls, geometry, xy, yaw))
-                break
-    return objects
-
-
-def _target_candidates(layout: SceneLayout, builder: MeshBuilder, grid: OccupancyGrid, geodesic, start_xy,
-                       door_xy, half, rotation, approach) -> np.ndarray:
-    """Flat cell indices where the target (half extents, rotation) fits, away from doors and the
-    start, with a lower bound of its path distance in the requested class."""
-    radius = float(np.hypot(half[0], half[1]))
-    centres = grid.cell_centres().reshape(-1, 2)
-    ok = np.ones(len(centres), dtype=bool)
-    if len(door_xy):
-        door_distance = np.linalg.norm(centres[:, None] - door_xy[None], axis=-1).min(1)
-        ok &= door_distance > radius + 0.5 * layout.door_width + 2 * layout.robot_radius
-    ok &= np.linalg.norm(centres - start_xy, axis=1) > radius + layout.robot_radius + 0.3
-    # Path distance lower bound: the smallest geodesic distance within the approach disc.
-    cells = int(math.ceil(approach / layout.grid_resolution))
-    yy, xx = np.mgrid[-cells:cells + 1, -cells:cells + 1]
-    disc = np.hypot(yy, xx) * layout.grid_resolution <= approach
-    estimate = minimum_filter(np.where(np.isfinite(geodesic), geodesic, 1e9), footprint=disc, mode="constant",
-                              cval=1e9).reshape(-1)
-    ok &= (estimate < 1e8) & (estimate >= layout.min_target_distance)
-    if layout.distance != "any":
-        lo_d, hi_d = {"close": (0.0, layout.distance_bounds[0]), "medium": layout.distance_bounds,
-                      "far": (layout.distance_bounds[1], np.inf)}[layout.distance]
-        # The estimate is a lower bound (the target itself removes free cells): keep a little slack.
-        ok &= (estimate >= lo_d - 0.3) & (estimate < hi_d)
-    # The target's footprint rectangle must fit: clearance > 0.1 m at a 7 x 7 lattice over it.
-    index = np.flatnonzero(ok)
-    if len(index) == 0:
-        return index
-    obstacles = builder.footprints()
-    index = index[obstacles.clearance(centres[index]) > 0.1]
-    u = np.linspace(-1.0, 1.0, 7)
-    lattice = np.stack(np.meshgrid(u * half[0], u * half[1]), -1).reshape(-1, 2) @ rotation[:2, :2].T
-    samples = (centres[index][:, None, :] + lattice[None]).reshape(-1, 2)
-    fit = (obstacles.clearance(samples) > 0.1).reshape(len(index), -1).all(1)
-    return index[fit]
-
-
-def _attempt(rng: np.random.Generator, layout: SceneLayout):
-    """One generation attempt: (builder, objects, target, start, rooms, doors), or None when the
-    requested difficulty / distance class cannot be met with this attempt's layout."""
-    builder = MeshBuilder()
-    doors, rooms = _structure(rng, layout, builder)
-    band = (0.05, layout.robot_height)
-    door_xy = np.array([d.center for d in doors]).reshape(-1, 2)
-
-    # Start pose: a random room, away from its walls.
-    room = rooms[rng.integers(len(rooms))]
-    margin = 0.6
-    start_xy = rng.uniform(room[0] + margin, room[1] - margin)
-    start_yaw = float(rng.uniform(-np.pi, np.pi))
-    objects = _place_clutter(rng, layout, builder, rooms, start_xy, door_xy, band)
-
-    lower = np.array([-layout.wall_thickness, -layout.wall_thickness])
-    upper = np.array(layout.rooms) * np.array(layout.room_size) + layout.wall_thickness
-    grid = _occupancy(builder.footprints(), lower, upper, layout.grid_resolution, layout.robot_radius, band)
-    if not grid.is_free(start_xy[None])[0]:
-        return None
-    geodesic = grid.geodesic(start_xy)
-
-    # Target: candidate cells, then a cheap visibility screen without the target in the mesh.
-    target_yaw = float(rng.uniform(-np.pi, np.pi))
-    geometry = _object_geometry(layout.target, rng, target_yaw)
-    parts, centre_local, half, rotation = geometry.parts, geometry.centre, geometry.half, geometry.rotation
-    approach = float(np.hypot(half[0], half[1])) + layout.robot_radius + 0.3
-    candidates = _target_candidates(layout, builder, grid, geodesic, start_xy, door_xy, half, rotation, approach)
-    if len(candidates) == 0:
-        return None
-    centres = grid.cell_centres().reshape(-1, 2)
-    eye = np.array([start_xy[0], start_xy[1], layout.camera_height])
-    proxy = _proxy_points(parts, centre_local, rotation, 24, rng)
-    offset = rotation @ centre_local
-    if layout.difficulty != "any":
-        points = (centres[candidates][:, None, :] - offset[None, None, :2])
-        points = np.concatenate([points, np.zeros(points.shape[:2] + (1,))], -1)
-        points = (points + proxy[None]).reshape(-1, 3)
-        fraction = _visible_fraction(_cpu_renderer(builder).cast, eye, points, None, groups=len(candidates))
-        if layout.difficulty == "easy":
-            candidates = candidates[fraction >= min(1.0, layout.easy_visible_fraction + 0.1)]
-        else:
-            candidates = candidates[fraction == 0.0]
-    if len(candidates) == 0:
-        return None
-
-    # Verify a few candidates on the final mesh: path distance class and visibility.
-    for choice in rng.permutation(candidates)[:4]:
-        trial = builder.copy()
-        xy = centres[choice]
-        target_obj = _add_object(trial, layout.target, geometry, xy, target_yaw)
-        grid_t = _occupancy(trial.footprints(), lower, upper, layout.grid_resolution, layout.robot_radius, band)
-        if not grid_t.is_free(start_xy[None])[0]:
-            continue
-        geo = grid_t.geodesic(start_xy)
-        near = np.linalg.norm(grid_t.cell_centres() - xy, axis=-1) <= approach
-        reach = geo[near & np.isfinite(geo)]
-        if len(reach) == 0:
-            continue
-        path = float(reach.min())
-        klass = _distance_class(path, layout.distance_bounds)
-        if (layout.distance != "any" and klass != layout.distance) or path < layout.min_target_distance:
-            continue
-        renderer = _cpu_renderer(trial)
-        visible = float(_visible_fraction(renderer.cast, eye, _target_points(trial, target_obj), target_obj.faces)[0])
-        if layout.difficulty == "easy" and visible < layout.easy_visible_fraction:
-            continue
-        if layout.difficulty == "hard" and (visible > 0.0 or _seen_in_panorama(renderer, eye, target_obj.label_id)):
-            continue
-        yaw0 = start_yaw
-        if layout.difficulty == "easy":
-            yaw0 = float(np.arctan2(xy[1] - start_xy[1], xy[0] - start_xy[0]))
-        target = Target(target_obj.label_id, layout.target, target_obj.position, klass, path, approach, visible)
-        return trial, objects + [target_obj], target, np.array([start_xy[0], start_xy[1], yaw0]), rooms, doors
-    return None
-
-
-def _seen_in_panorama(renderer, eye: np.ndarray, label_id: int) -> bool:
-    """Whether any pixel of 36 views around `eye` (12 headings x pitch -30, 0, +30 degrees,
-    60 degree field of view, 64 x 48) shows `label_id`: catches slivers between sample points."""
-    from vista.geometry import pose6_to_c2w
-    from vista.sim.render import intrinsics_from_fov
-
-    yaws = np.linspace(-np.pi, np.pi, 12, endpoint=False)
-    poses = np.array([[eye[0], eye[1], eye[2], 0.0, pitch, yaw] for yaw in yaws for pitch in (-0.52, 0.0, 0.52)])
-    views = renderer.render(intrinsics_from_fov(60.0, 64, 48), pose6_to_c2w(torch.from_numpy(poses)), 64, 48)
-    return bool((views.labels == label_id).any())
-
-
-def target_points(vertices: np.ndarray, faces: np.ndarray, face_range: tuple[int, int]) -> np.ndarray:
-    """The visibility test's sample points: the object's vertices pulled 10 % to its box centre."""
-    used = np.unique(faces[face_range[0]:face_range[1]].reshape(-1))
-    points = vertices[used].astype(np.float64)
-    centre = 0.5 * (points.min(0) + points.max(0))
-    return centre + 0.9 * (points - centre)
-
-
-def _target_points(builder: MeshBuilder, obj: SceneObject) -> np.ndarray:
-    vertices, faces, *_ = builder.build()
-    return target_points(vertices, faces, obj.faces)
-
-
 def generate(name: str, seed: int, layout: SceneLayout) -> Scene:
-    """Generate a scene from a layout and seed (deterministic; see the module docstring)."""
-    for attempt in range(layout.max_attempts):
-        rng = np.random.default_rng([int(seed), attempt])
-        result = _attempt(rng, layout)
-        if result is None:
-            continue
-        builder, objects, target, start, rooms, doors = result
-        vertices, faces, face_labels, face_materials, materials, footprints = builder.build()
-        return Scene(
-            name=name, seed=int(seed), layout=layout,
-            vertices=torch.from_numpy(vertices), faces=torch.from_numpy(faces),
-            face_labels=torch.from_numpy(face_labels), face_materials=torch.from_numpy(face_materials),
-            materials=materials, labels=DEFAULT_LABELS, footprints=footprints,
-            collision_footprints=builder.collision_footprints(), objects=objects, target=target,
-            start_state=torch.tensor(start, dtype=torch.float32), rooms=torch.tensor(rooms, dtype=torch.float32),
-            doors=doors,
-        )
-    raise RuntimeError(
-        f"scene {name!r} seed {seed}: no layout with difficulty={layout.difficulty!r} and distance="
-        f"{layout.distance!r} found in {layout.max_attempts} attempts; try larger rooms, more rooms or other "
-        "distance_bounds"
+    """Generate a scene from a layout and seed (deterministic; vista/sim/generation.py)."""
+    generated = generate_layout(name, seed, layout)
+    builder = generated.builder
+    vertices, faces, face_labels, face_materials, materials, footprints = builder.build()
+    return Scene(
+        name=name, seed=int(seed), layout=layout,
+        vertices=torch.from_numpy(vertices), faces=torch.from_numpy(faces),
+        face_labels=torch.from_numpy(face_labels), face_materials=torch.from_numpy(face_materials),
+        materials=materials, labels=DEFAULT_LABELS, footprints=footprints,
+        collision_footprints=builder.collision_footprints(), objects=generated.objects, target=generated.target,
+        start_state=torch.tensor(generated.start, dtype=torch.float32),
+        rooms=torch.tensor(generated.rooms, dtype=torch.float32), doors=generated.doors,
     )

@@ -22,12 +22,10 @@ optimizer built by `make_optimizer` (one param group per parameter name), grow o
 Adam moments with them (new rows get zero moments), so densification never desynchronises the
 optimizer.
 
-Decisions:
-- Initial scale from points is Inria's: the root mean square of the distances to the 3
-  nearest neighbours, clamped to at least 1e-7 m, computed exactly: `torch.cdist` in chunks of at most ~2^25 distances on the model's
-  device for small clouds (O(N * chunk) memory, never O(N^2)), scipy's k-d tree for large ones.
-- `from_depth` subsamples pixels with a stride (every `stride`-th row and column) and then
-  optionally draws `max_points` of them with the given seed.
+The initial parameters (Inria's nearest-neighbour scales, points from depth or a box) are
+computed in vista/splat/initialize.py, the PLY layout in vista/splat/ply.py, SH conversions in
+vista/splat/sh.py; this module re-exports `knn_rms_distance`, `backproject_depth`, `SH_C0`,
+`rgb_to_sh` and `sh_to_rgb` from there.
 """
 
 from __future__ import annotations
@@ -41,6 +39,11 @@ import torch
 
 from vista import device as vista_device
 from vista.checks import as_tensor
+from vista.splat.initialize import (
+    backproject_depth, box_points, check_sh_degree, depth_points, knn_rms_distance, point_parameters,
+)
+from vista.splat.ply import read_ply, write_ply
+from vista.splat.sh import SH_C0, rgb_to_sh, sh_to_rgb
 
 __all__ = [
     "GaussianModel",
@@ -54,18 +57,7 @@ __all__ = [
     "PARAM_NAMES",
 ]
 
-SH_C0 = 0.28209479177387814
 PARAM_NAMES = ("means", "quats", "log_scales", "opacity_logits", "sh0", "shN", "features")
-
-
-def rgb_to_sh(rgb: torch.Tensor) -> torch.Tensor:
-    """SH DC coefficient giving colour `rgb` (inverse of `sh_to_rgb`)."""
-    return (rgb - 0.5) / SH_C0
-
-
-def sh_to_rgb(sh0: torch.Tensor) -> torch.Tensor:
-    """RGB of the SH DC coefficient (view-independent colour), clamped to [0, 1]."""
-    return torch.clamp(sh0 * SH_C0 + 0.5, 0.0, 1.0)
 
 
 def default_rasterizer() -> Callable:
@@ -76,85 +68,6 @@ def default_rasterizer() -> Callable:
     except ImportError:
         from vista.splat.reference import rasterize_reference as rasterize
     return rasterize
-
-
-def knn_rms_distance(
-    points: torch.Tensor,
-    k: int = 3,
-    chunk_elements: int = 1 << 25,
-    method: str = "auto",
-) -> torch.Tensor:
-    """Root mean square distance of each point to its `k` nearest other points (exact; Inria's
-    initial scale sqrt(mean of the squared 3-NN distances)).
-
-    Args:
-        points: [N, 3].
-        k: neighbours (fewer when N <= k; a single point gets distance 0).
-        chunk_elements: "cdist": bound on the number of pairwise distances held at once.
-        method: "cdist" (brute force on the points' device in chunks: O(N^2) work, O(N x chunk)
-            memory), "kdtree" (scipy's cKDTree on the CPU: O(N log N)), or "auto": cdist up to
-            20k points on the CPU / 200k on a GPU, the k-d tree above.
-
-    Returns:
-        [N] distances on the points' device.
-    """
-    if method not in ("auto", "cdist", "kdtree"):
-        raise ValueError(f"method: expected 'auto', 'cdist' or 'kdtree', got {method!r}")
-    count = points.shape[0]
-    if count <= 1:
-        return torch.zeros(count, device=points.device, dtype=points.dtype)
-    k = min(k, count - 1)
-    if method == "auto":
-        limit = 200_000 if points.device.type == "cuda" else 20_000
-        method = "cdist" if count <= limit else "kdtree"
-    if method == "kdtree":
-        from scipy.spatial import cKDTree
-
-        array = points.detach().cpu().double().numpy()
-        distances, _ = cKDTree(array).query(array, k=k + 1)
-        # Column 0 is the point itself (or an exact duplicate: distance 0 either way).
-        rms = np.sqrt((distances[:, 1:] ** 2).mean(axis=1))
-        return torch.as_tensor(rms, dtype=points.dtype).to(points.device)
-    chunk = max(1, chunk_elements // count)
-    out = torch.empty(count, device=points.device, dtype=points.dtype)
-    for start in range(0, count, chunk):
-        block = points[start : start + chunk]
-        # Direct differences: the matmul form loses small distances far from the origin.
-        distances = torch.cdist(block, points, compute_mode="donot_use_mm_for_euclid_dist")
-        # k + 1 smallest includes the point itself at distance 0.
-        nearest = torch.topk(distances, k + 1, dim=1, largest=False).values[:, 1:]
-        out[start : start + chunk] = torch.sqrt((nearest * nearest).mean(dim=1))
-    return out
-
-
-def backproject_depth(
-    depth: torch.Tensor,
-    K: torch.Tensor,
-    c2w: torch.Tensor,
-    mask: torch.Tensor | None = None,
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """World points of the pixels where `mask` (default: depth > 0) holds.
-
-    Pixel (i, j) is sampled at (j + 0.5, i + 0.5); depth is camera z (OpenCV).
-
-    Args:
-        depth: [H, W] metres. K: [3, 3]. c2w: [4, 4] OpenCV camera-to-world.
-        mask: [H, W] bool, or None.
-
-    Returns:
-        (points [M, 3] world frame, pixel indices [M] into the flattened image, row-major).
-    """
-    height, width = depth.shape
-    valid = depth > 0 if mask is None else (mask & (depth > 0))
-    index = torch.nonzero(valid.reshape(-1), as_tuple=False)[:, 0]
-    rows = torch.div(index, width, rounding_mode="floor").to(depth.dtype)
-    cols = (index % width).to(depth.dtype)
-    z = depth.reshape(-1)[index]
-    x = (cols + 0.5 - K[0, 2]) / K[0, 0] * z
-    y = (rows + 0.5 - K[1, 2]) / K[1, 1] * z
-    cam = torch.stack([x, y, z], dim=-1)
-    world = cam @ c2w[:3, :3].T + c2w[:3, 3]
-    return world, index
 
 
 def make_optimizer(model: "GaussianModel", lrs: dict[str, float], eps: float = 1e-15) -> torch.optim.Adam:
@@ -243,7 +156,7 @@ class GaussianModel:
         rasterizer: Callable | None = None,
     ) -> "GaussianModel":
         """A model with no Gaussians (the online mapper's start)."""
-        _check_degree(sh_degree)
+        check_sh_degree(sh_degree)
         dev = vista_device.resolve(device)
         bands = (sh_degree + 1) ** 2 - 1
         return cls(
@@ -271,34 +184,9 @@ class GaussianModel:
         the 3 nearest neighbours (Inria). Rotation identity, opacity `opacity`, higher SH bands zero,
         features zero.
         """
-        _check_degree(sh_degree)
-        if not (0.0 < opacity < 1.0):
-            raise ValueError(f"opacity: expected a value in (0, 1), got {opacity!r}")
-        dev = vista_device.resolve(device)
-        points = as_tensor(points, "points", (None, 3), device=dev)
-        count = points.shape[0]
-        colors = as_tensor(colors, "colors", (count, 3), device=dev)
-        if scales is None:
-            sigma = knn_rms_distance(points)
-        else:
-            sigma = as_tensor(scales, "scales", (count,), device=dev)
-            if count and not bool((sigma > 0).all()):
-                raise ValueError("scales: expected positive standard deviations")
-        sigma = torch.clamp(sigma, min=1e-7)
-        quats = torch.zeros(count, 4, device=dev)
-        quats[:, 0] = 1.0
-        logit = math.log(opacity / (1.0 - opacity))
-        return cls(
-            points,
-            quats,
-            torch.log(sigma)[:, None].repeat(1, 3),
-            torch.full((count,), logit, device=dev),
-            rgb_to_sh(colors.clamp(0.0, 1.0))[:, None, :],
-            torch.zeros(count, (sh_degree + 1) ** 2 - 1, 3, device=dev),
-            torch.zeros(count, feature_dim, device=dev) if feature_dim else None,
-            device=dev,
-            rasterizer=rasterizer,
-        )
+        params = point_parameters(points, colors, sh_degree=sh_degree, opacity=opacity, scales=scales,
+                                  feature_dim=feature_dim, device=device)
+        return cls(**params, device=device, rasterizer=rasterizer)
 
     @classmethod
     def from_depth(
@@ -319,31 +207,10 @@ class GaussianModel:
 
         Raises ValueError when a frame has no depth or no pixel has valid depth.
         """
-        if not frames:
-            raise ValueError("frames: expected at least one RGB-D frame, got none")
-        if stride < 1:
-            raise ValueError(f"stride: expected a positive integer, got {stride}")
-        dev = vista_device.resolve(device)
-        all_points, all_colors = [], []
-        for frame in frames:
-            if frame.depth is None:
-                raise ValueError(f"frames: frame {frame.name!r} has no depth; from_depth needs RGB-D frames")
-            depth = frame.depth.to(dev)
-            mask = torch.zeros_like(depth, dtype=torch.bool)
-            mask[::stride, ::stride] = True
-            points, index = backproject_depth(depth, frame.K.to(dev), frame.c2w.to(dev), mask)
-            all_points.append(points)
-            all_colors.append(frame.rgb.to(dev).reshape(-1, 3)[index])
-        points = torch.cat(all_points)
-        colors = torch.cat(all_colors)
-        if points.shape[0] == 0:
-            raise ValueError("frames: no pixel with valid depth (> 0) to back-project")
-        if max_points is not None and points.shape[0] > max_points:
-            generator = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
-            keep = torch.as_tensor(np.sort(generator.choice(points.shape[0], size=max_points, replace=False)), device=dev)
-            points, colors = points[keep], colors[keep]
+        points, colors = depth_points(frames, stride=stride, max_points=max_points, seed=seed, device=device)
         return cls.from_points(
-            points, colors, sh_degree=sh_degree, opacity=opacity, feature_dim=feature_dim, device=dev, rasterizer=rasterizer
+            points, colors, sh_degree=sh_degree, opacity=opacity, feature_dim=feature_dim, device=device,
+            rasterizer=rasterizer,
         )
 
     @classmethod
@@ -362,15 +229,7 @@ class GaussianModel:
     ) -> "GaussianModel":
         """`count` Gaussians uniform in the axis-aligned box [lower, upper] (each [3]) with
         uniform random colours (Inria's initialisation without SfM points)."""
-        if count < 1:
-            raise ValueError(f"count: expected a positive number of Gaussians, got {count}")
-        lo = as_tensor(lower, "lower", (3,)).double().numpy()
-        hi = as_tensor(upper, "upper", (3,)).double().numpy()
-        if not (hi > lo).all():
-            raise ValueError(f"upper: expected every coordinate above lower {lo.tolist()}, got {hi.tolist()}")
-        generator = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
-        points = generator.uniform(lo, hi, size=(count, 3)).astype(np.float32)
-        colors = generator.uniform(0.0, 1.0, size=(count, 3)).astype(np.float32)
+        points, colors = box_points(lower, upper, count, seed)
         return cls.from_points(
             points, colors, sh_degree=sh_degree, opacity=opacity, feature_dim=feature_dim, device=device, rasterizer=rasterizer
         )
@@ -435,7 +294,7 @@ class GaussianModel:
 
     def colors(self) -> torch.Tensor:
         """[N, 3] view-independent RGB in [0, 1] from the SH DC term (detached)."""
-        return sh_to_rgb(self.sh0.detach()[:, 0, :])
+        return sh_to_rgb(self.sh0.detach()[:, 0, :], clamp=True)
 
     # ----------------------------------------------------------------------------- rendering
 
@@ -565,26 +424,7 @@ class GaussianModel:
         """Write the Inria 3DGS PLY layout (binary little-endian; x y z, nx ny nz, f_dc_0..2,
         f_rest_* channel-major, opacity logit, log scale_0..2, rot_0..3 as w x y z), which the
         common splat viewers read. Features are not stored."""
-        columns = _ply_columns(self.sh_degree)
-        count = len(self)
-        rest = self.shN.detach().cpu().transpose(1, 2).reshape(count, -1)  # Inria: [N, 3, K-1] flattened
-        values = torch.cat(
-            [
-                self.means.detach().cpu(),
-                torch.zeros(count, 3),
-                self.sh0.detach().cpu()[:, 0, :],
-                rest,
-                self.opacity_logits.detach().cpu()[:, None],
-                self.log_scales.detach().cpu(),
-                self.quats.detach().cpu(),
-            ],
-            dim=1,
-        ).numpy().astype("<f4")
-        header = ["ply", "format binary_little_endian 1.0", f"element vertex {count}"]
-        header += [f"property float {name}" for name in columns] + ["end_header"]
-        with open(pathlib.Path(path), "wb") as out:
-            out.write(("\n".join(header) + "\n").encode("ascii"))
-            out.write(np.ascontiguousarray(values).tobytes())
+        write_ply(self, path)
 
     @classmethod
     def load_ply(cls, path, *, device: str | None = None, rasterizer: Callable | None = None) -> "GaussianModel":
@@ -593,65 +433,7 @@ class GaussianModel:
         Raises FileNotFoundError for a missing file and ValueError naming what is wrong with
         the header (not binary little-endian float vertices, missing properties).
         """
-        path = pathlib.Path(path)
-        if not path.is_file():
-            raise FileNotFoundError(f"path: no PLY file at {path}")
-        with open(path, "rb") as handle:
-            names, count = [], None
-            first = handle.readline().strip()
-            if first != b"ply":
-                raise ValueError(f"path: {path} is not a PLY file (first line {first[:20]!r})")
-            while True:
-                line = handle.readline()
-                if not line:
-                    raise ValueError(f"path: {path}: PLY header has no end_header")
-                words = line.decode("ascii", errors="replace").split()
-                if not words:
-                    continue
-                if words[0] == "format" and words[1:2] != ["binary_little_endian"]:
-                    raise ValueError(f"path: {path}: expected format binary_little_endian, got {' '.join(words[1:])}")
-                if words[0] == "element":
-                    if words[1] != "vertex":
-                        raise ValueError(f"path: {path}: expected only a vertex element, got {words[1]!r}")
-                    count = int(words[2])
-                if words[0] == "property":
-                    if words[1] != "float":
-                        raise ValueError(f"path: {path}: expected float properties, got {words[1]} {words[-1]}")
-                    names.append(words[2])
-                if words[0] == "end_header":
-                    break
-            data = np.frombuffer(handle.read(), dtype="<f4")
-        if count is None:
-            raise ValueError(f"path: {path}: PLY header has no vertex element")
-        if data.size != count * len(names):
-            raise ValueError(f"path: {path}: expected {count} x {len(names)} floats, got {data.size}")
-        table = data.reshape(count, len(names))
-        rest_names = [name for name in names if name.startswith("f_rest_")]
-        bands = len(rest_names) // 3 + 1
-        degree = math.isqrt(bands) - 1
-        if (degree + 1) ** 2 != bands or len(rest_names) % 3 or degree > 3:
-            raise ValueError(f"path: {path}: {len(rest_names)} f_rest properties do not form an SH degree 0..3")
-        missing = [name for name in _ply_columns(degree) if name not in names and not name.startswith("n")]
-        if missing:
-            raise ValueError(f"path: {path}: missing PLY properties {missing}")
-
-        def column(*wanted: str) -> np.ndarray:
-            return np.stack([table[:, names.index(name)] for name in wanted], axis=1)
-
-        rest_order = [f"f_rest_{i}" for i in range(len(rest_names))]
-        rest = np.zeros((count, 0, 3))
-        if rest_names:
-            rest = column(*rest_order).reshape(count, 3, bands - 1).transpose(0, 2, 1)
-        return cls(
-            column("x", "y", "z"),
-            column("rot_0", "rot_1", "rot_2", "rot_3"),
-            column("scale_0", "scale_1", "scale_2"),
-            column("opacity")[:, 0],
-            column("f_dc_0", "f_dc_1", "f_dc_2")[:, None, :],
-            rest,
-            device=device,
-            rasterizer=rasterizer,
-        )
+        return cls(**read_ply(path), device=device, rasterizer=rasterizer)
 
     # ----------------------------------------------------------------------------- editing
 
@@ -728,20 +510,7 @@ class GaussianModel:
         self._replace("opacity_logits", logits, optimizer, edit)
 
 
-def _ply_columns(sh_degree: int) -> list[str]:
-    """Property names of the Inria 3DGS PLY layout for an SH degree."""
-    rest = 3 * ((sh_degree + 1) ** 2 - 1)
-    return (
-        ["x", "y", "z", "nx", "ny", "nz", "f_dc_0", "f_dc_1", "f_dc_2"]
-        + [f"f_rest_{i}" for i in range(rest)]
-        + ["opacity", "scale_0", "scale_1", "scale_2", "rot_0", "rot_1", "rot_2", "rot_3"]
-    )
-
-
 def _rows(value) -> int:
     return int(value.shape[0])
 
 
-def _check_degree(sh_degree: int) -> None:
-    if sh_degree not in (0, 1, 2, 3):
-        raise ValueError(f"sh_degree: expected 0, 1, 2 or 3, got {sh_degree!r}")

@@ -98,6 +98,12 @@ def rgb_to_sh(rgb: torch.Tensor) -> torch.Tensor:
     return (rgb - 0.5) / SH_C0
 
 
-def sh_to_rgb(dc: torch.Tensor) -> torch.Tensor:
-    """Degree-0 colour of DC coefficients [..., 3] (no clamp)."""
-    return dc * SH_C0 + 0.5
+def sh_to_rgb(dc: torch.Tensor, *, clamp: bool) -> torch.Tensor:
+    """Degree-0 colour C0 dc + 0.5 of DC coefficients [..., 3].
+
+    clamp: True clamps to [0, 1] (a model's view-independent colour, GaussianModel.colors);
+    False leaves it as is (the exact inverse of `rgb_to_sh`). No default: every call site says
+    which one it means.
+    """
+    rgb = dc * SH_C0 + 0.5
+    return torch.clamp(rgb, 0.0, 1.0) if clamp else rgb
