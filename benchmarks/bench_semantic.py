@@ -191,14 +191,12 @@ def bench_encoders(device: str, small: bool, repeats: int, warmup: int) -> list[
     seconds = time_median(lambda: text.encode(queries), device, repeats, warmup)
     rows.append(["minilm text encoder, 64 queries", 64, seconds * 1e3, 64 / seconds])
 
-    set_offline_environment()
+    set_offline_environment()  # before transformers is imported (no hub look-ups, no hub kernels)
     import tempfile
 
-    from vista.semantic.clip import CLIPImageEncoder
-    from vista.semantic.encoders import _disable_hub_kernels
-
-    _disable_hub_kernels()
     from transformers import CLIPConfig, CLIPModel
+
+    from vista.semantic.encoders import CLIPImageEncoder
 
     # The text tower does not enter image timings: one small layer keeps the checkpoint small.
     tiny_text = dict(hidden_size=64, intermediate_size=128, num_hidden_layers=1, num_attention_heads=2)

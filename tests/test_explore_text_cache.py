@@ -53,7 +53,7 @@ def test_bad_cache_files(tmp_path):
 
 
 def test_episode_runs_from_the_cache_without_the_text_model(monkeypatch):
-    import vista.semantic.encoders as encoders
+    import vista.semantic.encoders.minilm as encoders
 
     def unavailable(*args, **kwargs):
         raise ImportError("the text model is not installed here")

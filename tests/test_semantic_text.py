@@ -9,7 +9,7 @@ import torch
 import torch.nn.functional as F
 
 from tests.helpers import all_devices
-from vista.semantic import encoders
+from vista.semantic.encoders import minilm as encoders
 from vista.semantic.encoders import LabelTextEncoder, image_encoder, text_encoder
 from vista.semantic.relevance import CANONICAL_NEGATIVES, encode_query, relevance
 from vista.sim.labels import DEFAULT_LABELS
@@ -163,6 +163,22 @@ def test_label_text_object_weight_weighs_object_pixels(minilm):
     torch.testing.assert_close(features[0, 0, 1], mixed, atol=1e-5, rtol=1e-5)
     plain = LabelTextEncoder(text_encoder=minilm, patch_size=4, device="cpu").encode(torch.zeros(8, 12, 3), frame=labels)
     assert float(features[0, 0, 1] @ ladder) > float(plain[0, 0, 1] @ ladder) + 0.05
+
+
+def test_label_text_structural_descriptions_are_explicit(minilm):
+    """`structural` names the labels that weigh 1: none of them -> every pixel weighs the same."""
+    from vista.labels import STRUCTURAL_DESCRIPTIONS
+
+    labels = torch.randint(0, 15, (1, 8, 12), generator=torch.Generator().manual_seed(2), dtype=torch.int32)
+    frame = torch.zeros(8, 12, 3)
+    plain = LabelTextEncoder(text_encoder=minilm, patch_size=4, device="cpu").encode(frame, frame=labels)
+    none = LabelTextEncoder(text_encoder=minilm, patch_size=4, object_weight=3.0, structural=(), device="cpu")
+    torch.testing.assert_close(none.encode(frame, frame=labels), plain, atol=1e-6, rtol=1e-5)
+    default = LabelTextEncoder(text_encoder=minilm, patch_size=4, object_weight=3.0, device="cpu")
+    explicit = LabelTextEncoder(text_encoder=minilm, patch_size=4, object_weight=3.0,
+                                structural=STRUCTURAL_DESCRIPTIONS, device="cpu")
+    assert torch.equal(default.encode(frame, frame=labels), explicit.encode(frame, frame=labels))
+    assert default.structural == {DEFAULT_LABELS[i].description for i in range(5)}
 
 
 def test_label_text_uneven_patches_and_noise(minilm):

@@ -1,4 +1,4 @@
-# CLIP from local weights (vista.semantic.clip); weights are never downloaded.
+# CLIP from local weights (vista.semantic.encoders.clip); weights are never downloaded.
 # Dense features: MaskCLIP value embeddings of the last block (see the module docstring).
 name: clip              # image side
 text: clip              # text side (same model)

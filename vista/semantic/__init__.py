@@ -1,8 +1,8 @@
 """Open-vocabulary semantics: image / text encoders, the semantic field, relevance.
 
-- Encoders (vista.semantic.encoders, vista.semantic.clip): `image_encoder(name, **options)` with
-  names "label-text" (offline, default) and "clip"; `text_encoder(name, **options)` with "minilm"
-  and "clip". `ImageEncoder.encode(rgb [B, H, W, 3], frame) -> [B, h, w, l]` and
+- Encoders (vista.semantic.encoders: one module per encoder and a name registry):
+  `image_encoder(name, **options)` with names "label-text" (offline, default) and "clip";
+  `text_encoder(name, **options)` with "minilm" and "clip". `ImageEncoder.encode(rgb [B, H, W, 3], frame) -> [B, h, w, l]` and
   `TextEncoder.encode(texts) -> [n, l]`, both L2-normalised.
 - Field (vista.semantic.field): `SemanticField` (hash grid over Warp kernels + MLP) and
   `FieldTrainer`, the splat's FeatureFieldTrainer.

@@ -9,7 +9,7 @@
 """
 
 from vista.sim.capture import candidate_poses, capture_frames, capture_poses, render_frames, robot_for, test_poses
-from vista.sim.labels import DEFAULT_LABELS, Label, LabelTable
+from vista.labels import DEFAULT_LABELS, Label, LabelTable
 from vista.sim.occupancy import OccupancyGrid
 from vista.sim.render import DepthSensorModel, RenderedViews, Renderer, RenderSettings, intrinsics_from_fov
 from vista.sim.robot import PathFollower, RobotModel, Trajectory, step

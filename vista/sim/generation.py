@@ -38,8 +38,8 @@ import numpy as np
 import torch
 from scipy.ndimage import minimum_filter
 
-from vista.sim import labels as L
-from vista.sim.labels import DEFAULT_LABELS
+from vista import labels as L
+from vista.labels import DEFAULT_LABELS
 from vista.sim.layout import Door, SceneLayout, Target
 from vista.sim.objects import OBJECTS, SceneObject
 from vista.sim.occupancy import OccupancyGrid

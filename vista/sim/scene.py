@@ -24,7 +24,7 @@ import numpy as np
 import torch
 
 from vista.sim.generation import generate_layout, target_points
-from vista.sim.labels import DEFAULT_LABELS, LabelTable
+from vista.labels import DEFAULT_LABELS, LabelTable
 from vista.sim.layout import DIFFICULTIES, DISTANCE_CLASSES, PRESETS, Door, SceneLayout, Target
 from vista.sim.objects import SceneObject
 from vista.sim.occupancy import OccupancyGrid

@@ -38,16 +38,13 @@ import torch.nn.functional as F
 
 from vista import device as vista_device
 from vista.checks import check_positive
-from vista.semantic.encoders import (
-    ImageEncoder,
-    TextEncoder,
-    check_rgb,
-    set_offline_environment,
-)
+from vista.semantic.encoders.base import ImageEncoder, TextEncoder, check_rgb, set_offline_environment
 
 OPENAI_MEAN = (0.48145466, 0.4578275, 0.40821073)
 OPENAI_STD = (0.26862954, 0.26130258, 0.27577711)
 BACKENDS = ("transformers", "open_clip")
+
+__all__ = ["BACKENDS", "CLIPImageEncoder", "CLIPTextEncoder"]
 
 
 def _check_path(path, backend: str) -> pathlib.Path:
