@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from tests.helpers import all_devices
-from tests.test_map_reference import reference_rays
+from tests.map_reference import reference_rays
 from vista.geometry import look_at
 from vista.map.voxel_map import VoxelMap
 

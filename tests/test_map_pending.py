@@ -7,54 +7,18 @@ import pytest
 import torch
 
 from tests.helpers import all_devices
-from tests.test_map_reference import reference_bin, reference_cast, reference_rays
-from tests.test_map_voxel_map import K_SMALL, _candidates, _scene
-from vista.geometry import look_at
+from tests.map_helpers import HOLE_K, K_SMALL, hole_candidates, hole_map, ring_candidates, voxel_scene
+from tests.map_reference import BruteForce
 from vista.map.coverage import unobserved_coverage
 from vista.map.pending import PendingViews
-from vista.map.voxel_map import VoxelMap
 from vista.score.base import CameraBatch
-
-N_BINS = 9  # the default 486 bins
-
-
-class BruteForce:
-    """The batch-aware gain ray by ray: each pick's rays add their bin to the voxel they stop in."""
-
-    def __init__(self, vmap: VoxelMap):
-        self.lower, self.dims, self.size = vmap.lower, vmap.dims, vmap.voxel_size
-        self.classes = vmap.classes.cpu().numpy()
-        self.centers = vmap._bin_centers.cpu().numpy().astype(float)
-        masks = vmap.direction_masks().cpu().numpy()
-        self.stored = {tuple(v): set(np.flatnonzero(masks[n]).tolist())
-                       for n, v in enumerate(vmap.occupied_indices().cpu().numpy())}
-        self.pending: dict = {}
-
-    def stops(self, K, c2w, width, height):
-        origins, dirs = reference_rays(K, np.asarray(c2w, np.float32), width, height)
-        return [(reference_cast(self.lower, self.size, self.dims, self.classes, o, d), d) for o, d in zip(origins, dirs)]
-
-    def add(self, stops) -> None:
-        for stop, d in stops:
-            if stop is not None:
-                self.pending.setdefault(stop[0], set()).add(int(reference_bin(d[None], N_BINS)[0]))
-
-    def gains(self, stops) -> np.ndarray:
-        out = []
-        for stop, d in stops:
-            if stop is None:
-                out.append(0.0)
-                continue
-            bins = self.pending.get(stop[0], set()) | (self.stored.get(stop[0], set()) if self.classes[stop[0]] == 2 else set())
-            out.append(1.0 if not bins else (1.0 - (self.centers[sorted(bins)] @ d).max()) / 2.0)
-        return np.array(out)
 
 
 @all_devices
 def test_pending_gain_matches_brute_force(device):
-    vmap, *_, c2w = _scene(device)
+    vmap, *_, c2w = voxel_scene(device)
     vmap.integrate_cameras(K_SMALL, c2w, 8, 6)
-    cands = _candidates(5, 11)
+    cands = ring_candidates(5, 11)
     brute = BruteForce(vmap)
     stops = [brute.stops(K_SMALL, cands[b : b + 1], 8, 6) for b in range(5)]
     pending = PendingViews(vmap)
@@ -81,11 +45,11 @@ def test_pending_gain_matches_brute_force(device):
 
 
 def test_pending_views_refuse_a_changed_or_foreign_map():
-    vmap, *_, c2w = _scene("cpu")
+    vmap, *_, c2w = voxel_scene("cpu")
     pending = PendingViews(vmap, capacity=1)
     pending.add(K_SMALL, c2w[:1], 8, 6)  # grows past capacity 1
     assert pending.num_voxels > 1
-    other, *_ = _scene("cpu")
+    other, *_ = voxel_scene("cpu")
     with pytest.raises(ValueError, match="another VoxelMap"):
         other.image_gains(K_SMALL, c2w, 8, 6, pending=pending)
     vmap.integrate_cameras(K_SMALL, c2w, 8, 6)
@@ -97,10 +61,10 @@ def test_pending_views_refuse_a_changed_or_foreign_map():
 
 @all_devices
 def test_unobserved_coverage_matches_brute_force(device):
-    vmap, *_, c2w = _scene(device)
+    vmap, *_, c2w = voxel_scene(device)
     vmap.integrate_cameras(K_SMALL, c2w, 8, 6)
     brute = BruteForce(vmap)
-    test, picks = _candidates(3, 21), _candidates(2, 22)
+    test, picks = ring_candidates(3, 21), ring_candidates(2, 22)
     test_stops = brute.stops(K_SMALL, test, 8, 6)
     reached = {stop[0] for stop, _ in brute.stops(K_SMALL, picks, 8, 6) if stop is not None}
     unobserved = [stop[0] for stop, _ in test_stops if stop is not None and brute.classes[stop[0]] == 0]
@@ -116,27 +80,6 @@ def test_unobserved_coverage_matches_brute_force(device):
     assert none.covered_pixels == 0 and none.unobserved_pixels == cov.unobserved_pixels
     same = CameraBatch(torch.as_tensor(test), K, 8, 6)
     assert unobserved_coverage(vmap, same, same).covered_share == 1.0
-
-
-def hole_map(device) -> VoxelMap:
-    """3 x 3 x 1 grid of 1 m voxels, no points: 8 one-pixel training cameras in the outer voxels
-    look outwards and carve them, so the centre voxel (1, 1, 0) is the one unobserved voxel."""
-    vmap = VoxelMap([0.0, 0.0, 0.0], [3.0, 3.0, 1.0], 1.0, device=device)
-    ring = [(i, j) for i in range(3) for j in range(3) if (i, j) != (1, 1)]
-    eyes = np.array([[i + 0.5, j + 0.5, 0.5] for i, j in ring])
-    outward = eyes + 10.0 * (eyes - [1.5, 1.5, 0.5])
-    vmap.integrate_cameras([[100.0, 0, 0.5], [0, 100.0, 0.5], [0, 0, 1]], look_at(eyes, outward), 1, 1)
-    return vmap
-
-
-HOLE_K = np.array([[100.0, 0.0, 2.0], [0.0, 100.0, 2.0], [0.0, 0.0, 1.0]])  # 4 x 4, +-1 deg
-
-
-def hole_candidates(count: int = 8) -> torch.Tensor:
-    """Cameras 10 m from the hole at azimuths 0, 45, ... deg, all looking at its centre."""
-    azimuth = np.arange(count) * 2 * np.pi / count
-    eyes = np.stack([1.5 + 10 * np.cos(azimuth), 1.5 + 10 * np.sin(azimuth), np.full(count, 0.5)], 1)
-    return look_at(eyes, np.tile([1.5, 1.5, 0.5], (count, 1)))
 
 
 @all_devices

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from tests.helpers import all_devices
-from tests.test_map_reference import reference_walk
+from tests.map_reference import reference_walk
 from vista.map.voxel_map import VoxelMap
 
 LOWER = np.array([-1.0, 0.5, 0.0])

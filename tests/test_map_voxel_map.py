@@ -7,34 +7,19 @@ import pytest
 import torch
 
 from tests.helpers import all_devices
-from tests.test_map_reference import reference_cast, reference_integrate, reference_rays, reference_walk
+from tests.map_helpers import K_SMALL, ring_candidates, voxel_scene
+from tests.map_reference import reference_cast, reference_integrate, reference_rays, reference_walk
 from vista.geometry import look_at
 from vista.map.voxel_map import VoxelMap
 from vista.semantic.relevance import voxel_relevance
 from vista.splat.snapshot import MapSnapshot
 
-K_SMALL = np.array([[6.0, 0.0, 4.0], [0.0, 6.0, 3.0], [0.0, 0.0, 1.0]])  # 8 x 6 images
 K_ONE = np.array([[100.0, 0.0, 0.5], [0.0, 100.0, 0.5], [0.0, 0.0, 1.0]])  # 1 x 1: the axis ray
-
-
-def _scene(device, seed=0):
-    """A 8 x 8 x 4 grid (0.25 m) holding a wall and a box, plus two training cameras."""
-    rng = np.random.default_rng(seed)
-    vmap = VoxelMap([0.0, 0.0, 0.0], [2.0, 2.0, 1.0], 0.25, device=device)
-    wall = np.stack([np.full(400, 1.1), rng.uniform(0.3, 1.7, 400), rng.uniform(0.05, 0.95, 400)], 1)
-    box = rng.uniform([0.3, 0.3, 0.1], [0.7, 0.7, 0.4], size=(200, 3))
-    points = np.concatenate([wall, box])
-    colors = rng.random((len(points), 3))
-    features = rng.normal(size=(len(points), 5))
-    vmap.integrate_points(points, colors, features)
-    eyes = np.array([[3.03, 1.01, 0.52], [1.61, -1.47, 0.63]])  # off the voxel lattice: no exact ties
-    c2w = look_at(eyes, np.array([[1.0, 1.0, 0.5]] * 2)).numpy()
-    return vmap, points, colors, features, c2w
 
 
 @all_devices
 def test_points_give_occupancy_mean_colour_and_feature(device):
-    vmap, points, colors, features, _ = _scene(device)
+    vmap, points, colors, features, _ = voxel_scene(device)
     ijk = np.floor(points / 0.25).astype(int)
     keys = {tuple(v) for v in ijk}
     occupied = vmap.occupied_indices().cpu().numpy()
@@ -58,7 +43,7 @@ def test_points_give_occupancy_mean_colour_and_feature(device):
 
 @all_devices
 def test_carving_and_directions_match_reference(device):
-    vmap, _, _, _, c2w = _scene(device)
+    vmap, _, _, _, c2w = voxel_scene(device)
     occupied = vmap.classes.cpu().numpy() == 2
     steps = vmap.integrate_cameras(K_SMALL, c2w, 8, 6, return_steps=True).reshape(-1).cpu().numpy()
     origins, dirs = reference_rays(K_SMALL, c2w.astype(np.float32), 8, 6)
@@ -95,8 +80,8 @@ def test_occlusion_voxels_behind_the_wall_stay_unobserved(device):
 
 @all_devices
 def test_recursive_integration_equals_one_batch(device):
-    a, *_, c2w = _scene(device)
-    b, *_ = _scene(device)
+    a, *_, c2w = voxel_scene(device)
+    b, *_ = voxel_scene(device)
     a.integrate_cameras(K_SMALL, c2w, 8, 6)
     b.integrate_cameras(K_SMALL, c2w[1:], 8, 6)
     b.integrate_cameras(K_SMALL, c2w[:1], 8, 6)
@@ -136,21 +121,13 @@ def test_closed_form_gains(device):
     assert short.gain.item() == 0.0 and short.classes.item() == -1
 
 
-def _candidates(n, seed):
-    rng = np.random.default_rng(seed)
-    angle = rng.uniform(0, 2 * np.pi, n)
-    eyes = np.stack([1.0 + 2.5 * np.cos(angle), 1.0 + 2.5 * np.sin(angle), rng.uniform(0.2, 0.8, n)], 1)
-    targets = rng.uniform([0.6, 0.6, 0.3], [1.4, 1.4, 0.7], size=(n, 3))
-    return look_at(eyes, targets).numpy()
-
-
 @all_devices
 def test_render_matches_reference_cast(device):
-    vmap, *_, c2w = _scene(device)
+    vmap, *_, c2w = voxel_scene(device)
     vmap.integrate_cameras(K_SMALL, c2w, 8, 6)
     classes = vmap.classes.cpu().numpy()
     vmap.set_relevance(torch.arange(vmap.num_occupied, dtype=torch.float32) / vmap.num_occupied)
-    cands = _candidates(3, 5)
+    cands = ring_candidates(3, 5)
     out = vmap.render(K_SMALL, cands, 8, 6)
     origins, dirs = reference_rays(K_SMALL, cands.astype(np.float32), 8, 6)
     masks = vmap.direction_masks().cpu().numpy()
@@ -179,10 +156,10 @@ def test_render_matches_reference_cast(device):
 
 @all_devices
 def test_batched_equals_one_camera_at_a_time(device):
-    vmap, *_, c2w = _scene(device)
+    vmap, *_, c2w = voxel_scene(device)
     vmap.integrate_cameras(K_SMALL, c2w, 8, 6)
     voxel_relevance(vmap, np.ones(5), mode="cosine")
-    cands = torch.as_tensor(_candidates(6, 7))
+    cands = torch.as_tensor(ring_candidates(6, 7))
     batch = vmap.render(K_SMALL, cands, 8, 6)
     gains, sems = vmap.image_gains(K_SMALL, cands, 8, 6)
     for b in range(6):
@@ -200,7 +177,7 @@ def test_batched_equals_one_camera_at_a_time(device):
 @all_devices
 def test_query_relevance(device):
     """vista.semantic.voxel_relevance, the one relevance of a VoxelMap, against numpy."""
-    vmap, *_ = _scene(device)
+    vmap, *_ = voxel_scene(device)
     feats = vmap.features.cpu().numpy()
     query = np.array([1.0, -0.5, 0.2, 0.0, 0.3])
     negatives = np.array([[0.1, 1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 1.0, 0.0]])
@@ -242,7 +219,7 @@ def test_voxels_without_a_feature_direction_do_not_score(device):
 
 @all_devices
 def test_locate_gives_the_occupied_slot_of_each_point(device):
-    vmap, points, *_ = _scene(device)
+    vmap, points, *_ = voxel_scene(device)
     slots = vmap.locate(np.concatenate([points, [[5.0, 0.5, 0.5], [1.9, 1.9, 0.9]]])).cpu().numpy()
     slot = {tuple(v): n for n, v in enumerate(vmap.occupied_indices().cpu().numpy())}
     expected = [slot[tuple(v)] for v in np.floor(points / 0.25).astype(int)]  # brute force, as in the test above
@@ -252,7 +229,7 @@ def test_locate_gives_the_occupied_slot_of_each_point(device):
 
 @all_devices
 def test_recenter_keeps_overlap_and_clears_new_cells(device):
-    vmap, *_, c2w = _scene(device)
+    vmap, *_, c2w = voxel_scene(device)
     vmap.integrate_cameras(K_SMALL, c2w, 8, 6)
     vmap.set_relevance(torch.rand(vmap.num_occupied, generator=torch.Generator().manual_seed(0)))
     before_classes = vmap.classes.cpu().numpy()
@@ -290,7 +267,7 @@ def test_from_snapshot_equals_manual_build(device):
     means = torch.as_tensor(rng.uniform([0.3, 0.3, 0.1], [1.7, 1.7, 0.8], size=(300, 3)), dtype=torch.float32)
     opac = torch.as_tensor(rng.uniform(0, 1, 300), dtype=torch.float32)
     colors = torch.rand(300, 3, generator=torch.Generator().manual_seed(1))
-    c2w = torch.as_tensor(_candidates(2, 1))
+    c2w = torch.as_tensor(ring_candidates(2, 1))
     snap = MapSnapshot(means, colors, opac, None, torch.as_tensor(K_SMALL, dtype=torch.float32), c2w, 8, 6)
     vmap = VoxelMap.from_snapshot(snap, 0.25, lower=[0, 0, 0], upper=[2, 2, 1], device=device, min_opacity=0.5)
     manual = VoxelMap([0, 0, 0], [2, 2, 1], 0.25, device=device)

@@ -149,9 +149,32 @@ def test_collect_sweep_merges_archive(tmp_path):
     assert missing.returncode == 2 and "ARCHIVE" in missing.stderr
 
 
+def _table_rows(text: str, first_header: str) -> list[dict[str, str]]:
+    """The rows of the markdown table whose header starts with `first_header`, by column name."""
+    lines = text.splitlines()
+    cells = lambda line: [cell.strip() for cell in line.strip().strip("|").split("|")]  # noqa: E731
+    start = next(i for i, line in enumerate(lines) if line.startswith(f"| {first_header} |"))
+    header = cells(lines[start])
+    rows = []
+    for line in lines[start + 2:]:
+        if not line.startswith("|"):
+            break
+        rows.append(dict(zip(header, cells(line))))
+    return rows
+
+
 def test_committed_sweeps_still_report(tmp_path):
-    # The results committed under docs/ (legacy and current) aggregate without error.
-    for folder in sorted((REPO / "docs").glob("nbv_*")):
-        if folder.is_dir() and list(folder.rglob("results.json")):
-            text = nbv_report.write_report(folder, tmp_path / folder.name)
-            assert "| vista |" in text or "vista" in text
+    # The results committed under docs/ (legacy and current) aggregate, and every scene's summary
+    # table has a VISTA row with seeds and a PSNR mean ± std.
+    folders = [f for f in sorted((REPO / "docs").glob("nbv_*")) if f.is_dir() and list(f.rglob("results.json"))]
+    assert folders
+    for folder in folders:
+        text = nbv_report.write_report(folder, tmp_path / folder.name)
+        rows = _table_rows(text, "scene | method")
+        vista = [row for row in rows if row["method"] == "vista"]
+        assert vista, f"{folder.name}: no vista row in the summary table"
+        assert {row["scene"] for row in vista} == {row["scene"] for row in rows}, folder.name
+        for row in vista:
+            assert int(row["seeds"]) >= 1, (folder.name, row)
+            mean, std = (float(x) for x in row["PSNR"].split(" ± "))
+            assert 5.0 < mean < 60.0 and std >= 0.0, (folder.name, row)

@@ -7,26 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from tests.test_plan_topdown import F, O, U, hand_built_map
-from vista.plan import TopDownMap, flatten, horizon_waypoints, segments_clear, shortest_paths
+from tests.plan_helpers import F, O, U, maze, supersampled_clear, top_from_classes
+from vista.plan import horizon_waypoints, segments_clear, shortest_paths
 from vista.plan.types import FREE, OCCUPIED, UNOBSERVED
-
-
-def top_from_classes(classes2d: np.ndarray, radius: float = 0.01, cell: float = 0.1) -> TopDownMap:
-    """A TopDownMap flattened from a one-voxel band holding `classes2d` [nx, ny]."""
-    classes = np.ones(classes2d.shape + (3,), dtype=np.int8)
-    classes[:, :, 1] = classes2d
-    return flatten(hand_built_map(classes, voxel=cell), (cell, 2 * cell), robot_radius=radius)
-
-
-def supersampled_clear(mask, lower, cell, a, b, samples=4000):
-    """Brute force: every one of `samples` points on each segment falls in a mask cell."""
-    t = np.linspace(0.0, 1.0, samples)
-    points = a[:, None] + t[None, :, None] * (b - a)[:, None]
-    cells = np.floor((points - lower) / cell).astype(int)
-    inside = np.all((cells >= 0) & (cells < np.asarray(mask.shape)), axis=-1)
-    safe = np.clip(cells, 0, np.asarray(mask.shape) - 1)
-    return np.all(inside & mask[safe[..., 0], safe[..., 1]], axis=1)
 
 
 def test_open_room_distances_are_octile():
@@ -44,23 +27,8 @@ def test_open_room_distances_are_octile():
     np.testing.assert_array_equal(paths.source, [8, 12])
 
 
-def _maze():
-    """A 9 x 7 maze: one corridor from (1, 1) to (7, 5), walls elsewhere."""
-    rows = [
-        "#########",
-        "#.......#",
-        "#######.#",
-        "#.......#",
-        "#.#######",
-        "#.......#",
-        "#########",
-    ]
-    grid = np.array([[O if c == "#" else F for c in row] for row in rows], dtype=np.int8)
-    return grid[::-1].T.copy()  # [nx, ny]: row 0 of the text is the top (largest y)
-
-
 def test_maze_path_is_the_corridor():
-    classes = _maze()
+    classes = maze()
     top = top_from_classes(classes)
     start = top.centres_of(np.array([1, 5]))  # top-left corridor end
     goal = np.array([7, 1])  # bottom-right end
@@ -150,7 +118,7 @@ def test_segments_clear_is_exact_against_supersampling():
 
 
 def test_horizon_waypoints_stay_clear_and_evenly_spaced():
-    classes = _maze()
+    classes = maze()
     big = np.kron(classes, np.ones((3, 3), dtype=np.int8))  # 27 x 21, corridors 3 cells wide
     top = top_from_classes(big, radius=0.06)  # inflation leaves the corridor's middle line
     start = top.centres_of(np.array([4, 16]))

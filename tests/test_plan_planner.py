@@ -8,41 +8,12 @@ import numpy as np
 import pytest
 
 from tests.helpers import all_devices
-from tests.test_plan_paths import supersampled_clear
-from tests.test_plan_topdown import F, O, U, hand_built_map
+from tests.plan_helpers import ROBOT, U, hand_built_map, room, supersampled_clear, vista_plan
 from vista.plan import Planner, PlannerInput, VistaPlanner, VistaPlannerConfig
-from vista.sim.robot import RobotModel
-
-SMALL = {"trajectories": {"count": 24, "waypoints": 5, "period": 1.0},
-         "score": {"width": 16, "height": 12, "far": 3.0}, "gmm": {"components": 3}}
-ROBOT = RobotModel(max_speed=0.5, max_yaw_rate=0.6, radius=0.2, camera_height=0.8)
-
-
-def room(device="cpu"):
-    """A 4 x 3 m room (walls, a pillar), observed free for x < 2 m and unobserved beyond."""
-    classes = np.full((40, 30, 12), U, dtype=np.int8)
-    classes[:20] = F
-    classes[[0, -1], :, :] = O
-    classes[:, [0, -1], :] = O
-    classes[9:12, 12:16, :] = O  # a pillar
-    classes[:, :, 0] = O  # the floor, left out by the band
-    relevance = np.zeros(classes.shape, dtype=np.float32)
-    return hand_built_map(classes, relevance=relevance, device=device)
-
-
-@pytest.fixture(scope="module")
-def room_map():
-    return room()
-
-
-def _plan(vmap, state=(0.6, 1.4, 0.0), index=0, seed=0, **overrides):
-    values = {**SMALL, "seed": seed, **overrides}
-    return VistaPlanner.from_config(values).plan(PlannerInput(np.array(state), vmap, ROBOT, replan_index=index,
-                                                              time=12.5))
 
 
 def test_plan_is_collision_free_and_feasible(room_map):
-    plan = _plan(room_map)
+    plan = vista_plan(room_map)
     top, cand = plan.top, plan.candidates
     t, p = cand.xy.shape[:2]
     assert p == 5 and t >= 2 and cand.poses.shape == (t, p, 6) and cand.scores.shape == (t,)
@@ -78,7 +49,7 @@ def test_plan_is_collision_free_and_feasible(room_map):
 
 def test_scores_are_the_discounted_sum_and_c_decays(room_map):
     for index in (0, 7):
-        plan = _plan(room_map, index=index)
+        plan = vista_plan(room_map, index=index)
         cand = plan.candidates
         c = 1.0 * 0.95**index
         assert plan.c == pytest.approx(c)
@@ -89,15 +60,15 @@ def test_scores_are_the_discounted_sum_and_c_decays(room_map):
 
 
 def test_same_seed_same_plan(room_map):
-    one, two = _plan(room_map, seed=3), _plan(room_map, seed=3)
+    one, two = vista_plan(room_map, seed=3), vista_plan(room_map, seed=3)
     for name in ("xy", "yaw", "poses", "scores", "targets"):
         np.testing.assert_array_equal(getattr(one.candidates, name), getattr(two.candidates, name))
     np.testing.assert_array_equal(one.poses, two.poses)
     np.testing.assert_array_equal(one.gmm.means, two.gmm.means)
-    other = _plan(room_map, seed=4)
+    other = vista_plan(room_map, seed=4)
     assert not np.array_equal(other.candidates.targets, one.candidates.targets)
     # A later replan index draws other targets.
-    later = _plan(room_map, seed=3, index=1)
+    later = vista_plan(room_map, seed=3, index=1)
     assert not np.array_equal(later.candidates.targets, one.candidates.targets)
 
 
@@ -124,16 +95,16 @@ def test_bad_input_names_the_input(device):
     with pytest.raises(ValueError, match="robot"):
         PlannerInput(np.array([1.0, 1.0, 0.0]), vmap, "robot")
     with pytest.raises(ValueError, match="start_xy.*outside the map"):
-        _plan(vmap, state=(7.0, 1.0, 0.0))
+        vista_plan(vmap, state=(7.0, 1.0, 0.0))
     with pytest.raises(ValueError, match="start_xy.*occupied"):
-        _plan(vmap, state=(1.05, 1.45, 0.0))
+        vista_plan(vmap, state=(1.05, 1.45, 0.0))
     with pytest.raises(ValueError, match="z_band.*outside the grid"):
-        _plan(vmap, map={"z_band": [0.2, 3.0]})
+        vista_plan(vmap, map={"z_band": [0.2, 3.0]})
     blank = hand_built_map(np.full((10, 10, 8), U, dtype=np.int8), device=device)
     with pytest.raises(ValueError, match="no traversable cell"):
-        _plan(blank, state=(0.5, 0.5, 0.0), map={"z_band": [0.1, 0.3], "blind_spot": False})
+        vista_plan(blank, state=(0.5, 0.5, 0.0), map={"z_band": [0.1, 0.3], "blind_spot": False})
     # With the camera's blind cone, the cells under the robot count as free: a plan exists.
-    plan = _plan(blank, state=(0.5, 0.5, 0.0), map={"z_band": [0.1, 0.3]})
+    plan = vista_plan(blank, state=(0.5, 0.5, 0.0), map={"z_band": [0.1, 0.3]})
     assert plan.counters["known_free_columns"] > 0
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from tests.test_plan_topdown import F, O, hand_built_map
+from tests.plan_helpers import F, O, hand_built_map
 from vista.geometry import pose6_to_c2w
 from vista.plan import (
     GaussianMixture2D,
@@ -151,10 +151,10 @@ def test_c_decays_as_the_papers_text():
 
 
 def test_sample_trajectories_collapse_equals_brute_force():
-    from tests.test_plan_paths import _maze, top_from_classes
+    from tests.plan_helpers import maze, top_from_classes
     from vista.plan import horizon_waypoints, sample_trajectories, shortest_paths
 
-    big = np.kron(_maze(), np.ones((3, 3), dtype=np.int8))
+    big = np.kron(maze(), np.ones((3, 3), dtype=np.int8))
     top = top_from_classes(big, radius=0.06)
     paths = shortest_paths(top, top.centres_of(np.array([4, 16])))
     reach = top.centres_of(np.argwhere(paths.reachable))

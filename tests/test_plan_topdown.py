@@ -7,30 +7,10 @@ from collections import deque
 
 import numpy as np
 import pytest
-import torch
 
 from tests.helpers import all_devices
-from vista.map.voxel_map import VoxelMap
+from tests.plan_helpers import F, O, U, hand_built_map
 from vista.plan import BlindSpot, band_voxels, flatten, footprint_mask, frontiers
-
-U, F, O = 0, 1, 2
-
-
-def hand_built_map(classes: np.ndarray, voxel: float = 0.1, relevance: np.ndarray | None = None, device="cpu",
-                   lower=(0.0, 0.0, 0.0)) -> VoxelMap:
-    """A VoxelMap whose classes are exactly `classes` [nx, ny, nz] (occupied voxels get one point
-    at their centre; the free / unobserved classes are written into the grid, as no camera set
-    could carve an arbitrary pattern) and whose relevance is `relevance` (occupied voxels only)."""
-    classes = np.asarray(classes, dtype=np.int8)
-    lower = np.asarray(lower, dtype=np.float64)
-    vmap = VoxelMap(lower, lower + np.asarray(classes.shape) * voxel, voxel, device=device)
-    occupied = np.argwhere(classes == O)
-    if len(occupied):
-        vmap.integrate_points(lower + (occupied + 0.5) * voxel)
-    vmap._classes.copy_(torch.as_tensor(classes.reshape(-1), device=vmap.device))
-    if relevance is not None:
-        vmap.set_relevance(torch.as_tensor(relevance, dtype=torch.float32))
-    return vmap
 
 
 def flatten_twin(classes, relevance, k0, k1, radius_cells, known=None, blind=None, voxel=0.1, lower=(0, 0, 0)):

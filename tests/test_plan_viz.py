@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from tests.test_plan_planner import _plan, room
+from tests.plan_helpers import room, vista_plan
 from vista.viz import Recorder, read_recording
 from vista.viz.plan import PLAN_ENTITIES, log_plan, score_colors
 
 
 def test_log_plan_round_trip(tmp_path):
-    plan = _plan(room())
+    plan = vista_plan(room())
     state = np.array([0.6, 1.4, 0.0])
     path = tmp_path / "plan.rrd"
     with Recorder(path) as recorder:
@@ -51,7 +51,7 @@ def test_relevance_layer_holds_the_relevant_cells(tmp_path):
     centres = vmap.voxel_centers().cpu().numpy()
     pillar = np.all((centres[:, :2] > [0.9, 1.2]) & (centres[:, :2] < [1.2, 1.6]), axis=1)
     vmap.set_relevance(np.where(pillar, 0.8, 0.0).astype(np.float32))
-    plan = _plan(vmap)
+    plan = vista_plan(vmap)
     with Recorder(tmp_path / "plan.rrd") as recorder:
         log_plan(recorder, plan, np.array([0.6, 1.4, 0.0]))
     layer = read_recording(tmp_path / "plan.rrd")[PLAN_ENTITIES["relevance"]]

@@ -197,7 +197,7 @@ def test_candidates_in_unobserved_space_tie_at_gain_one_and_ties_break_by_the_se
 def _hole_state(scorer_kwargs=None):
     """The hole map of tests/test_map_pending.py as a scoring state: no Gaussian is opaque enough,
     so the map holds the carved ring and the one unobserved centre voxel."""
-    from tests.test_map_pending import hole_map
+    from tests.map_helpers import hole_map
 
     reference = hole_map("cpu")
     model = SimpleNamespace(means=torch.tensor([[0.2, 0.2, 0.2], [2.8, 2.8, 0.8]]), opacities=torch.zeros(2))
@@ -216,7 +216,7 @@ def test_batch_aware_picks_spread_where_the_paper_gain_ties():
     """Eight candidates around one unobserved voxel, all staring at it: the paper's gain is 1 for
     each (a tie: the index rule takes neighbours 45 deg apart); the batch-aware gain counts the
     first pick's directions, so the second pick is the view from the opposite side."""
-    from tests.test_map_pending import HOLE_K, hole_candidates
+    from tests.map_helpers import HOLE_K, hole_candidates
 
     cands = CameraBatch(hole_candidates().float(), torch.as_tensor(HOLE_K, dtype=torch.float32), 4, 4)
     paper, state = _hole_state()
@@ -234,15 +234,15 @@ def test_batch_aware_picks_spread_where_the_paper_gain_ties():
 
 
 def test_batch_aware_selection_matches_brute_force():
-    from tests.test_map_pending import BruteForce
-    from tests.test_map_voxel_map import K_SMALL, _candidates, _scene
+    from tests.map_helpers import K_SMALL, ring_candidates, voxel_scene
+    from tests.map_reference import BruteForce
 
-    vmap, points, *_, c2w = _scene("cpu")
+    vmap, points, *_, c2w = voxel_scene("cpu")
     model = SimpleNamespace(means=torch.as_tensor(points, dtype=torch.float32))
     K8 = torch.as_tensor(K_SMALL, dtype=torch.float32)
     state = ScoringState(model=model, train=CameraBatch(torch.as_tensor(c2w).float(), K8, 8, 6))
     scorer = VistaScorer(0.25, None, 1, bounds=([0.0] * 3, [2.0, 2.0, 1.0]), batch_aware=True, device="cpu")
-    cands = CameraBatch(torch.as_tensor(_candidates(7, 31)).float(), K8, 8, 6)
+    cands = CameraBatch(torch.as_tensor(ring_candidates(7, 31)).float(), K8, 8, 6)
     picks = scorer.select(state, cands, 3)
     vmap.integrate_cameras(K_SMALL, c2w, 8, 6)
     brute = BruteForce(scorer.voxel_map(state))

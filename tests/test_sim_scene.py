@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import torch
 
-from tests.test_sim_render import moller_trumbore
+from tests.sim_helpers import moller_trumbore
 from vista.geometry import pose6_to_c2w
 from vista.sim import labels as L
 from vista.sim.labels import DEFAULT_LABELS, Label, LabelTable

@@ -7,61 +7,11 @@ import pytest
 import torch
 
 from tests.helpers import all_devices
+from tests.splat_helpers import OUTPUTS, assert_outputs_close, random_scene, relative_error, render_both
 from vista.splat.inputs import prepare_inputs
 from vista.splat.reference import project_reference, rasterize_reference
 from vista.splat.renderer import RasterSettings, _camera, rasterize
 from vista.splat.tiles import bin_tiles
-
-OUTPUTS = ("rgb", "depth", "alpha", "features")
-
-
-def random_scene(n=200, width=64, height=48, sh_degree=None, n_features=5, seed=0, device="cpu"):
-    """Random Gaussians in front of a camera looking down +z, some partly off screen."""
-    gen = torch.Generator().manual_seed(seed)
-    means = torch.randn(n, 3, generator=gen) * torch.tensor([1.2, 0.9, 0.6]) + torch.tensor([0.0, 0.0, 4.0])
-    quats = torch.randn(n, 4, generator=gen)
-    scales = torch.rand(n, 3, generator=gen) * 0.2 + 0.02
-    opacities = torch.rand(n, generator=gen) * 0.9 + 0.05
-    if sh_degree is None:
-        colors = torch.rand(n, 3, generator=gen)
-    else:
-        colors = torch.randn(n, (sh_degree + 1) ** 2, 3, generator=gen) * 0.3
-    features = torch.randn(n, n_features, generator=gen) if n_features is not None else None
-    background = torch.rand(3, generator=gen)
-    viewmat = torch.eye(4)
-    viewmat[:3, 3] = torch.tensor([0.1, -0.2, 0.3])
-    focal = 0.9 * width
-    K = torch.tensor([[focal, 0.0, width / 2], [0.0, focal, height / 2], [0.0, 0.0, 1.0]])
-    tensors = dict(means=means, quats=quats, scales=scales, opacities=opacities, colors=colors,
-                   features=features, background=background)
-    tensors = {k: None if v is None else v.to(device) for k, v in tensors.items()}
-    return tensors, viewmat.to(device), K.to(device), width, height
-
-
-def render_both(tensors, viewmat, K, width, height, grad=False, settings=None, **kwargs):
-    """(tensors, Warp render with `settings`, torch-twin render) of one scene."""
-    if grad:
-        tensors = {k: None if v is None else v.clone().requires_grad_(True) for k, v in tensors.items()}
-    args = (tensors["means"], tensors["quats"], tensors["scales"], tensors["opacities"], tensors["colors"],
-            viewmat, K, width, height)
-    kw = dict(features=tensors["features"], background=tensors["background"], **kwargs)
-    return tensors, rasterize(*args, settings=settings, **kw), rasterize_reference(*args, **kw)
-
-
-def assert_outputs_close(ours, ref, atol=1e-4):
-    for name in OUTPUTS:
-        a, b = getattr(ours, name), getattr(ref, name)
-        if b is None:
-            assert a is None
-            continue
-        assert a.shape == b.shape, name
-        err = float((a.detach().cpu() - b.detach().cpu()).abs().max()) if b.numel() else 0.0
-        assert err < atol, f"{name}: max abs error {err}"
-    assert torch.equal(ours.radii.cpu(), ref.radii.cpu())
-
-
-def relative_error(a, b):
-    return float((a - b).norm() / b.norm().clamp_min(1e-12))
 
 
 @all_devices

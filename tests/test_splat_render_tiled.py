@@ -13,12 +13,9 @@ import torch
 import warp as wp
 
 from tests.helpers import all_devices
-from tests.test_splat_render import OUTPUTS, assert_outputs_close, random_scene, relative_error, render_both
-from vista import device as vista_device
+from tests.splat_helpers import OUTPUTS, assert_outputs_close, random_scene, raw_forward, relative_error, render_both
 from vista.splat import renderer
-from vista.splat.inputs import prepare_inputs
 from vista.splat.renderer import RasterSettings, fisher_diagonal
-from vista.splat.tiles import bin_tiles
 
 LANES = [1, 256]
 
@@ -31,43 +28,6 @@ def use_lanes(device, cpu_lanes, monkeypatch):
             pytest.skip("CPU fibers only")
         monkeypatch.setattr(wp.config, "enable_cpu_blocks", True)
     monkeypatch.setattr(renderer, "_tiled", lambda settings, _device: settings.tiled_forward)
-
-
-def raw_forward(scene, tiled):
-    """Kernel outputs of one scene: rgb, depth, t_final, last and (if any) the padded features."""
-    tensors, viewmat, K, width, height = scene
-    inp = prepare_inputs(
-        tensors["means"], tensors["quats"], tensors["scales"], tensors["opacities"], tensors["colors"], viewmat, K,
-        width, height, features=tensors["features"], background=tensors["background"],
-    )
-    device = vista_device.resolve(inp.device)
-    cam = renderer._camera(inp)
-    with torch.no_grad():
-        means2d, conics, depths, radii, counts = renderer._ProjectGaussians.apply(
-            inp.means, inp.quats, inp.scales, cam, device
-        )
-        bins = bin_tiles(means2d, radii, depths, counts, cam, device)
-        colors = inp.colors  # raw RGB scenes only: the colour stage is not under test here
-        data = renderer._raster_data(
-            means2d, conics, colors, inp.opacities, depths, inp.background, bins, width, height, cam.tiles_x
-        )
-        out = {
-            "rgb": torch.empty(height, width, 3, device=device),
-            "depth": torch.empty(height, width, device=device),
-            "t_final": torch.empty(height, width, device=device),
-            "last": torch.empty(height, width, dtype=torch.int32, device=device),
-        }
-        with renderer._stream(device):
-            renderer._launch_forward(
-                data, out["rgb"], out["depth"], out["t_final"], out["last"], bins.n_tiles, device, tiled=tiled
-            )
-            if inp.features is not None and inp.features.shape[1]:
-                feats = inp.features
-                if feats.shape[1] % renderer._CHUNK:
-                    feats = torch.nn.functional.pad(feats, (0, renderer._CHUNK - feats.shape[1] % renderer._CHUNK))
-                out["features"] = torch.empty(height, width, feats.shape[1], device=device)
-                renderer._launch_features(data, feats, out["last"], out["features"], bins.n_tiles, device, tiled=tiled)
-    return out, bins
 
 
 def assert_same_kernel_outputs(old, new):

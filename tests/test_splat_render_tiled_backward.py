@@ -12,8 +12,7 @@ import torch
 import warp as wp
 
 from tests.helpers import all_devices
-from tests.test_splat_render import random_scene, relative_error, render_both
-from tests.test_splat_render_tiled import raw_forward
+from tests.splat_helpers import random_scene, raw_forward, relative_error, render_both
 from vista.splat import renderer
 from vista.splat.renderer import RasterSettings, fisher_diagonal
 from vista_kernels import splat_backward_tiled as sbt
