@@ -28,8 +28,8 @@ from vista.sim.render import intrinsics_from_fov
 from vista.sim.scene import make_scene
 from vista.splat.model import GaussianModel
 
-# GPU sizes follow the authors' own check (ANCHORS.md: 100^3 grid, 200x200 pinhole with f = 100,
-# 100 training and 100 candidate cameras) with a 100k-Gaussian splat.
+# GPU sizes follow the VISTA authors' own check (100^3 grid, 200x200 pinhole with f = 100, 100
+# training and 100 candidate cameras) with a 100k-Gaussian splat.
 GPU = dict(width=200, height=200, fov=90.0, train=100, candidates=100, k=4, points=100_000, stride=2, resolution=100, lod=7)
 CPU = dict(width=48, height=36, fov=70.0, train=3, candidates=8, k=2, points=1500, stride=2, resolution=32, lod=4)
 

@@ -1,9 +1,9 @@
 """Benchmark of the Warp Gaussian splatting rasterizer: forward, forward+backward, Fisher diagonal.
 
-Scenes follow the gsplat benchmark quoted in ../shared/reference/ANCHORS.md: random small
-Gaussians in view at 640x480 (means uniform in the view frustum between 2 and 8 m, scales
-log-uniform in [3, 15] mm, i.e. a few pixels on screen, random rotations, opacities in
-[0.05, 1)), RGB colours, or F-channel features composited with them.
+Scenes follow gsplat's own rasterizer benchmark: random small Gaussians in view at 640x480
+(means uniform in the view frustum between 2 and 8 m, scales log-uniform in [3, 15] mm, i.e. a
+few pixels on screen, random rotations, opacities in [0.05, 1)), RGB colours, or F-channel
+features composited with them.
 
     python -m benchmarks.bench_splat --device cuda:0 --record          # GPU sizes (100k, 500k, 1M)
     python -m benchmarks.bench_splat --small --record                  # CPU sizes

@@ -1,8 +1,8 @@
 """Benchmark of one full 3DGS training iteration: render + loss + backward + strategy + Adam.
 
-Scene (as in bench_splat and the gsplat figures of ../shared/reference/ANCHORS.md): random small
-Gaussians in the view frustum of one camera (depth 2-8 m, scales log-uniform 3-15 mm, random
-rotations and opacities), SH degree 3 (16 coefficients, all rendered from the first step).
+Scene (as in bench_splat, after gsplat's rasterizer benchmark): random small Gaussians in the
+view frustum of one camera (depth 2-8 m, scales log-uniform 3-15 mm, random rotations and
+opacities), SH degree 3 (16 coefficients, all rendered from the first step).
 The training target is the scene itself rendered with perturbed colours and its expected
 depth, so the loss has the real terms (0.8 L1 + 0.2 D-SSIM + 0.1 depth L1) and gradients.
 

@@ -10,8 +10,7 @@ room at 1 to 2 m height looking at random points. Sizes (GPU defaults):
 - the batch-aware gain (vista/map/pending.py): image_gains of the 20,000 candidates with 3
   pending views, and one pick added to fresh PendingViews (slot grid, first hits, bits);
 - unobserved_coverage of 20 test views at 320x240 by 4 picks at 64x48 (the study's per-round record);
-- the authors' own check (ANCHORS.md; their torch code on an H100: integrate 0.70 s, render
-  0.30 s): an object (a unit sphere of points) in a 100^3 grid over its box, 100 training and
+- the VISTA authors' own check (their torch code on an H100: integrate 0.70 s, render 0.30 s): an object (a unit sphere of points) in a 100^3 grid over its box, 100 training and
   100 candidate cameras at 200x200 (f = 100) around it.
 --small: 64^3 grid, 4 frames at 160x120, 64 candidates, 16 x 4 trajectories; authors' check at
 32^3 with 10 cameras at 64x64 (CPU).

@@ -13,7 +13,7 @@ os.environ.setdefault("WARP_CACHE_PATH", str(pathlib.Path(__file__).resolve().pa
 
 @pytest.fixture(scope="module")
 def room_map():
-    """The planner tests' synthetic room (tests/plan_helpers.room) on the CPU, once per module."""
+    """The planner tests' synthetic room (`room` of tests/plan_helpers.py) on the CPU, once per module."""
     from tests.plan_helpers import room
 
     return room()

@@ -27,9 +27,9 @@ Decisions:
   order), "train" the rest, and "all" everything. Blender folders read transforms_<split>.json,
   and "all" concatenates every split file (train, val, test, then any others).
 - A frame whose image file is missing is skipped with one logged warning giving the count
-  (instant-ngp's fox lists 67 frames and ships 50 images) when missing_images="warn" (the
-  default); missing_images="error" raises FileNotFoundError. The nerfstudio train/test split
-  is taken over the frames whose images exist. No image at all is always an error.
+  when missing_images="warn" (the default); missing_images="error" raises FileNotFoundError.
+  The nerfstudio train/test split is taken over the frames whose images exist. No image at all
+  is always an error.
 - Depth: "depth_file_path" 16-bit PNG times depth_unit_scale_factor (default 1e-3: millimetres)
   or .npy in metres. `load_dataset` returns it with the frames; `with_depth(frames, use_depth)`
   decides whether a consumer sees it (the next-best-view study's `data.use_depth`: RGB-D

@@ -18,8 +18,7 @@ Decisions where the spec is silent:
   (capacity doubles when needed). Features are float32 [occupied, l].
 - Direction storage: a cube-map bin bit mask per occupied voxel (vista/map/directions.py): bound
   K = max_directions distinct directions, order-independent atomic update, worst-case gain error
-  sin(r / 2) (0.067 for the default K = 486); measured against keeping every direction on a test
-  scene: mean error 0.013, max 0.050.
+  sin(r / 2) (0.067 for the default K = 486; directions.py also gives the measured error).
 - A ray that starts inside an occupied or unobserved voxel stops there (depth 0, class reported).
   Depth is the ray distance (not z) from the camera centre to where the ray enters the voxel it
   stopped in; "stopped nowhere" (left the grid, passed far) gives depth 0 and class -1.

@@ -7,9 +7,9 @@ differentiable (the trainer uses `dssim_loss` directly as a loss term).
 Decisions where the references differ:
 - SSIM uses an 11x11 Gaussian window with sigma 1.5, C1 = (0.01 L)^2, C2 = (0.03 L)^2 (Wang et
   al. 2004) and *valid* filtering: only windows that lie entirely inside the image are averaged
-  (as in the original MATLAB code and `skimage` with `gaussian_weights=True` once cropped).
-  Inria's 3DGS loss zero-pads instead, which biases border windows towards the padding; valid
-  filtering avoids that, at the cost of requiring images of at least 11x11 pixels.
+  (as in the original MATLAB code and `skimage` with `gaussian_weights=True` once cropped), so
+  images need at least 11x11 pixels (not Inria's zero padding: docs/decisions.md,
+  vista/metrics/image.py).
 - SSIM is computed per channel and averaged over channels and window positions.
 - PSNR is 10 log10(max_value^2 / MSE) with the MSE over all pixels and channels of one image;
   a perfect match gives +inf.

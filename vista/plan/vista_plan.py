@@ -11,10 +11,8 @@ sample_trajectories -> feasible_headings -> full_poses -> trajectory_scores (one
 
 Decisions:
 - c decay: c_i = c_0 beta^i (`geometric_weight`), the paper's text ("decay c with parameter
-  beta and replanning index i"). Algorithm 1 writes `c = beta^i c` after scoring; carried from
-  call to call that compounds to c_0 beta^(i (i - 1) / 2), a decay that accelerates without
-  bound, which the text does not describe. The closed form also makes a plan a function of its
-  input alone (a resumed episode replans identically).
+  beta and replanning index i"), not Algorithm 1's compounding update (docs/decisions.md,
+  vista/plan/vista_plan.py): a plan is a function of its input alone.
 - Randomness: numpy Generator seeded with (config.seed, replan_index): semantic samples, the
   GMM's subset and initialisation, the targets. Same config and input, same plan.
 - Ties between equal scores go to the first candidate in sample order (np.argmax), i.e. to a

@@ -31,8 +31,8 @@ Decisions:
   view directions).
 - Empty rays are certain. A ray that meets no Gaussian takes the floor (-3), as in the method;
   on a splat grown from depth, unexplored space has no Gaussians, so the score rewards views of
-  what is already mapped (on a simulated room it correlates at 0.997 with the candidate's
-  rendered coverage; README, NBV results). Kept as the method defines it.
+  what is already mapped (measured: docs/decisions.md, vista/score/bayesrays.py). Kept as the
+  method defines it.
 - Scene box: the axis-aligned box of the Gaussian means, padded by 1% of its diagonal (and at
   least 1e-3 m) so that every mean lies strictly inside; Gaussians are assigned once per scoring.
 """

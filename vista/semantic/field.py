@@ -28,10 +28,8 @@ Decisions:
 - Encoder features are computed once per frame and cached (LRU over `feature_cache` frames,
   keyed by frame identity while the cache holds the frame), as the paper encodes each
   incoming image once.
-- The targets kernel runs on every device, the CPU included: there, on one Warp thread, it is
-  faster than the torch twin on 1 or 2 threads at every size measured on the 2-core machine
-  (1.1x at 256-1024 samples of 384-d features, where host overhead dominates; 1.8-2.9x at
-  4096-19200 samples of 512-d: benchmarks/RESULTS.md, "semantic: distillation targets").
+- The targets kernel runs on every device, the CPU included (why: docs/decisions.md,
+  vista/semantic/field.py).
 - `rendered_depths=None` falls back to each frame's sensor depth, for training without a splat.
 - `embed` clamps points outside the bounds to the box (the grid's edge values); the first call
   that meets such points logs a warning, later ones log at DEBUG; the total is `field.outside_count`.

@@ -22,9 +22,8 @@ Decisions where the spec is silent:
   0 renders the full degree from the first step (fine-tuning a loaded model).
 - Initialisation (`init`): "depth" back-projects every `init_stride`-th pixel of the RGB-D
   frames (at most `init_max_points`); "random" draws `init_random_count` points in `scene_box`
-  (default: `look_at_box`, the region the cameras look at; Inria uses a known [-1.3, 1.3]^3 for
-  the NeRF-synthetic scenes, which this rule reproduces to 10 % on lego); "auto" picks "depth"
-  when every frame has depth.
+  (default: `look_at_box`, the region the cameras look at); "auto" picks "depth" when every
+  frame has depth.
 """
 
 from __future__ import annotations

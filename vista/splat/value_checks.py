@@ -7,9 +7,8 @@ host in the same transfer). `value_report_torch` computes it with torch reductio
 (vista_kernels/splat_checks.py writes the same layout); `check_report` raises the ValueError of
 the first problem it flags.
 
-On a GPU one kernel replaces a dozen small reductions; Warp runs CPU kernels on one thread, and
-torch's reductions are 5-10x faster there from 1000 Gaussians up, so the CPU keeps the torch
-report (tests compare the two on the CPU).
+`value_report` uses the kernel on a GPU and the torch reductions on the CPU (why:
+docs/decisions.md, vista/splat/renderer.py); the tests compare the two on the CPU.
 """
 
 from __future__ import annotations

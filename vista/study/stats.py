@@ -7,13 +7,11 @@
     wilson_interval(5, 6)                             # success rate with its 95 % interval
 
 Decisions:
-- Spread is the population std (ddof=0), as the tables have always shown.
+- Spread is the population std (ddof=0).
 - A paired difference is treatment - baseline per seed, over the seeds both have. Its interval
-  is Student's t by default: mean +- t_{n-1, (1+level)/2} * s / sqrt(n), s with ddof=1. With the
-  three seeds a sweep usually has, a bootstrap over seeds has only 10 distinct resamples and
-  its percentile interval is too narrow to trust; t is exact under normal per-seed differences
-  and honest about small n (t_{2, 0.975} = 4.30). `method="bootstrap"` gives the percentile
-  interval of the mean over `resamples` resamples of the seeds (seeded) for larger n.
+  is Student's t by default: mean +- t_{n-1, (1+level)/2} * s / sqrt(n), s with ddof=1.
+  `method="bootstrap"` gives the percentile interval of the mean over `resamples` resamples of
+  the seeds (seeded), for larger n (why not by default: docs/decisions.md, vista/study/stats.py).
 - Fewer than two pairs: no interval, verdict "n/a".
 - Verdict: "leads" when low > 0, "behind" when high < 0, else "tie" (the interval spans 0).
 """

@@ -10,13 +10,11 @@ Decisions:
   stops. Before a method's first timed selection a copy of its scorer (own random state, so no
   draw is used up) selects once from two candidates on a fresh state: Warp compiles or loads its
   kernels there, and that untimed call's wall time is recorded apart as the trial's
-  `warmup_seconds`. Without it the first round's time was mostly compilation (sim easy, seed 0:
-  VISTA 1.27 s in round 1, then 0.02 s).
+  `warmup_seconds` (why: docs/decisions.md, vista/study/nbv/trial.py).
 - Growth: a selected view that carries depth (the simulator's) also adds Gaussians where the
-  current splat does not cover it (`grow_from_depth`, SplaTAM's alpha < 0.5 rule): the
-  depth-initialised splat of the initial views has nothing where they never looked and the short
-  default runs do not densify. RGB-only views rely on densification. Growth is deterministic,
-  so it does not break "same seed, same training noise".
+  current splat does not cover it (`grow_from_depth`, SplaTAM's alpha < 0.5 rule). RGB-only
+  views rely on densification. Growth is deterministic, so it does not break "same seed, same
+  training noise".
 - Each round records, besides its picks and their time, `coverage`: the share of the test views'
   pixels whose rays end in still-unobserved voxels and how much of it the picks' rays reach first
   (`vista.map.coverage`), measured in one VISTA map (`coverage` in configs/nbv.yaml) of the
