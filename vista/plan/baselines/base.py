@@ -25,7 +25,7 @@ from vista.plan.paths import ShortestPaths, shortest_paths
 from vista.plan.sampling import full_poses
 from vista.plan.types import Candidates, Frontiers, Plan, PlannerInput, TopDownMap
 
-__all__ = ["HorizonConfig", "Lap", "ViewConfig", "check_input", "map_and_paths", "single_plan"]
+__all__ = ["BaselinePlanner", "HorizonConfig", "Lap", "ViewConfig", "check_input", "map_and_paths", "single_plan"]
 
 
 @dataclass(frozen=True)
@@ -55,6 +55,23 @@ class ViewConfig:
         if not 0 < self.fov_deg < 180:
             raise ValueError(f"fov_deg: expected a value in (0, 180), got {self.fov_deg!r}")
         require_positive(self, "far")
+
+
+class BaselinePlanner:
+    """The constructor every baseline shares: its config (the class's `config_type`, default
+    values when None) checked, `name` from it, then `reset()`."""
+
+    config_type: type
+
+    def __init__(self, config=None):
+        self.config = config or self.config_type()
+        if not isinstance(self.config, self.config_type):
+            raise ValueError(f"config: expected a {self.config_type.__name__}, got {type(self.config).__name__}")
+        self.name = self.config.name
+        self.reset()
+
+    def reset(self) -> None:
+        """Stateless unless a baseline says otherwise."""
 
 
 class Lap:

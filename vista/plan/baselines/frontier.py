@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vista.checks import require_ints, require_non_negative
-from vista.plan.baselines.base import HorizonConfig, Lap, ViewConfig, check_input, map_and_paths, single_plan
+from vista.plan.baselines.base import BaselinePlanner, HorizonConfig, Lap, ViewConfig, check_input, map_and_paths, single_plan
 from vista.plan.config import FrontierConfig, MapConfig, from_dict
 from vista.plan.paths import ShortestPaths
 from vista.plan.topdown import frontiers
@@ -70,17 +70,10 @@ def nearest_frontier_goal(paths: ShortestPaths, front: Frontiers, *, min_goal_di
     return goals[index], int((~ok).sum())
 
 
-class FrontierPlanner:
+class FrontierPlanner(BaselinePlanner):
     """Nearest-frontier baseline (Yamauchi 1997; module docstring)."""
 
-    def __init__(self, config: FrontierPlannerConfig | None = None):
-        self.config = config or FrontierPlannerConfig()
-        if not isinstance(self.config, FrontierPlannerConfig):
-            raise ValueError(f"config: expected a FrontierPlannerConfig, got {type(self.config).__name__}")
-        self.name = self.config.name
-
-    def reset(self) -> None:
-        """Stateless (the visited positions come with every PlannerInput)."""
+    config_type = FrontierPlannerConfig
 
     def plan(self, inputs: PlannerInput) -> Plan:
         check_input(inputs)

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vista.checks import require_ints, require_non_negative, require_positive
-from vista.plan.baselines.base import HorizonConfig, Lap, ViewConfig, check_input, map_and_paths, single_plan
+from vista.plan.baselines.base import BaselinePlanner, HorizonConfig, Lap, ViewConfig, check_input, map_and_paths, single_plan
 from vista.plan.config import MapConfig, from_dict
 from vista.plan.types import Plan, PlannerInput
 
@@ -44,15 +44,10 @@ class RandomPlannerConfig:
         return from_dict(cls, values, "random")
 
 
-class RandomPlanner:
+class RandomPlanner(BaselinePlanner):
     """A random reachable goal, replaced when reached (module docstring)."""
 
-    def __init__(self, config: RandomPlannerConfig | None = None):
-        self.config = config or RandomPlannerConfig()
-        if not isinstance(self.config, RandomPlannerConfig):
-            raise ValueError(f"config: expected a RandomPlannerConfig, got {type(self.config).__name__}")
-        self.name = self.config.name
-        self.reset()
+    config_type = RandomPlannerConfig
 
     def reset(self) -> None:
         self.goal: np.ndarray | None = None

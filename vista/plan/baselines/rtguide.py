@@ -30,7 +30,7 @@ import torch
 
 from vista.checks import require_ints, require_non_negative
 from vista.geometry import invert_rigid, pose6_to_c2w
-from vista.plan.baselines.base import HorizonConfig, Lap, ViewConfig, check_input, map_and_paths
+from vista.plan.baselines.base import BaselinePlanner, HorizonConfig, Lap, ViewConfig, check_input, map_and_paths
 from vista.plan.config import FrontierConfig, GMMConfig, MapConfig, from_dict
 from vista.plan.sampling import feasible_headings, fit_gmm, full_poses, sample_trajectories
 from vista.plan.topdown import frontiers
@@ -104,15 +104,10 @@ def visible_counts(voxel_map, poses: np.ndarray, points: torch.Tensor, weights: 
     return total
 
 
-class RTGuidePlanner:
+class RTGuidePlanner(BaselinePlanner):
     """The paper's RT-GuIDE baseline (module docstring). Keeps the previous map update's means."""
 
-    def __init__(self, config: RTGuideConfig | None = None):
-        self.config = config or RTGuideConfig()
-        if not isinstance(self.config, RTGuideConfig):
-            raise ValueError(f"config: expected an RTGuideConfig, got {type(self.config).__name__}")
-        self.name = self.config.name
-        self.reset()
+    config_type = RTGuideConfig
 
     def reset(self) -> None:
         self._previous: np.ndarray | None = None  # [M', 3] means of the last update

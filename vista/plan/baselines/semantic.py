@@ -17,7 +17,7 @@ import numpy as np
 import torch
 
 from vista.checks import require_ints
-from vista.plan.baselines.base import HorizonConfig, Lap, ViewConfig, check_input, map_and_paths, single_plan
+from vista.plan.baselines.base import BaselinePlanner, HorizonConfig, Lap, ViewConfig, check_input, map_and_paths, single_plan
 from vista.plan.config import MapConfig, from_dict
 from vista.plan.paths import ShortestPaths
 from vista.plan.types import Plan, PlannerInput
@@ -52,17 +52,10 @@ def most_relevant_goal(voxel_map, paths: ShortestPaths) -> np.ndarray | None:
     return paths.snap(point[None])[0]
 
 
-class SemanticPlanner:
+class SemanticPlanner(BaselinePlanner):
     """Greedy semantic baseline (module docstring)."""
 
-    def __init__(self, config: SemanticPlannerConfig | None = None):
-        self.config = config or SemanticPlannerConfig()
-        if not isinstance(self.config, SemanticPlannerConfig):
-            raise ValueError(f"config: expected a SemanticPlannerConfig, got {type(self.config).__name__}")
-        self.name = self.config.name
-
-    def reset(self) -> None:
-        """Stateless."""
+    config_type = SemanticPlannerConfig
 
     def plan(self, inputs: PlannerInput) -> Plan:
         check_input(inputs)
