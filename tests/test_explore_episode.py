@@ -12,7 +12,7 @@ import pytest
 import torch
 
 from tests import explore_helpers as H
-from vista.explore import Episode, EpisodeConfig, SearchTruth, read_episodes, validate_episode
+from vista.explore import Episode, EpisodeConfig, EpisodeObserver, SearchTruth, read_episodes, validate_episode
 from vista.explore.study import _plain, run
 from vista.explore.truth import footprint_distance
 from vista.plan import DetectConfig, VistaPlanner, VistaPlannerConfig
@@ -373,8 +373,8 @@ def test_detections_leave_the_floor_out(tiny, encoders):
         detect_targets(vmap, threshold=0.5, z_range=(1.0, 0.5))
 
 
-class _Capture:
-    """An Episode logger keeping what the trace is checked against: every frame's label image, and
+class _Capture(EpisodeObserver):
+    """An Episode observer keeping what the trace is checked against: every frame's label image, and
     at every replan the target's voxel statistics recomputed with numpy from the VoxelMap."""
 
     def __init__(self, scene, target: str, sectors: int):
@@ -382,10 +382,10 @@ class _Capture:
         self.sectors = sectors
         self.frames, self.stats = [], []
 
-    def frame(self, frame, t, labels):
-        self.frames.append((float(t), frame.labels.numpy().copy()))
+    def frame(self, episode, frame):
+        self.frames.append((float(episode.state.t), frame.labels.numpy().copy()))
 
-    def update(self, update, mapper, plan, detections, t, path_xy, state):
+    def replanned(self, episode, update, plan, detections):
         from vista.map import directions as dirs
 
         vmap = update.voxel_map  # rebuilt in place at the next replan: read it now
@@ -402,13 +402,10 @@ class _Capture:
         flat = np.linalg.norm(towards_camera[:, :2], axis=1) > 1e-3
         azimuth = np.arctan2(towards_camera[flat, 1], towards_camera[flat, 0])
         sectors = np.unique(np.floor((azimuth + np.pi) / (2 * np.pi) * self.sectors).astype(int) % self.sectors)
-        self.stats.append({"time": float(t), "target_voxels": int(on.sum()),
+        self.stats.append({"time": float(episode.state.t), "target_voxels": int(on.sum()),
                            "target_relevance": float(relevance[on].mean()) if on.any() else None,
                            "target_max_relevance": float(relevance[on].max()) if on.any() else None,
                            "target_view_sectors": len(sectors)})
-
-    def finish(self, result):
-        pass
 
 
 def test_perception_trace_of_a_tiny_episode(encoders):
@@ -426,7 +423,7 @@ def test_perception_trace_of_a_tiny_episode(encoders):
     scene = H.scene()
     capture = _Capture(scene, "ladder", config.detect.view_sectors)
     record = Episode(scene, "find the ladder", RandomPlanner(), config, seed=0, device="cpu", encoders=encoders,
-                     logger=capture).run().to_dict()
+                     observers=[capture]).run().to_dict()
     validate_episode(record)
     trace = record["trace"]
     ladder_id = scene.labels.by_name("ladder").id

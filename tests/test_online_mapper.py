@@ -207,19 +207,10 @@ def test_episode_runs_every_rung_and_its_detections_are_the_target(tiny, percept
     """An episode on an oracle rung: the episode's mapper is vista.online's, every detection lies
     on the ladder (relevance is 1 only there) and nothing away from it is relevant."""
 
-    class Keep:
-        def frame(self, frame, t, labels):
-            pass
-
-        def update(self, update, mapper, plan, detections, t, path_xy, state):
-            self.mapper, self.update_ = mapper, update
-
-        def finish(self, result):
-            pass
-
     config = dataclasses.replace(tiny, perception=perception, sim=dataclasses.replace(tiny.sim, budget=4.0))
-    keep = Keep()
-    result = Episode(H.scene(), "find the ladder", RandomPlanner(), config, seed=0, device="cpu", logger=keep).run()
+    episode = Episode(H.scene(), "find the ladder", RandomPlanner(), config, seed=0, device="cpu")
+    result = episode.run()
+    keep = episode.state
     record = result.to_dict()
     validate_episode(record)
     assert isinstance(keep.mapper, OnlineMapper) and keep.mapper.perception == perception

@@ -4,31 +4,41 @@
     result = Episode(scene, "find the ladder", VistaPlanner(), EpisodeConfig(), seed=0).run()
     result.success, result.ttr, result.spl, result.detections
 
-- episode.py: `Episode` (the loop on the robot's clock; the robot is a vista.robot
-  RobotInterface), config.py: `EpisodeConfig`, mapping.py: `episode_mapper` (the episode's
-  vista.online OnlineMapper) and `episode_encoders`, truth.py: instances, goal region and SPL's
-  shortest path, results.py: `EpisodeResult`, its JSON
-  schema and the run's results.json, methods.py: the methods' `_target_`s, study.py: the
-  benchmark behind `python -m experiments.explore`, report.py: SR / TTR / SPL and perception
-  tables, trace.py: the perception trace (where the target was lost), plots.py: trajectory.png,
-  perception.png and the SR plot, recording.py: run.rrd, text_cache.py: cached text embeddings.
-  docs/explore.md has the protocol and the decisions.
+    episode = Episode(scene, "find the ladder", VistaPlanner(), EpisodeConfig(), seed=0)
+    state = episode.step()            # one step of sim.dt: state.pose, state.t, state.voxel_map, state.plan
+
+- episode.py: `Episode` (the loop on the robot's clock, steppable; the robot is a vista.robot
+  RobotInterface), state.py: `EpisodeState` / `EpisodeClock` (what a step changes) and
+  `EpisodeResult` (what it reports), observers.py: `EpisodeObserver` (hooks at fixed points of a
+  step) and `SearchEvaluation` (room entry, closest approach, the perception trace, SPL),
+  config.py: `EpisodeConfig`, mapping.py: `episode_mapper` (the episode's vista.online
+  OnlineMapper) and `episode_encoders`, truth.py: instances, goal region and SPL's shortest path,
+  trace.py: the perception trace (where the target was lost), recording.py: run.rrd,
+  methods.py: the methods' Hydra `_target_`s, text_cache.py: cached text embeddings.
+The study around it (`python -m experiments.explore`: run directories, results.json, the report
+and plots) is vista.study.explore. docs/explore.md has the protocol and the decisions.
 """
 
 from vista.explore.config import EpisodeConfig
 from vista.explore.episode import Episode
 from vista.explore.mapping import episode_encoders, episode_mapper
-from vista.explore.results import EpisodeResult, Results, read_episodes, validate_episode, validate_results
+from vista.explore.observers import EpisodeObserver, SearchEvaluation
+from vista.explore.results import Results, read_episodes, validate_episode, validate_results
+from vista.explore.state import EpisodeClock, EpisodeResult, EpisodeState
 from vista.explore.truth import SearchTruth
 from vista.online import MapUpdate, OnlineMapper
 
 __all__ = [
     "Episode",
+    "EpisodeClock",
     "EpisodeConfig",
+    "EpisodeObserver",
     "EpisodeResult",
+    "EpisodeState",
     "MapUpdate",
     "OnlineMapper",
     "Results",
+    "SearchEvaluation",
     "SearchTruth",
     "episode_encoders",
     "episode_mapper",

@@ -3,6 +3,17 @@
     episode = Episode(scene, "find the ladder", VistaPlanner(), EpisodeConfig(), seed=0, device="cpu")
     result = episode.run()            # EpisodeResult: success, ttr, spl, detections, timings, ...
 
+    episode = Episode(scene, "find the ladder", VistaPlanner(), EpisodeConfig(), seed=0)
+    while not episode.done:           # the same loop, one step at a time (a notebook, a robot's loop)
+        state = episode.step()        # EpisodeState: pose, t, mapper (splat, field), voxel_map, plan
+    result = episode.result(); episode.close()
+
+`run()` is `start()`, `step()` until `done`, `result()` and `close()`: stepping by hand gives the
+same record. What is fixed for the episode lives on the Episode, what a step changes on its
+EpisodeState (vista.explore.state); the evaluation against the ground truth (target room entry,
+closest approach, the target's voxels per replan, the perception trace, SPL) is an observer
+(vista.explore.observers.SearchEvaluation), as is the Rerun recording.
+
 The loop, at a step `sim.dt` of the robot's clock t (vista.robot: simulated time for the
 simulated robot, wall time for MAVLink or Spot):
 1. every 1 / camera_rate s the simulator renders RGB, depth and labels at the robot's camera
@@ -57,10 +68,9 @@ from vista import device as vista_device
 from vista.data.frame import PosedFrame
 from vista.explore.config import EpisodeConfig
 from vista.explore.mapping import episode_mapper
-from vista.explore.results import EpisodeResult
-from vista.explore.trace import PerceptionTrace, map_quality
+from vista.explore.observers import ProgressObserver, SearchEvaluation, check_observers
+from vista.explore.state import EpisodeClock, EpisodeResult, EpisodeState
 from vista.explore.truth import SearchTruth
-from vista.metrics.search import spl
 from vista.online import MapUpdate
 from vista.plan import PlannerInput, detect_targets, failed_rules
 from vista.plan.types import Planner
@@ -70,7 +80,7 @@ from vista.sim.render import intrinsics_from_fov
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Episode", "episode_budget", "init_duration"]
+__all__ = ["EPS", "PLANNER_ERRORS", "Episode", "episode_budget", "init_duration"]
 
 
 def init_duration(config: EpisodeConfig, model) -> float:
@@ -93,6 +103,9 @@ def episode_budget(config: EpisodeConfig, shortest_path: float | None, model) ->
 # Errors a planner may raise on a young or degenerate map; anything else is a bug and propagates.
 PLANNER_ERRORS = (ValueError,)
 
+# Clock comparisons: the simulated clock sums dt in float steps.
+EPS = 1e-6
+
 
 class Episode:
     """One search of `scene` for `query` with `method` (module docstring).
@@ -108,14 +121,19 @@ class Episode:
         robot: a vista.robot RobotInterface at the scene's start (default: a SimulatedRobot with
             the scene's collisions, made and closed by the episode); the caller closes its own.
         encoders: an (image, text) encoder pair to reuse across episodes.
-        logger: an EpisodeRecording (vista.explore.recording) for run.rrd, or None.
+        observers: EpisodeObservers (vista.explore.observers) called at fixed points of every
+            step, after the episode's own SearchEvaluation, in order (e.g. an EpisodeRecording).
         progress: a callable progress(seconds_of_simulated_time_done) or None.
         method_params: the method's parameters, recorded in the result.
+
+    Attributes fixed for the episode: `model` (the robot's RobotModel), `planning_model` (with the
+    planning margin), `truth` (SearchTruth), `budget` and `init_time` (s), `evaluation` (the
+    SearchEvaluation); `state` (EpisodeState) is None until `start()`.
     """
 
     def __init__(self, scene, query: str, method: Planner, config: EpisodeConfig | None = None, seed: int = 0, *,
                  target: str | None = None, device: str | None = None, robot: RobotInterface | None = None,
-                 encoders=None, logger=None, progress=None, method_params: dict | None = None):
+                 encoders=None, observers=(), progress=None, method_params: dict | None = None):
         if not isinstance(method, Planner):
             raise ValueError(f"method: expected a vista.plan Planner (name, reset, plan), got {type(method).__name__}")
         if not isinstance(query, str) or not query.strip():
@@ -145,9 +163,21 @@ class Episode:
         self.robot = robot
         self.truth = SearchTruth.of(scene, self.target, self.config.success.radius)
         self.encoders = encoders
-        self.logger = logger
-        self.progress = progress
         self.method_params = method_params or {}
+        self.evaluation = SearchEvaluation(self.truth, scene.labels, self.target,
+                                           min_pixels=self.config.trace.min_pixels,
+                                           view_sectors=self.config.detect.view_sectors)
+        self.observers = [self.evaluation, *check_observers(observers)]
+        if progress is not None:
+            self.observers.append(ProgressObserver(progress))
+        self.init_time = init_duration(self.config, self.model)
+        self.budget = episode_budget(self.config, self.truth.shortest_path, self.model)
+        init = self.config.init
+        self._init_chunks = (int(math.ceil(init.turn / (self.model.max_yaw_rate * init.chunk) - 1e-9))
+                             if init.turn > 0 else 0)
+        self.state: EpisodeState | None = None
+        self._result: EpisodeResult | None = None
+        self._closed = False
 
     # -------------------------------------------------------------------------------- pieces
 
@@ -176,179 +206,241 @@ class Episode:
                 chosen = record
         return records, chosen
 
-    def _map_quality(self, update: MapUpdate) -> dict:
-        """The map against the truth at a replan (vista.explore.trace.map_quality)."""
-        return map_quality(update.voxel_map, self.truth, self.config.detect.view_sectors)
+    def _notify(self, hook: str, *args) -> None:
+        for observer in self.observers:
+            getattr(observer, hook)(self, *args)
 
     # -------------------------------------------------------------------------------- loop
 
-    def run(self) -> EpisodeResult:
-        try:
-            return self._run()
-        finally:
-            self.robot.hold()
-            if self._own_robot:
-                self.robot.close()
+    @property
+    def done(self) -> bool:
+        """The episode has ended: a confirmed detection, a collision, or the budget."""
+        s = self.state
+        return s is not None and (s.found is not None or s.collided or s.t >= self.budget - EPS)
 
-    def _run(self) -> EpisodeResult:
+    def start(self) -> EpisodeState:
+        """Build the online map, reset the method, read the robot's start: the state before the
+        first step (`step()` calls it when needed)."""
+        if self.state is not None:
+            raise RuntimeError("episode: already started; step() it or make a new Episode")
+        if self._closed:
+            raise RuntimeError("episode: closed; make a new Episode")
+        wall = _time.perf_counter()
         cfg = self.config
-        sim = cfg.sim
-        eps = 1e-6  # clock comparisons: the simulated clock sums dt in float steps
-        wall_start = _time.perf_counter()
         mapper = episode_mapper(self.scene, cfg, self.query, target=self.target, device=self.device, seed=self.seed,
                                 encoders=self.encoders)
-        renderer = self.scene.renderer(self.device)
-        K = intrinsics_from_fov(cfg.camera.fov_deg, cfg.camera.width, cfg.camera.height)
+        self._renderer = self.scene.renderer(self.device)
+        self._K = intrinsics_from_fov(cfg.camera.fov_deg, cfg.camera.width, cfg.camera.height)
         self.method.reset()
-        trace = PerceptionTrace(self.scene.labels, self.target, min_pixels=cfg.trace.min_pixels)
-        dt = sim.dt
-        max_yaw = self.model.max_yaw_rate
-        init_chunks = int(math.ceil(cfg.init.turn / (max_yaw * cfg.init.chunk) - 1e-9)) if cfg.init.turn > 0 else 0
-        init_end = init_duration(cfg, self.model)
-        budget = episode_budget(cfg, self.truth.shortest_path, self.model)
-        state = self.robot.state()
-        clock0 = state.time
-        start = state.planar
-        trajectory = [[0.0, *start.tolist()]]
-        visited = [start[:2].copy()]
-        detections, replans, errors = [], [], []
-        chosen, failure, end_time = None, None, None
-        owed, trained_until, skipped = 0.0, 0.0, 0
-        next_frame = next_replan = next_chunk = 0.0
-        chunk = 0
-        path_length = 0.0
-        collided = False
-        room_entry = 0.0 if bool(self.truth.in_target_room(start[None, :2])[0]) else None
-        min_distance = float(self.truth.distance(start[None, :2])[0])
-        replan_index = 0
-        spent = {"render": 0.0, "train": 0.0, "map": 0.0, "detect": 0.0, "plan": 0.0, "robot": 0.0}
-        t = 0.0
-        while t < budget - eps:
-            s = state.planar
-            clock = _time.perf_counter()
-            if t >= next_frame - eps:
-                frame = self._frame(renderer, K, s, t, mapper.frames)
-                mapper.add_frame(frame)
-                trace.frame(t, frame.labels)
-                if self.logger is not None:
-                    self.logger.frame(frame, t, self.scene.labels)
-                while next_frame <= t + eps:
-                    next_frame += 1.0 / sim.camera_rate
-            spent["render"] += _time.perf_counter() - clock
-            owed += sim.train_steps_per_second * (t - trained_until)
-            trained_until = t
-            n = int(math.floor(owed + 1e-9))
-            cap = max(1, int(math.ceil(sim.train_steps_per_second * sim.replan_period)))
-            if n > cap:  # only a wall-clock robot gets here: the computation fell behind real time
-                skipped += n - cap
-                owed -= n - cap
-                n = cap
-            owed -= n
-            clock = _time.perf_counter()
-            mapper.train(n)
-            spent["train"] += _time.perf_counter() - clock
-            if chunk < init_chunks and t >= next_chunk - eps:
-                turned = min((chunk + 1) * max_yaw * cfg.init.chunk, cfg.init.turn)
-                self.robot.send_trajectory(np.array([[start[0], start[1], start[2] + turned]]))
-                chunk += 1
-                next_chunk += cfg.init.chunk
-            replan_due = t >= next_replan - eps
-            if replan_due:
-                while next_replan <= t + eps:
-                    next_replan += sim.replan_period
-            # The map is published once the splat and the field have trained (an untrained field
-            # scores every point alike).
-            if replan_due and mapper.ready:
-                record = {"index": len(replans), "time": float(t), "planned": False}
-                clock = _time.perf_counter()
-                update = mapper.update(s[:2])
-                record["map_seconds"] = _time.perf_counter() - clock
-                record.update(gaussians=mapper.gaussians, occupied=int(update.voxel_map.num_occupied),
-                              **self._map_quality(update))
-                clock = _time.perf_counter()
-                found, best = self._detections(update, t)
-                record["detect_seconds"] = _time.perf_counter() - clock
-                detections.extend(found)
-                record["detections"] = len(found)
-                plan = None
-                if best is not None:
-                    chosen, end_time = best, t
-                    failure = None if best["correct"] else "wrong_detection"
-                elif t >= init_end - eps:
-                    clock = _time.perf_counter()
-                    try:
-                        plan = self.method.plan(PlannerInput(s, update.voxel_map, self.planning_model,
-                                                             replan_index=replan_index, time=t,
-                                                             snapshot=update.snapshot, visited_xy=np.asarray(visited)))
-                    except PLANNER_ERRORS as error:
-                        errors.append(f"t={t:.1f} s: {error}")
-                        log.warning("%s: replan %d at t=%.1f s failed: %s", self.method.name, replan_index, t, error)
-                        self.robot.hold()
-                    record["plan_seconds"] = _time.perf_counter() - clock
-                    if plan is not None:
-                        self.robot.send_trajectory(plan.states)
-                        record.update(planned=True, score=float(plan.score), timings=dict(plan.timings),
-                                      candidates=int(plan.candidates.count))
-                    replan_index += 1
-                replans.append(record)
-                spent["map"] += record["map_seconds"]
-                spent["detect"] += record["detect_seconds"]
-                spent["plan"] += record.get("plan_seconds", 0.0)
-                if self.logger is not None:
-                    self.logger.update(update, mapper, plan, found, t, np.asarray(trajectory)[:, 1:3], s)
-                if chosen is not None:
-                    break
-            clock = _time.perf_counter()
-            state = self.robot.advance(dt)
-            spent["robot"] += _time.perf_counter() - clock
-            t = round(state.time - clock0, 9)  # the clock sums float steps: no 1e-13 residues in records
-            s_next = state.planar
-            path_length += float(np.linalg.norm(s_next[:2] - s[:2]))
-            trajectory.append([float(t), *s_next.tolist()])
-            if np.linalg.norm(s_next[:2] - visited[-1]) > 1e-3:
-                visited.append(s_next[:2].copy())
-            if room_entry is None and bool(self.truth.in_target_room(s_next[None, :2])[0]):
-                room_entry = float(t)
-            min_distance = min(min_distance, float(self.truth.distance(s_next[None, :2])[0]))
-            if self.progress is not None:
-                self.progress(t)
-            collided = state.collisions > 0 or bool(self.model.collides(self.scene, s_next))
-            if collided:
-                failure, end_time = "collision", float(t)
-                break
-        if end_time is None:
-            failure, end_time = "timeout", float(min(t, budget))
-        success = chosen is not None and failure is None
-        wall = _time.perf_counter() - wall_start
-        traj = np.asarray(trajectory, dtype=np.float64)
+        robot = self.robot.state()
+        start = robot.planar
+        self.state = EpisodeState(robot=robot, mapper=mapper, clock=EpisodeClock(), start=start.copy(),
+                                  clock0=robot.time, trajectory=[[0.0, *start.tolist()]], visited=[start[:2].copy()])
+        self._notify("start")
+        self.state.wall_seconds += _time.perf_counter() - wall
+        return self.state
+
+    def step(self) -> EpisodeState:
+        """One step of sim.dt (module docstring: camera, training, map / detection / plan when due,
+        robot); returns the state. Starts the episode when needed; RuntimeError once it is done."""
+        if self.state is None:
+            self.start()
+        if self.done:
+            raise RuntimeError(f"episode: it ended at t={self.state.t:.2f} s ({_ending(self.state)}); call result()")
+        wall = _time.perf_counter()
+        try:
+            self._step(self.state)
+        finally:
+            self.state.wall_seconds += _time.perf_counter() - wall
+        return self.state
+
+    def _step(self, st: EpisodeState) -> None:
+        sim = self.config.sim
+        clock = st.clock
+        t, s = clock.t, st.pose
+        wall = _time.perf_counter()
+        if t >= clock.next_frame - EPS:
+            frame = self._frame(self._renderer, self._K, s, t, st.mapper.frames)
+            st.mapper.add_frame(frame)
+            self._notify("frame", frame)
+            while clock.next_frame <= t + EPS:
+                clock.next_frame += 1.0 / sim.camera_rate
+        st.spent["render"] += _time.perf_counter() - wall
+        self._train(st)
+        self._init_turn(st)
+        replan_due = t >= clock.next_replan - EPS
+        if replan_due:
+            while clock.next_replan <= t + EPS:
+                clock.next_replan += sim.replan_period
+        # The map is published once the splat and the field have trained (an untrained field
+        # scores every point alike).
+        if replan_due and st.mapper.ready:
+            self._replan(st, s, t)
+            if st.found is not None:
+                return
+        self._advance(st, s)
+
+    def _train(self, st: EpisodeState) -> None:
+        """Train the steps owed up to now (a wall-clock robot's backlog capped at one replan period)."""
+        sim, clock = self.config.sim, st.clock
+        clock.owed += sim.train_steps_per_second * (clock.t - clock.trained_until)
+        clock.trained_until = clock.t
+        n = int(math.floor(clock.owed + 1e-9))
+        cap = max(1, int(math.ceil(sim.train_steps_per_second * sim.replan_period)))
+        if n > cap:  # only a wall-clock robot gets here: the computation fell behind real time
+            clock.skipped += n - cap
+            clock.owed -= n - cap
+            n = cap
+        clock.owed -= n
+        wall = _time.perf_counter()
+        st.mapper.train(n)
+        st.spent["train"] += _time.perf_counter() - wall
+
+    def _init_turn(self, st: EpisodeState) -> None:
+        """The initialisation turn's next heading set point, when due."""
+        init, clock = self.config.init, st.clock
+        if clock.chunk < self._init_chunks and clock.t >= clock.next_chunk - EPS:
+            turned = min((clock.chunk + 1) * self.model.max_yaw_rate * init.chunk, init.turn)
+            self.robot.send_trajectory(np.array([[st.start[0], st.start[1], st.start[2] + turned]]))
+            clock.chunk += 1
+            clock.next_chunk += init.chunk
+
+    def _replan(self, st: EpisodeState, s: np.ndarray, t: float) -> None:
+        """Rebuild the map, detect, and (after the initialisation turn, without a confirmed
+        detection) plan and send the plan to the robot."""
+        clock = st.clock
+        record = {"index": len(st.replans), "time": float(t), "planned": False}
+        wall = _time.perf_counter()
+        update = st.mapper.update(s[:2])
+        record["map_seconds"] = _time.perf_counter() - wall
+        st.update = update
+        record.update(gaussians=st.mapper.gaussians, occupied=int(update.voxel_map.num_occupied))
+        self._notify("mapped", update, record)
+        wall = _time.perf_counter()
+        found, best = self._detections(update, t)
+        record["detect_seconds"] = _time.perf_counter() - wall
+        st.detections.extend(found)
+        record["detections"] = len(found)
+        plan = None
+        if best is not None:
+            st.found, st.end_time = best, t
+            st.failure = None if best["correct"] else "wrong_detection"
+        elif t >= self.init_time - EPS:
+            wall = _time.perf_counter()
+            try:
+                plan = self.method.plan(PlannerInput(s, update.voxel_map, self.planning_model,
+                                                     replan_index=clock.replan_index, time=t,
+                                                     snapshot=update.snapshot, visited_xy=np.asarray(st.visited)))
+            except PLANNER_ERRORS as error:
+                st.errors.append(f"t={t:.1f} s: {error}")
+                log.warning("%s: replan %d at t=%.1f s failed: %s", self.method.name, clock.replan_index, t, error)
+                self.robot.hold()
+            record["plan_seconds"] = _time.perf_counter() - wall
+            if plan is not None:
+                self.robot.send_trajectory(plan.states)
+                st.plan = plan
+                record.update(planned=True, score=float(plan.score), timings=dict(plan.timings),
+                              candidates=int(plan.candidates.count))
+            clock.replan_index += 1
+        st.replans.append(record)
+        st.spent["map"] += record["map_seconds"]
+        st.spent["detect"] += record["detect_seconds"]
+        st.spent["plan"] += record.get("plan_seconds", 0.0)
+        self._notify("replanned", update, plan, found)
+
+    def _advance(self, st: EpisodeState, s: np.ndarray) -> None:
+        """The robot advances sim.dt; the trajectory, path length and collision follow."""
+        wall = _time.perf_counter()
+        robot = self.robot.advance(self.config.sim.dt)
+        st.spent["robot"] += _time.perf_counter() - wall
+        st.robot = robot
+        t = round(robot.time - st.clock0, 9)  # the clock sums float steps: no 1e-13 residues in records
+        st.clock.t = t
+        s_next = robot.planar
+        st.path_length += float(np.linalg.norm(s_next[:2] - s[:2]))
+        st.trajectory.append([float(t), *s_next.tolist()])
+        if np.linalg.norm(s_next[:2] - st.visited[-1]) > 1e-3:
+            st.visited.append(s_next[:2].copy())
+        self._notify("moved")
+        st.collided = robot.collisions > 0 or bool(self.model.collides(self.scene, s_next))
+        if st.collided:
+            st.failure, st.end_time = "collision", float(t)
+
+    def result(self) -> EpisodeResult:
+        """The EpisodeResult of an episode that is done (RuntimeError before)."""
+        if self._result is not None:
+            return self._result
+        st = self.state
+        if st is None or not self.done:
+            where = "not started" if st is None else f"at t={st.t:.2f} s of {self.budget:.2f} s"
+            raise RuntimeError(f"episode: still running ({where}); step() until done, or run()")
+        if st.end_time is None:
+            st.failure, st.end_time = "timeout", float(min(st.t, self.budget))
+        success = st.found is not None and st.failure is None
+        wall = st.wall_seconds
+        traj = np.asarray(st.trajectory, dtype=np.float64)
         notes = []
         if self.truth.count == 0:
             notes.append(f"the scene holds no instance of {self.target!r}: only a failure is possible")
         elif self.truth.shortest_path is None:
             notes.append(f"no free cell within {self.truth.radius} m of a {self.target!r} is reachable from the start")
-        if errors:
-            notes.append(f"{len(errors)} replans failed; the robot held until the next one")
-        if skipped:
-            notes.append(f"{skipped} training steps skipped: the computation fell behind the robot's wall clock")
+        if st.errors:
+            notes.append(f"{len(st.errors)} replans failed; the robot held until the next one")
+        if st.clock.skipped:
+            notes.append(f"{st.clock.skipped} training steps skipped: the computation fell behind the robot's wall clock")
+        evaluation = self.evaluation.fields(success, st.path_length, st.replans, st.detections)
+        end_time = st.end_time
         result = EpisodeResult(
             method=self.method.name, params=self.method_params, scene=_scene_record(self.scene), query=self.query,
-            target=self.target, seed=self.seed, device=self.device, success=bool(success), failure=failure,
+            target=self.target, seed=self.seed, device=self.device, success=bool(success), failure=st.failure,
             ttr=float(end_time) if success else None, end_time=float(end_time),
-            spl=spl(bool(success), self.truth.shortest_path, path_length), path_length=float(path_length),
-            shortest_path=self.truth.shortest_path, target_instances=self.truth.count, found=chosen,
-            detections=detections, replans=replans, planner_errors=errors,
-            collisions=max(int(state.collisions), int(collided)), frames=mapper.frames, train_steps=mapper.steps,
-            gaussians=mapper.gaussians, init_time=float(init_end), budget=float(budget), wall_seconds=float(wall),
-            wall_breakdown=spent,
-            real_time_factor=float(end_time / wall) if wall > 0 else None, target_room_entry=room_entry,
-            min_target_distance=min_distance if math.isfinite(min_distance) else None,
+            spl=evaluation["spl"], path_length=float(st.path_length),
+            shortest_path=self.truth.shortest_path, target_instances=self.truth.count, found=st.found,
+            detections=st.detections, replans=st.replans, planner_errors=st.errors,
+            collisions=max(int(st.robot.collisions), int(st.collided)), frames=st.mapper.frames,
+            train_steps=st.mapper.steps, gaussians=st.mapper.gaussians, init_time=float(self.init_time),
+            budget=float(self.budget), wall_seconds=float(wall), wall_breakdown=st.spent,
+            real_time_factor=float(end_time / wall) if wall > 0 else None,
+            target_room_entry=evaluation["target_room_entry"], min_target_distance=evaluation["min_target_distance"],
             trajectory={"time": traj[:, 0].tolist(), "x": traj[:, 1].tolist(), "y": traj[:, 2].tolist(),
                         "yaw": traj[:, 3].tolist()},
-            robot=getattr(self.robot, "clock", "sim"), config=cfg.to_dict(), notes=notes,
-            trace=trace.to_dict(replans, detections))
-        if self.logger is not None:
-            self.logger.finish(result)
+            robot=getattr(self.robot, "clock", "sim"), config=self.config.to_dict(), notes=notes,
+            trace=evaluation["trace"])
+        self._result = result
+        self._notify("finish", result)
         return result
+
+    def close(self) -> None:
+        """Hold the robot; close it when the episode made it (run() does this)."""
+        if self._closed:
+            return
+        self._closed = True
+        self.robot.hold()
+        if self._own_robot:
+            self.robot.close()
+
+    def __enter__(self) -> Episode:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def run(self) -> EpisodeResult:
+        """Step until done (from wherever the episode is) and return the result; closes the episode."""
+        try:
+            if self.state is None:
+                self.start()
+            while not self.done:
+                self.step()
+            return self.result()
+        finally:
+            self.close()
+
+
+def _ending(state: EpisodeState) -> str:
+    if state.found is not None:
+        return "confirmed a correct detection" if state.failure is None else "confirmed a wrong detection"
+    return "collision" if state.collided else "budget reached"
 
 
 def _scene_record(scene) -> dict:

@@ -1,7 +1,10 @@
 """run.rrd of an episode through vista.viz.Recorder: what the robot saw, mapped and planned, over time.
 
     recording = EpisodeRecording("run.rrd", scene, every=2)   # every 2nd camera frame's images
-    Episode(..., logger=recording).run(); recording.close()
+    Episode(..., observers=[recording]).run(); recording.close()
+
+An EpisodeObserver (vista.explore.observers): it logs at every camera frame, map update and at
+the end.
 
 Entities (vista.viz.entities; all on the TIME timeline in simulated seconds):
 world/scene (the mesh, static), world/camera (pose, RGB, depth, labels), world/trajectory (the
@@ -17,6 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from vista.explore.observers import EpisodeObserver
 from vista.viz import entities
 from vista.viz.plan import log_plan
 
@@ -32,7 +36,7 @@ def _heat(values: np.ndarray) -> np.ndarray:
     return (np.array([31, 63, 255]) * (1 - v) + np.array([255, 31, 31]) * v).astype(np.uint8)
 
 
-class EpisodeRecording:
+class EpisodeRecording(EpisodeObserver):
     """Logs an episode to a .rrd file (module docstring); `every`: camera images of every n-th frame."""
 
     def __init__(self, path, scene, *, every: int = 1, threshold: float = 0.5):
@@ -56,7 +60,19 @@ class EpisodeRecording:
     def stream(self):
         return self.recorder.stream
 
-    def frame(self, frame, t: float, label_table=None) -> None:
+    def frame(self, episode, frame) -> None:
+        self.log_frame(frame, episode.state.t, episode.scene.labels)
+
+    def replanned(self, episode, update, plan, detections: list[dict]) -> None:
+        state = episode.state
+        self.log_update(update, state.mapper, plan, detections, state.t, np.asarray(state.trajectory)[:, 1:3],
+                        state.pose)
+
+    def finish(self, episode, result) -> None:
+        self.log_result(result)
+
+    def log_frame(self, frame, t: float, label_table=None) -> None:
+        """One camera frame at time t (images of every `every`-th; the label table with the first)."""
         images = self._frames % self.every == 0
         self.recorder.log_camera(entities.CAMERA, frame.K, frame.c2w, frame.width, frame.height,
                                  rgb=frame.rgb if images else None, depth=frame.depth if images else None,
@@ -64,7 +80,7 @@ class EpisodeRecording:
                                  label_table=label_table if self._frames == 0 else None, time=t)
         self._frames += 1
 
-    def update(self, update, mapper, plan, detections: list[dict], t: float, path_xy: np.ndarray, state) -> None:
+    def log_update(self, update, mapper, plan, detections: list[dict], t: float, path_xy: np.ndarray, state) -> None:
         """One map update at time t: path so far [N, 2], the robot's state [3], the plan (or None)."""
         rr, rec = self.rr, self.recorder
         rec.set_time(time=t)
@@ -104,7 +120,8 @@ class EpisodeRecording:
         # one) as vista.viz draws every plan.
         log_plan(rec, plan, np.asarray(state, dtype=np.float64))
 
-    def finish(self, result) -> None:
+    def log_result(self, result) -> None:
+        """The episode's outcome as a text log at its end time."""
         self.recorder.set_time(time=result.end_time)
         outcome = "success" if result.success else result.failure
         self.recorder.stream.log("episode", self.rr.TextLog(f"{result.method}: {outcome} at {result.end_time:.1f} s"))

@@ -29,11 +29,10 @@ current one, and a rerun never keeps trials of another version, vista.study.resu
 from __future__ import annotations
 
 import copy
-import dataclasses
 import json
 import pathlib
-from dataclasses import dataclass, field
 
+from vista.explore.state import FAILURES, EpisodeResult
 from vista.plan.detect import CONFIRM_RULES
 
 __all__ = ["EARLIER_SCHEMAS", "EPISODE_SCHEMA", "EPISODE_SCHEMAS", "FAILURES", "SCHEMA", "EpisodeResult", "Results",
@@ -41,7 +40,6 @@ __all__ = ["EARLIER_SCHEMAS", "EPISODE_SCHEMA", "EPISODE_SCHEMAS", "FAILURES", "
 
 SCHEMA = "vista.explore/2"
 EARLIER_SCHEMAS = ("vista.explore/1",)  # no perception trace
-FAILURES = ("timeout", "collision", "wrong_detection")
 
 _NUMBER = {"type": "number"}
 _COUNT = {"type": "integer", "minimum": 0}
@@ -169,54 +167,6 @@ EPISODE_SCHEMA = _extended(EPISODE_SCHEMA_1, ["trace", "budget"], {
     "trace": _TRACE,
 })
 EPISODE_SCHEMAS = {SCHEMA: EPISODE_SCHEMA, "vista.explore/1": EPISODE_SCHEMA_1}
-
-
-@dataclass
-class EpisodeResult:
-    """Everything an episode reports (field meanings: EPISODE_SCHEMA and the module docstring)."""
-
-    method: str
-    params: dict
-    scene: dict
-    query: str
-    target: str
-    seed: int
-    device: str
-    success: bool
-    failure: str | None
-    ttr: float | None
-    end_time: float
-    spl: float
-    path_length: float
-    shortest_path: float | None
-    target_instances: int
-    found: dict | None
-    detections: list[dict]
-    replans: list[dict]
-    planner_errors: list[str]
-    collisions: int
-    frames: int
-    train_steps: int
-    gaussians: int
-    init_time: float
-    budget: float
-    wall_seconds: float
-    wall_breakdown: dict
-    real_time_factor: float | None
-    target_room_entry: float | None
-    min_target_distance: float | None
-    trajectory: dict
-    robot: str
-    config: dict
-    notes: list[str] = field(default_factory=list)
-    trace: dict | None = None
-    episode: str = ""
-
-    def to_dict(self) -> dict:
-        record = json.loads(json.dumps(dataclasses.asdict(self)))
-        record["episode"] = self.episode or self.method
-        record["complete"] = True
-        return record
 
 
 def _message(error) -> str:

@@ -178,7 +178,7 @@ def run(cfg: DictConfig, out_dir) -> list[dict]:
                 with make_robot(cfg.robot, scene=scene) as robot:
                     result = Episode(scene, str(cfg.query.text), method, episode_cfg, int(cfg.seed),
                                      target=str(cfg.query.target), device=device, robot=robot, encoders=encoders,
-                                     logger=recording, progress=advance, method_params=params[name]).run()
+                                     observers=[] if recording is None else [recording], progress=advance, method_params=params[name]).run()
             finally:
                 if recording is not None:
                     recording.close()
