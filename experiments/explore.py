@@ -9,8 +9,8 @@
     python -m experiments.explore --help                            # the config (configs/explore/explore.yaml)
 
 Writes per method <run dir>/<method>/results.json, results.md, trajectory.png, run.rrd and the
-run's results.md (printed). The study is `vista.explore.study.run`, the report
-`vista.explore.report`; the protocol and its decisions are in docs/explore.md.
+run's results.md (printed). The study is `vista.study.explore.run`, the report
+`vista.study.explore.write_report`; the protocol and its decisions are in docs/explore.md.
 """
 
 from __future__ import annotations
@@ -21,19 +21,20 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from vista.explore.study import VERSION_BASE, config_root
+from vista.study.configs import VERSION_BASE
+from vista.study.explore.study import config_root
 
 
 @hydra.main(version_base=VERSION_BASE, config_path=str(config_root()), config_name="explore")
 def main(cfg: DictConfig) -> None:
-    from vista.explore.study import run
+    from vista.study.explore import run
 
     run(cfg, HydraConfig.get().runtime.output_dir)
 
 
 if __name__ == "__main__":
     if len(sys.argv) > 1 and sys.argv[1] == "report":
-        from vista.explore.report import main as report
+        from vista.study.explore.report import main as report
 
         report(sys.argv[2:])
     else:

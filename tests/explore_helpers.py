@@ -21,7 +21,7 @@ def scene(name: str = "easy", seed: int = 0, target: str = "ladder", distance: s
 
 def tiny_config(*overrides: str):
     """The explore config composed as the entry point does, with the tiny preset."""
-    from vista.explore.study import compose
+    from vista.study.explore import compose
 
     return compose([*TINY, *overrides])
 
@@ -139,9 +139,9 @@ def trace(pixels=(), times=None, min_pixels: int = 4) -> dict:
 
 
 def write_record(folder, *records: dict, schema: str | None = None) -> None:
-    """A run directory's results.json holding `records` (the layout vista.explore.study writes),
+    """A run directory's results.json holding `records` (the layout vista.study.explore.run writes),
     of the current schema unless `schema` names an earlier one."""
-    from vista.explore.results import SCHEMA
+    from vista.study.explore import SCHEMA
     from vista.study.results import write_json
 
     folder.mkdir(parents=True, exist_ok=True)

@@ -5,9 +5,9 @@ loop does what the paper's method is for, not how often."""
 
 from __future__ import annotations
 
-from vista.explore import Episode, EpisodeConfig
+from vista.explore import Episode
 from vista.study.methods import MethodContext, build_method
-from vista.explore.study import _plain, compose, make_scene_of
+from vista.study.explore import compose, episode_config, make_scene_of
 
 # The CPU default at a smaller camera and training budget (a few seconds per episode).
 SMALL = ["log.rerun=false", "device=cpu", "camera.width=48", "camera.height=36", "sim.train_steps_per_second=8",
@@ -17,7 +17,7 @@ SMALL = ["log.rerun=false", "device=cpu", "camera.width=48", "camera.height=36",
 def _episode(method: str, overrides: list[str]):
     cfg = compose([*SMALL, *overrides])
     planner = build_method(method, cfg.method[method], MethodContext(method, int(cfg.seed), "cpu"))
-    return Episode(make_scene_of(cfg), str(cfg.query.text), planner, EpisodeConfig.from_dict(_plain(cfg)),
+    return Episode(make_scene_of(cfg), str(cfg.query.text), planner, episode_config(cfg),
                    seed=int(cfg.seed), target=str(cfg.query.target), device="cpu").run()
 
 

@@ -12,8 +12,8 @@ import pytest
 import torch
 
 from tests import explore_helpers as H
-from vista.explore import Episode, EpisodeConfig, EpisodeObserver, SearchTruth, read_episodes, validate_episode
-from vista.explore.study import _plain, run
+from vista.explore import Episode, EpisodeConfig, EpisodeObserver, SearchTruth
+from vista.study.explore import episode_config, read_episodes, run, validate_episode
 from vista.explore.truth import footprint_distance
 from vista.plan import DetectConfig, VistaPlanner, VistaPlannerConfig
 from vista.plan.baselines import RandomPlanner
@@ -30,7 +30,7 @@ def encoders():
 
 @pytest.fixture(scope="module")
 def tiny():
-    return EpisodeConfig.from_dict(_plain(H.tiny_config()))
+    return episode_config(H.tiny_config())
 
 
 def test_every_method_runs_a_tiny_episode_and_writes_valid_results(tmp_path):
@@ -90,7 +90,7 @@ def test_robot_over_mavlink_drives_an_episode():
     from vista.robot import make_robot
 
     cfg = H.tiny_config("robot=mavlink", "sim.budget=3.0", "robot.vehicle.max_speed=1.0", "robot.bridge.prestream=0.2")
-    config = EpisodeConfig.from_dict(_plain(cfg))
+    config = episode_config(cfg)
     scene = H.scene()
     with make_robot(cfg.robot, scene=scene) as robot:
         result = Episode(scene, "find the ladder", RandomPlanner(), config, seed=0, device="cpu", robot=robot).run()
@@ -417,8 +417,8 @@ def test_perception_trace_of_a_tiny_episode(encoders):
     from vista.explore.trace import events
     from vista.plan import failed_rules
 
-    config = EpisodeConfig.from_dict(_plain(H.tiny_config("detect.threshold=0.25", "detect.confirm_relevance=0.28",
-                                                          "detect.min_view_bins=2")))
+    config = episode_config(H.tiny_config("detect.threshold=0.25", "detect.confirm_relevance=0.28",
+                                          "detect.min_view_bins=2"))
     assert config.trace.min_pixels == TraceConfig().min_pixels == 4  # explore.yaml and the dataclass agree
     scene = H.scene()
     capture = _Capture(scene, "ladder", config.detect.view_sectors)
@@ -465,7 +465,7 @@ def test_perception_trace_of_a_tiny_episode(encoders):
 def test_rerun_never_keeps_episodes_of_the_earlier_schema(tmp_path):
     """A run directory of schema vista.explore/1 (no perception trace) with an episode of the same
     code, protocol and parameters: even resume.ignore_code=true reruns it under the current schema."""
-    from vista.explore.study import protocol_key
+    from vista.study.explore.study import protocol_key
     from vista.study.methods import method_configs, method_params
     from vista.study.provenance import code_version
     from vista.study.results import write_json

@@ -8,12 +8,12 @@ import numpy as np
 import torch
 
 from tests import explore_helpers as H
-from vista.explore.study import compose
 from vista.explore.text_cache import CachedTextEncoder
 from vista.semantic import LabelTextEncoder, encode_query
 from vista.semantic.relevance import relevance
 from vista.sim import robot_for
 from vista.sim.render import intrinsics_from_fov
+from vista.study.explore import compose
 
 
 def _target_pixel_relevance(object_weight: float) -> torch.Tensor:

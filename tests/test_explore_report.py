@@ -9,7 +9,10 @@ import pytest
 
 from tests import explore_helpers as H
 from tests.helpers import REPO
-from vista.explore.report import (
+from vista.explore.trace import NEVER_DETECTED, Miss, closest_miss, events
+from vista.metrics import wilson_interval
+from vista.plan import DetectConfig
+from vista.study.explore.report import (
     collect_episodes,
     paired_outcomes,
     perception_rows,
@@ -17,9 +20,6 @@ from vista.explore.report import (
     summary_rows,
     write_report,
 )
-from vista.explore.trace import NEVER_DETECTED, Miss, closest_miss, events
-from vista.metrics import wilson_interval
-from vista.plan import DetectConfig
 
 
 def _sweep(root):

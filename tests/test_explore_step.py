@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from tests import explore_helpers as H
-from vista.explore import Episode, EpisodeConfig, EpisodeObserver
-from vista.explore.study import _plain
+from vista.explore import Episode, EpisodeObserver
+from vista.study.explore import episode_config
 from vista.plan.baselines import RandomPlanner
 
 # Wall-clock fields: they differ between any two runs.
@@ -34,7 +34,7 @@ def encoders():
 
 @pytest.fixture(scope="module")
 def tiny():
-    config = EpisodeConfig.from_dict(_plain(H.tiny_config()))
+    config = episode_config(H.tiny_config())
     return dataclasses.replace(config, sim=dataclasses.replace(config.sim, budget=3.5))
 
 
@@ -125,7 +125,7 @@ def test_observers_see_every_stage_in_order_and_the_evaluation_matches_its_defin
 def test_a_confirmed_detection_ends_the_episode_before_the_robot_moves(tiny):
     """The oracle map confirms the ladder at a replan: that step ends without moving the robot,
     and step() refuses to go on."""
-    from vista.explore.study import make_scene_of
+    from vista.study.explore import make_scene_of
 
     config = dataclasses.replace(tiny, perception="oracle_map")
     scene = make_scene_of(H.tiny_config("seed=2"))  # the study's easy scene of seed 2: the ladder close in view

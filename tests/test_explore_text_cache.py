@@ -11,7 +11,7 @@ import torch
 from tests import explore_helpers as H
 from vista.explore import Episode, EpisodeConfig
 from vista.explore.mapping import episode_encoders
-from vista.explore.study import _plain
+from vista.study.explore import episode_config
 from vista.explore.text_cache import DEFAULT_PATH, CachedTextEncoder, build_cache, default_texts
 from vista.plan.baselines import RandomPlanner
 
@@ -59,7 +59,7 @@ def test_episode_runs_from_the_cache_without_the_text_model(monkeypatch):
         raise ImportError("the text model is not installed here")
 
     monkeypatch.setattr(encoders, "_load_minilm", unavailable)
-    config = dataclasses.replace(EpisodeConfig.from_dict(_plain(H.tiny_config("sim.budget=2.0"))),
+    config = dataclasses.replace(episode_config(H.tiny_config("sim.budget=2.0")),
                                  text_cache=str(DEFAULT_PATH))
     scene = H.scene()
     image, text = episode_encoders(config, scene.labels, "cpu")

@@ -15,14 +15,14 @@ import torch
 
 from tests import explore_helpers as H
 from vista.data.frame import PosedFrame
-from vista.explore import Episode, EpisodeConfig, episode_mapper, validate_episode
-from vista.explore.study import _plain
+from vista.explore import Episode, EpisodeConfig, episode_mapper
 from vista.explore.truth import footprint_distance
 from vista.online import CapturedSurfaces, MapConfig, OnlineMapper, label_relevance
 from vista.plan.baselines import RandomPlanner
 from vista.semantic.relevance import RelevanceConfig, voxel_relevance
 from vista.splat.model import backproject_depth
 from vista.splat.streaming import StreamingConfig
+from vista.study.explore import episode_config, validate_episode
 
 WIDTH, HEIGHT = 32, 24
 
@@ -37,7 +37,7 @@ def one_thread():
 
 @pytest.fixture(scope="module")
 def tiny():
-    return EpisodeConfig.from_dict(_plain(H.tiny_config()))
+    return episode_config(H.tiny_config())
 
 
 @pytest.fixture(scope="module")
@@ -113,19 +113,18 @@ def test_map_yaml_is_the_dataclass_defaults_and_the_replay_and_episode_read_it()
 
     from hydra import compose, initialize_config_dir
 
-    from vista.explore.study import compose as compose_explore
+    from vista.study.explore import compose as compose_explore
 
     root = pathlib.Path(__file__).resolve().parents[1] / "configs"
     assert MapConfig.from_dict(OmegaConf.to_container(OmegaConf.load(root / "map" / "default.yaml"))) == MapConfig()
     semantic = OmegaConf.to_container(OmegaConf.load(root / "semantic" / "default.yaml"))
     assert RelevanceConfig.from_dict(semantic["relevance"]) == RelevanceConfig()
-    assert EpisodeConfig.from_dict(_plain(compose_explore())).map == MapConfig()
-    assert EpisodeConfig.from_dict(_plain(compose_explore(["+preset=paper"]))).map == MapConfig(
+    assert episode_config(compose_explore()).map == MapConfig()
+    assert episode_config(compose_explore(["+preset=paper"])).map == MapConfig(
         extent=(12.8, 12.8, 2.4), max_cameras=100)
-    assert EpisodeConfig.from_dict(_plain(H.tiny_config())).map == MapConfig(voxel_size=0.2, extent=(8.0, 8.0, 2.4),
-                                                                              max_cameras=16)
+    assert episode_config(H.tiny_config()).map == MapConfig(voxel_size=0.2, extent=(8.0, 8.0, 2.4), max_cameras=16)
     with initialize_config_dir(config_dir=str(root), version_base=None):
-        replay = _plain(compose(config_name="replay")["map"])
+        replay = OmegaConf.to_container(compose(config_name="replay")["map"], resolve=True)
     assert replay.pop("update_every") == 10 and MapConfig.from_dict(replay) == MapConfig(max_cameras=20)
     assert EpisodeConfig().perception == "learned" and compose_explore().perception == "learned"
     # The rungs never share a run directory (nor its results.json); "learned" keeps the old layout.

@@ -11,7 +11,6 @@ import time
 import numpy as np
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
 from scipy.spatial import cKDTree
 
 from experiments import replay as replay_experiment
@@ -33,8 +32,9 @@ def one_thread():
 
 
 def _compose(name: str, overrides: list[str]):
-    with initialize_config_dir(config_dir=str(replay_experiment.config_dir()), version_base=None):
-        return compose(config_name=name, overrides=overrides)
+    from vista.study.configs import compose
+
+    return compose(name, overrides, hydra_config=False)
 
 
 def _labelled_points(frames):

@@ -23,7 +23,6 @@ from vista.explore.config import EpisodeConfig
 from vista.explore.episode import Episode
 from vista.explore.mapping import episode_encoders, episode_mapper
 from vista.explore.observers import EpisodeObserver, SearchEvaluation
-from vista.explore.results import Results, read_episodes, validate_episode, validate_results
 from vista.explore.state import EpisodeClock, EpisodeResult, EpisodeState
 from vista.explore.truth import SearchTruth
 from vista.online import MapUpdate, OnlineMapper
@@ -37,12 +36,8 @@ __all__ = [
     "EpisodeState",
     "MapUpdate",
     "OnlineMapper",
-    "Results",
     "SearchEvaluation",
     "SearchTruth",
     "episode_encoders",
     "episode_mapper",
-    "read_episodes",
-    "validate_episode",
-    "validate_results",
 ]

@@ -120,6 +120,7 @@ class Episode:
         device: default vista.device.default().
         robot: a vista.robot RobotInterface at the scene's start (default: a SimulatedRobot with
             the scene's collisions, made and closed by the episode); the caller closes its own.
+        own_robot: close the robot when the episode closes (default: only the one it made).
         encoders: an (image, text) encoder pair to reuse across episodes.
         observers: EpisodeObservers (vista.explore.observers) called at fixed points of every
             step, after the episode's own SearchEvaluation, in order (e.g. an EpisodeRecording).
@@ -133,7 +134,8 @@ class Episode:
 
     def __init__(self, scene, query: str, method: Planner, config: EpisodeConfig | None = None, seed: int = 0, *,
                  target: str | None = None, device: str | None = None, robot: RobotInterface | None = None,
-                 encoders=None, observers=(), progress=None, method_params: dict | None = None):
+                 own_robot: bool | None = None, encoders=None, observers=(), progress=None,
+                 method_params: dict | None = None):
         if not isinstance(method, Planner):
             raise ValueError(f"method: expected a vista.plan Planner (name, reset, plan), got {type(method).__name__}")
         if not isinstance(query, str) or not query.strip():
@@ -155,7 +157,7 @@ class Episode:
         if robot is not None and not isinstance(robot, RobotInterface):
             raise ValueError(f"robot: expected a vista.robot RobotInterface (state, send_trajectory, hold, advance), "
                              f"got {type(robot).__name__}")
-        self._own_robot = robot is None
+        self._own_robot = robot is None if own_robot is None else bool(own_robot)
         if robot is None:
             from vista.robot.sim_robot import SimulatedRobot
 

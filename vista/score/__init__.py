@@ -1,9 +1,11 @@
 """VISTA's gain and the baseline information metrics behind one `Scorer` interface.
 
-Public names are loaded on first use, so `import vista.score` stays cheap and free of cycles.
+Public names (`__all__`, each from the module `_EXPORTS` names) are loaded on first use, so
+`import vista.score` stays cheap and free of cycles.
 """
 
 import importlib
+from typing import TYPE_CHECKING
 
 _EXPORTS = {
     "CameraBatch": "vista.score.base",
@@ -19,8 +21,21 @@ _EXPORTS = {
 
 __all__ = sorted(_EXPORTS)
 
+if TYPE_CHECKING:  # for readers, IDEs and type checkers: where each name comes from
+    from vista.score.base import CameraBatch, Scorer, ScoringState
+    from vista.score.bayesrays import BayesRaysScorer
+    from vista.score.fisherrf import FisherRFScorer
+    from vista.score.simple import RandomScorer, UniformScorer
+    from vista.score.vista_gain import VistaScorer, trajectory_scores
+
 
 def __getattr__(name: str):
     if name not in _EXPORTS:
         raise AttributeError(f"module 'vista.score' has no attribute {name!r}")
-    return getattr(importlib.import_module(_EXPORTS[name]), name)
+    value = getattr(importlib.import_module(_EXPORTS[name]), name)
+    globals()[name] = value  # resolved once
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__})

@@ -11,7 +11,9 @@
     vista.study.progress    Progress: a terminal bar and one line per finished trial
     vista.study.configs     config_dir, compose, group_options: the Hydra configs (checkout or wheel)
     vista.study.nbv         the next-best-view study itself (python -m experiments.nbv)
+    vista.study.explore     the closed-loop object-search study (python -m experiments.explore)
 
-A second study (the closed-loop search, `experiments.explore`) reuses these with its own trial
-record, protocol key and metrics; docs/study.md describes the contract.
+Each study is a sub-package of the same shape (study: `run(cfg, out_dir)`, results: the schema
+and results.json, report: aggregation, plots) with its own trial record, protocol key and
+metrics; docs/study.md describes the contract.
 """

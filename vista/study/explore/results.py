@@ -1,6 +1,7 @@
-"""What an episode reports: `EpisodeResult`, its JSON schema, and the run's results.json.
+"""The explore study's results.json: the episode record's JSON schema, validation, the run's
+document and its table. (The record itself is vista.explore's `EpisodeResult.to_dict()`.)
 
-    result.to_dict()                          # the episode record (JSON-ready)
+    record = result.to_dict()                 # the episode record (JSON-ready)
     validate_episode(record)                  # jsonschema check of a record (ValueError naming the field)
     results = Results(out / "results.json", header)   # one document per run directory
     results.add(record)                       # appended and rewritten atomically (vista.study.results)
@@ -32,10 +33,10 @@ import copy
 import json
 import pathlib
 
-from vista.explore.state import FAILURES, EpisodeResult
+from vista.explore.state import FAILURES
 from vista.plan.detect import CONFIRM_RULES
 
-__all__ = ["EARLIER_SCHEMAS", "EPISODE_SCHEMA", "EPISODE_SCHEMAS", "FAILURES", "SCHEMA", "EpisodeResult", "Results",
+__all__ = ["EARLIER_SCHEMAS", "EPISODE_SCHEMA", "EPISODE_SCHEMAS", "FAILURES", "SCHEMA", "Results",
            "episode_table", "read_episodes", "validate_episode", "validate_results"]
 
 SCHEMA = "vista.explore/2"

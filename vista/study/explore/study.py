@@ -1,7 +1,7 @@
 """`run(cfg, out_dir)`: the object-search benchmark of one config (every selected method on one
 scene, query and seed) into one run directory: python -m experiments.explore.
 
-    out_dir/results.json            every episode of the run (schema: vista.explore.results), rewritten
+    out_dir/results.json            every episode of the run (schema: vista.study.explore.results), rewritten
                                     atomically after each one (vista.study.results)
     out_dir/results.md              the table of the run's episodes (also printed)
     out_dir/trajectories.png        every episode's top-down trajectory side by side
@@ -29,10 +29,10 @@ from omegaconf import DictConfig, OmegaConf
 
 from vista.explore.config import EpisodeConfig
 from vista.explore.episode import Episode, episode_budget
-from vista.explore.results import SCHEMA, Results, episode_table
 from vista.explore.truth import SearchTruth
 from vista.sim.capture import robot_for
 from vista.study.configs import VERSION_BASE, config_dir
+from vista.study.explore.results import SCHEMA, Results, episode_table
 from vista.study.methods import MethodContext, build_method, method_configs, method_params
 from vista.study.progress import Progress
 from vista.study.provenance import code_version
@@ -41,7 +41,8 @@ from vista.study.resume import plan_resume
 
 log = logging.getLogger("vista.explore")
 
-__all__ = ["VERSION_BASE", "compose", "config_root", "make_scene_of", "protocol_key", "run", "validate"]
+__all__ = ["VERSION_BASE", "compose", "config_root", "episode_config", "make_episode", "make_scene_of", "protocol_key",
+           "run", "validate"]
 
 
 def config_root() -> pathlib.Path:
@@ -88,6 +89,12 @@ def _plain(node) -> dict:
     return json.loads(json.dumps(OmegaConf.to_container(node, resolve=True)))
 
 
+def episode_config(cfg: DictConfig) -> EpisodeConfig:
+    """The EpisodeConfig of a composed explore config (its episode part: sim, init, camera, map,
+    detect, success, trace, planning.margin, perception, splat.streaming, semantic, encoder)."""
+    return EpisodeConfig.from_dict(_plain(cfg))
+
+
 def validate(cfg: DictConfig) -> None:
     """ValueError for a config that cannot run, before any work."""
     method_configs(cfg.method)
@@ -103,7 +110,7 @@ def validate(cfg: DictConfig) -> None:
         value = cfg.query.get(key)
         if not isinstance(value, str) or not value.strip():
             raise ValueError(f"query.{key}: expected a non-empty string, got {value!r}")
-    EpisodeConfig.from_dict(_plain(cfg))
+    episode_config(cfg)
 
 
 def protocol_key(cfg: DictConfig, device: str) -> dict:
@@ -111,7 +118,7 @@ def protocol_key(cfg: DictConfig, device: str) -> dict:
     config, device."""
     return {"scene": {"name": cfg.scene.name, "seed": int(cfg.scene_seed), "layout": _plain(cfg.scene.layout)},
             "query": _plain(cfg.query), "seed": int(cfg.seed), "device": device, "robot": _plain(cfg.robot),
-            "episode": EpisodeConfig.from_dict(_plain(cfg)).to_dict()}
+            "episode": episode_config(cfg).to_dict()}
 
 
 def make_scene_of(cfg: DictConfig):
@@ -121,13 +128,53 @@ def make_scene_of(cfg: DictConfig):
     return make_scene(str(cfg.scene.name), seed=int(cfg.scene_seed), **_plain(cfg.scene.layout))
 
 
+def make_episode(cfg: DictConfig, method: str | None = None, *, scene=None, robot=None, encoders=None, observers=(),
+                 progress=None) -> Episode:
+    """The Episode of a composed explore config for one of its selected methods, as `run` makes it.
+
+        episode = make_episode(compose(["+preset=tiny", "method=[vista]"]))
+        result = episode.run()                       # or episode.step() until episode.done
+
+    Args:
+        cfg: the composed config (`compose(overrides)`).
+        method: the name of a selected method (a key of cfg.method; default: the first).
+        scene: the config's scene when already made (default: make_scene_of(cfg)).
+        robot: a vista.robot RobotInterface the caller owns (default: `make_robot(cfg.robot)`,
+            closed by the episode).
+        encoders, observers, progress: as Episode.
+    """
+    validate(cfg)
+    from vista import device as vista_device
+    from vista.robot import make_robot
+
+    configs = method_configs(cfg.method)
+    name = next(iter(configs)) if method is None else method
+    if name not in configs:
+        raise ValueError(f"method: {name!r} is not selected; expected one of {list(configs)} (cfg.method)")
+    device = vista_device.resolve(cfg.device)
+    scene = make_scene_of(cfg) if scene is None else scene
+    planner = build_method(name, configs[name], MethodContext(name, int(cfg.seed), device))
+    config = episode_config(cfg)
+    own = robot is None
+    if own:
+        robot = make_robot(cfg.robot, scene=scene)
+    try:
+        return Episode(scene, str(cfg.query.text), planner, config, int(cfg.seed), target=str(cfg.query.target),
+                       device=device, robot=robot, own_robot=own, encoders=encoders, observers=observers,
+                       progress=progress, method_params=method_params(configs[name]))
+    except BaseException:
+        if own:
+            robot.close()
+        raise
+
+
 def run(cfg: DictConfig, out_dir) -> list[dict]:
     """Run every selected method's episode into `out_dir` (module docstring); returns the records."""
     validate(cfg)
     from vista import device as vista_device
     from vista.explore.mapping import episode_encoders
-    from vista.explore.plots import plot_perception, plot_trajectory
     from vista.robot import make_robot
+    from vista.study.explore.plots import plot_perception, plot_trajectory
 
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -144,7 +191,7 @@ def run(cfg: DictConfig, out_dir) -> list[dict]:
     if previous is not None and plan.rerun:
         log.warning("%s: keeping %s, rerunning %s", path, [t["episode"] for t in plan.keep], plan.rerun)
     write_text(out / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
-    episode_cfg = EpisodeConfig.from_dict(_plain(cfg))
+    episode_cfg = episode_config(cfg)
     results = Results(path, {"code": code, "device": device, "protocol": key, "methods": names})
     results.data["trials"].extend(plan.keep)
     results.save()
@@ -160,7 +207,6 @@ def run(cfg: DictConfig, out_dir) -> list[dict]:
         for done, name in enumerate(todo):
             if encoders is None and episode_cfg.perception == "learned":  # the oracle rungs embed nothing
                 encoders = episode_encoders(episode_cfg, scene.labels, device)
-            method = build_method(name, configs[name], MethodContext(name, int(cfg.seed), device))
             folder = out / name
             folder.mkdir(parents=True, exist_ok=True)
             recording = None
@@ -176,9 +222,8 @@ def run(cfg: DictConfig, out_dir) -> list[dict]:
 
             try:
                 with make_robot(cfg.robot, scene=scene) as robot:
-                    result = Episode(scene, str(cfg.query.text), method, episode_cfg, int(cfg.seed),
-                                     target=str(cfg.query.target), device=device, robot=robot, encoders=encoders,
-                                     observers=[] if recording is None else [recording], progress=advance, method_params=params[name]).run()
+                    result = make_episode(cfg, name, scene=scene, robot=robot, encoders=encoders,
+                                          observers=[] if recording is None else [recording], progress=advance).run()
             finally:
                 if recording is not None:
                     recording.close()
@@ -200,7 +245,7 @@ def run(cfg: DictConfig, out_dir) -> list[dict]:
     table = episode_table(results.data["trials"])
     write_text(out / "results.md", table + "\n")
     if todo:
-        from vista.explore.plots import plot_trajectories
+        from vista.study.explore.plots import plot_trajectories
 
         plot_trajectories(scene, results.data["trials"], out / "trajectories.png")
     print(table)

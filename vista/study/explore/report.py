@@ -31,12 +31,12 @@ from collections import defaultdict
 
 import numpy as np
 
-from vista.explore.results import validate_results
 from vista.explore.trace import EVENTS, NEVER_DETECTED, closest_miss, events
 from vista.metrics.search import SearchOutcome, summarize_search
 from vista.online.config import PERCEPTIONS
 from vista.plan.detect import CONFIRM_RULES
 from vista.study.collect import collect_trials
+from vista.study.explore.results import validate_results
 from vista.study.provenance import short
 from vista.study.results import write_text
 from vista.study.tables import markdown_table, pm
@@ -237,7 +237,7 @@ def _spl(row: dict) -> str:
 
 def write_report(root, out=None, *, treatment: str = "vista", level: float = 0.95) -> str:
     """report.md and sr.png of the episodes under `root` (into `out`, default `root`); returns the text."""
-    from vista.explore.plots import plot_success_rates
+    from vista.study.explore.plots import plot_success_rates
 
     everything = collect_episodes(root)
     out = pathlib.Path(out or root)

@@ -3,7 +3,7 @@ figure (blue at the start, red at the end), and the success rates with their int
 
     plot_trajectory(scene, record, "trajectory.png")      # record: an episode's results.json record
     plot_trajectories(scene, records, "trajectories.png")  # a run's episodes side by side
-    plot_success_rates(rows, "sr.png")                   # rows: vista.explore.report summaries
+    plot_success_rates(rows, "sr.png")                   # rows: vista.study.explore.report summaries
     plot_perception(record, "perception.png")            # the perception trace of one episode
 
 Rendered with matplotlib's object API (no pyplot), so a notebook's backend is left alone.
