@@ -159,3 +159,19 @@ def test_bad_use_is_named(tiny, encoders):
         episode.result()
     episode.close()
     assert math.isfinite(episode.state.t)
+
+
+def test_make_episode_is_the_study_s_episode(tmp_path):
+    """vista.study.explore.make_episode(cfg, method) builds the episode run() writes for that
+    method: the same record (but wall times); an unselected method is named."""
+    from vista.study.explore import make_episode, read_episodes, run
+
+    cfg = H.tiny_config("method=[random,frontier]", "sim.budget=2.0")
+    run(cfg, tmp_path)
+    saved = {r["episode"]: r for r in read_episodes(tmp_path / "results.json")}
+    mine = make_episode(cfg, "frontier").run().to_dict()
+    assert _values(mine) == _values(saved["frontier"])
+    with make_episode(cfg) as episode:  # closes the robot it made
+        assert episode.method.name == "random"  # default: the first selected
+    with pytest.raises(ValueError, match=r"method: 'vista' is not selected; expected one of \['random', 'frontier'\]"):
+        make_episode(cfg, "vista")

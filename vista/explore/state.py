@@ -17,8 +17,14 @@ from __future__ import annotations
 import dataclasses
 import json
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from vista.online import MapUpdate, OnlineMapper
+    from vista.plan.types import Plan
+    from vista.robot.interface import RobotState
 
 __all__ = ["FAILURES", "EpisodeClock", "EpisodeResult", "EpisodeState"]
 
@@ -80,13 +86,13 @@ class EpisodeState:
         wall_seconds: wall seconds spent inside the episode's start and steps.
     """
 
-    robot: object
-    mapper: object
+    robot: RobotState
+    mapper: OnlineMapper
     clock: EpisodeClock
     start: np.ndarray
     clock0: float
-    update: object = None
-    plan: object = None
+    update: MapUpdate | None = None
+    plan: Plan | None = None
     trajectory: list = field(default_factory=list)
     visited: list = field(default_factory=list)
     path_length: float = 0.0
