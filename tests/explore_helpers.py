@@ -110,7 +110,7 @@ def detection(rule=None, **fields) -> dict:
     With `rule` (a vista.plan DetectConfig), `confirmed` and `failed` follow its values under it."""
     base = {"time": 1.0, "update": 0, "centroid": [1.0, 1.0, 0.5], "lower": [0.9, 0.9, 0.0], "upper": [1.1, 1.1, 1.0],
             "voxel_count": 10, "mean_relevance": 0.8, "max_relevance": 0.9, "view_bins": 3, "confirmed": True,
-            "failed": [], "distance": 0.2, "correct": True}
+            "failed": [], "distance": 0.2, "correct": True, "observed_relevance": 0.9, "observations": 20.0}
     base.update(fields)
     if rule is not None:
         from vista.plan import failed_rules

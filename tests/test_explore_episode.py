@@ -39,7 +39,7 @@ def test_every_method_runs_a_tiny_episode_and_writes_valid_results(tmp_path):
     saved = read_episodes(tmp_path / "results.json")  # schema-checked
     assert [r["episode"] for r in saved] == [r["method"] for r in records] == METHODS
     document = json.loads((tmp_path / "results.json").read_text())
-    assert document["schema"] == "vista.explore/2" and document["complete"] and document["code"]["source"]
+    assert document["schema"] == "vista.explore/3" and document["complete"] and document["code"]["source"]
     for record in saved:
         name = record["method"]
         folder = tmp_path / name
@@ -480,5 +480,5 @@ def test_rerun_never_keeps_episodes_of_the_earlier_schema(tmp_path):
                                            "protocol": protocol_key(cfg, "cpu"), "complete": True, "trials": [old]})
     (record,) = run(cfg, tmp_path)
     assert record["trace"]["frames"]["time"] and record["wall_seconds"] != old["wall_seconds"]
-    assert json.loads((tmp_path / "results.json").read_text())["schema"] == "vista.explore/2"
+    assert json.loads((tmp_path / "results.json").read_text())["schema"] == "vista.explore/3"
     assert read_episodes(tmp_path / "results.json") == [record]

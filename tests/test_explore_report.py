@@ -119,7 +119,7 @@ CONFIG = {"detect": dataclasses.asdict(RULE)}
 
 
 def _traced(seed: int, pixels, voxels, detections=(), **fields) -> dict:
-    """A traced episode (schema vista.explore/2): frames every 0.5 s with `pixels` target pixels,
+    """A traced episode (schema vista.explore/3): frames every 0.5 s with `pixels` target pixels,
     replans at 1, 2, 3, ... s with `voxels` target voxels."""
     replans = [H.replan(1.0 + i, n, index=i) for i, n in enumerate(voxels)]
     return H.record(method="vista", seed=seed, scene={"seed": seed}, config=CONFIG, trace=H.trace(pixels),
@@ -136,7 +136,7 @@ def _legacy(seed: int, voxels, detections=()) -> dict:
     for r in record["replans"]:
         del r["target_max_relevance"], r["target_view_sectors"]
     for d in record["detections"]:
-        del d["failed"]
+        del d["failed"], d["observed_relevance"], d["observations"]
     return record
 
 
@@ -184,6 +184,19 @@ def test_closest_miss_hand_worked(tmp_path):
                                  "confirmation": None}
 
 
+def test_closest_miss_of_a_detection_the_camera_did_not_see():
+    """The observed rule: a detection the field scores high but the camera saw little of is a miss
+    on *observed*; its shortfall (0.8 - 0.2) / 0.8."""
+    rule = dataclasses.replace(RULE, confirm_observed=0.8)
+    unseen = H.detection(rule, time=2.0, observed_relevance=0.2, observations=6.0, view_bins=5, voxel_count=20,
+                         mean_relevance=0.95)
+    assert unseen["failed"] == ["observed"] and not unseen["confirmed"]
+    record = H.record(config={"detect": dataclasses.asdict(rule)}, trace=H.trace([0, 9, 9]),
+                      replans=[H.replan(1.0, 20, index=0)], detections=[unseen])
+    miss = closest_miss(record)
+    assert (miss.rule, miss.failed) == ("observed", ("observed",)) and miss.shortfall == pytest.approx(0.75)
+
+
 def test_perception_rows_and_table_hand_worked(tmp_path):
     _perception_sweep(tmp_path)
     records = collect_episodes(tmp_path)  # both schemas validate
@@ -196,15 +209,15 @@ def test_perception_rows_and_table_hand_worked(tmp_path):
     assert v["latency"][("first_voxels", "first_detection")] == (pytest.approx(1.0), 3)
     assert v["latency"][("first_detection", "confirmation")] == (pytest.approx(0.0), 1)
     assert v["unconfirmed"] == 3 and v["several"] == 1
-    assert v["misses"] == {"never detected": 1, "relevance": 1, "voxels": 1, "view_sectors": 0}
+    assert v["misses"] == {"never detected": 1, "relevance": 1, "voxels": 1, "view_sectors": 0, "observed": 0}
     assert (s["traced"], s["seen"], s["in_map"], s["detected"], s["confirmed"]) == (0, None, 1, 1, 0)
     assert s["latency"][("first_pixels", "first_voxels")] == (None, 0)
-    assert s["misses"] == {"never detected": 0, "relevance": 0, "voxels": 0, "view_sectors": 1}
+    assert s["misses"] == {"never detected": 0, "relevance": 0, "voxels": 0, "view_sectors": 1, "observed": 0}
     text = write_report(tmp_path)
     assert "| easy | vista | 5 | 4 | 4 | 3 | 1 | 0.8 (n=4) | 1.0 (n=3) | 0.0 (n=1) |" in text
     assert "| easy | semantic | 2 | n/a | 1 | 1 | 0 | n/a | 1.0 (n=1) | n/a |" in text
-    assert "| easy | vista | 3 | 1 | 1 | 1 | 0 | 1 |" in text
-    assert "| easy | semantic | 1 | 0 | 0 | 0 | 1 | 0 |" in text
+    assert "| easy | vista | 3 | 1 | 1 | 1 | 0 | 0 | 1 |" in text
+    assert "| easy | semantic | 1 | 0 | 0 | 0 | 1 | 0 | 0 |" in text
     assert "| easy | semantic | 2 | 0.0 [0.0, 65.8] |" in text  # the old records' main row renders as before
     # A group mixing traced and untraced episodes says how many were traced.
     mixed_text = "\n".join(perception_text([dict(r, method="vista") for r in records if r["seed"] == 0]))

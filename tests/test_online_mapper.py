@@ -149,6 +149,46 @@ def test_learned_relevance_is_voxel_relevance_and_oracle_semantics_keeps_the_spl
     assert torch.equal(oracle_update.voxel_map.classes, vmap.classes)
 
 
+def test_observed_relevance_is_every_pixels_relevance_pooled_per_voxel(runs, frames):
+    """MapUpdate.observed against brute force: every pixel of every frame lifted with its sensor
+    depth (the torch twin of the targets kernel), scored by the query on the encoder's own features
+    and summed into the voxel holding it."""
+    from vista.semantic.field import distillation_targets_torch
+
+    mapper, update = runs["learned"]
+    vmap = update.voxel_map
+    field = mapper.field_trainer.field
+    points, values = [], []
+    for frame in frames:
+        features = mapper.image_encoder.encode(frame.rgb[None], frame=frame)[0]
+        pixels = torch.arange(frame.height * frame.width)
+        xyz, targets, weights = distillation_targets_torch(frame.depth, pixels, features, frame.K, frame.c2w,
+                                                           field.lower, field.upper)
+        keep = weights > 0
+        points.append(xyz[keep].numpy())
+        values.append(mapper.query.relevance(targets[keep], mode="lerf", temperature=10.0).numpy())
+    points, values = np.concatenate(points).astype(np.float64), np.concatenate(values).astype(np.float64)
+    ijk = np.floor((points - np.asarray(vmap.lower, dtype=np.float64)) / vmap.voxel_size).astype(np.int64)
+    occupied = vmap.occupied_indices().cpu().numpy()
+    match = (occupied[:, None, :] == ijk[None, :, :]).all(-1)  # [N, M] every voxel against every pixel
+    sums, counts = (t.numpy() for t in update.observed)
+    np.testing.assert_allclose(counts, match.sum(1))
+    np.testing.assert_allclose(sums, match.astype(np.float64) @ values, rtol=1e-5, atol=1e-9)
+    assert counts.sum() > 0.5 * len(occupied)  # most voxels were seen by the camera
+    # The camera saw the ladder on the ladder: its voxels score above the rest of the room.
+    seen = counts > 0
+    ladder = seen & _on_the_ladder(vmap)
+    observed = sums[seen] / counts[seen]
+    assert ladder.sum() >= 4 and np.median(sums[ladder] / counts[ladder]) > np.percentile(observed, 90)
+    assert mapper.observations.outside == 0  # the field's box holds the room
+    # The oracle rungs observe the truth: the label relevance itself.
+    for rung in ("oracle_semantics", "oracle_map"):
+        oracle_update = runs[rung][1]
+        relevance = oracle_update.voxel_map.relevance.double()
+        torch.testing.assert_close(oracle_update.observed[0], relevance)
+        torch.testing.assert_close(oracle_update.observed[1], torch.ones_like(relevance))
+
+
 def test_oracle_semantics_relevance_is_one_exactly_on_the_targets_voxels(runs, frames):
     scene = H.scene()
     ladder = scene.labels.by_name("ladder").id

@@ -120,11 +120,53 @@ def test_failed_rules_name_each_failing_rule_and_agree_with_confirmed():
         assert failed_rules(detection.to_dict(), rule) == expected  # a results.json record reads the same
         assert confirmed(detection, rule) is (expected == ())
         short = rule_shortfalls(detection, rule)
-        assert list(short) == list(CONFIRM_RULES)
+        assert list(short) == [name for name in CONFIRM_RULES if name != "observed"]  # confirm_observed None
         assert {name for name, value in short.items() if value > 0} == set(expected)
     assert failed_rules(_detection(mean=float("nan")), rule) == ("relevance",)  # NaN never confirms
     # The library defaults: confirm_relevance 0.6, min_voxels 4, min_view_bins 3.
     assert failed_rules(_detection(mean=0.61, voxels=4, bins=2)) == ("view_sectors",)
+
+
+def test_observed_rule_needs_what_the_camera_saw():
+    rule = DetectConfig(threshold=0.5, confirm_relevance=0.8, min_voxels=4, min_view_bins=2, confirm_observed=0.8)
+    seen = _detection()
+    for observed, expected in ((0.9, ()), (0.8, ()), (0.79, ("observed",)), (None, ("observed",))):
+        detection = Detection(**{**seen.__dict__, "observed_relevance": observed,
+                                 "observations": 0.0 if observed is None else 12.0})
+        assert failed_rules(detection, rule) == expected
+        assert failed_rules(detection.to_dict(), rule) == expected
+        assert confirmed(detection, rule) is (expected == ())
+    assert list(rule_shortfalls(seen, rule)) == list(CONFIRM_RULES)
+    # (0.8 - 0.4) / (0.8 - 0): half-way from no observed relevance to the requirement.
+    half = Detection(**{**seen.__dict__, "observed_relevance": 0.4, "observations": 3.0})
+    assert rule_shortfalls(half, rule)["observed"] == pytest.approx(0.5)
+    assert rule_shortfalls(seen, rule)["observed"] == 1.0  # nothing observed: as far as can be
+    # A record of a study made before the rule (no observed_relevance key) is judged on the others.
+    legacy = {key: value for key, value in seen.to_dict().items() if key not in ("observed_relevance", "observations")}
+    assert failed_rules(legacy, rule) == ()
+    assert list(rule_shortfalls(legacy, rule)) == ["relevance", "voxels", "view_sectors"]
+    with pytest.raises(ValueError, match="confirm_observed"):
+        DetectConfig(confirm_observed=float("nan"))
+
+
+@all_devices
+def test_observed_relevance_of_a_cluster_is_its_voxels_pooled(device):
+    vmap, centres, in_a, in_b, relevance = _scene(device)
+    rng = np.random.default_rng(1)
+    n = len(centres)
+    counts = rng.integers(0, 5, n).astype(np.float64)
+    counts[in_b] = 0  # B was never observed
+    sums = counts * rng.uniform(0.0, 1.0, n)
+    detections = detect_targets(vmap, threshold=0.5, observed=(sums, counts))
+    a, b = sorted(detections, key=lambda d: d.centroid[0])
+    assert a.observations == counts[in_a].sum()
+    assert a.observed_relevance == pytest.approx(sums[in_a].sum() / counts[in_a].sum(), rel=1e-12)
+    assert b.observed_relevance is None and b.observations == 0
+    assert detect_targets(vmap, threshold=0.5)[0].observed_relevance is None  # no observations given
+    with pytest.raises(ValueError, match="observed sums"):
+        detect_targets(vmap, threshold=0.5, observed=(sums[:-1], counts))
+    with pytest.raises(ValueError, match="observed"):
+        detect_targets(vmap, threshold=0.5, observed=sums)
 
 
 def test_rule_shortfalls_hand_worked():

@@ -61,6 +61,7 @@ detect:                   # the stopping rule every method shares (vista.plan.de
   min_voxels: 4
   min_view_bins: 2        # seen from 2 of 12 azimuth sectors (30 degrees each; docs/explore.md: why not 3)
   view_sectors: 12
+  confirm_observed: 0.8   # and the camera itself saw the query there (vista.online.observations; docs/explore.md: why)
 
 detect_band: [0.1, 2.3]   # m: voxels with centres in this height range form detections (not the floor's layers)
 

@@ -48,3 +48,4 @@ detect:                       # vista.plan.detect_targets / confirmed (the stopp
   min_voxels: 4
   min_view_bins: 3            # distinct view sectors it was seen from
   view_sectors: 12            # azimuth sectors of 30 degrees
+  confirm_observed: null      # the relevance the camera observed in its voxels (null: no such test)

@@ -161,7 +161,7 @@ class Episode:
     def _detections(self, update: MapUpdate, t: float) -> tuple[list[dict], dict | None]:
         d = self.config.detect
         found = detect_targets(update.voxel_map, threshold=d.threshold, view_sectors=d.view_sectors,
-                               z_range=self.config.detect_band)
+                               z_range=self.config.detect_band, observed=update.observed)
         records, chosen = [], None
         distance = self.truth.distance(np.array([det.centroid[:2] for det in found]).reshape(-1, 2))
         for det, dist in zip(found, distance):

@@ -182,14 +182,16 @@ def perception_text(records: list[dict]) -> list[str]:
               "shortfalls (vista.plan.rule_shortfalls: per rule (required - value) / (required - least), 0 when "
               "it passes, 1 at the least a detection can be: relevance at detect.threshold, one voxel, no view "
               "sector) sum lowest, the earliest among equals, counted under its failed rule of largest shortfall "
-              "(ties in the order relevance, voxels, view sectors). The rules: mean relevance >= "
+              "(ties in the order relevance, voxels, view sectors, observed). The rules: mean relevance >= "
               "detect.confirm_relevance (*relevance*), >= detect.min_voxels voxels (*voxels*), seen from >= "
-              "detect.min_view_bins azimuth sectors (*view sectors*). The height band (detect_band) is no rule: "
+              "detect.min_view_bins azimuth sectors (*view sectors*), and the relevance the camera observed in its "
+              "voxels >= detect.confirm_observed (*observed*; judged only in records that hold it, schema "
+              "vista.explore/3). The height band (detect_band) is no rule: "
               "it keeps voxels out of clusters, so no detection can fail it. *Several* counts the episodes whose "
               "closest detection failed more than one rule.", ""]
     lines.append(markdown_table(
         ["map", "method", "in map, never confirmed", "never detected", "relevance", "voxels", "view sectors",
-         "several"],
+         "observed", "several"],
         [[r["map"], r["method"], r["unconfirmed"], *[r["misses"][name] for name in MISSES], r["several"]]
          for r in rows]))
     return lines

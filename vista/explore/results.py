@@ -7,7 +7,7 @@
     read_episodes(path)                       # the records of a results.json, validated
 
 A run directory's results.json is the document every study of the project writes (docs/study.md):
-{"schema": "vista.explore/2", "code", "device", "protocol", "complete", "trials": [...]}, one
+{"schema": "vista.explore/3", "code", "device", "protocol", "complete", "trials": [...]}, one
 trial per episode (the run's methods on its scene, query and seed), identified by its
 `episode` field (the method's name), so vista.study's resume and collection tools read it.
 
@@ -19,6 +19,9 @@ lies within the success radius of an instance; per-replan timings are wall secon
 
 Schema history (every version is read by validate_results and the report; runs write the
 current one, and a rerun never keeps trials of another version, vista.study.resume):
+- "vista.explore/3": per detection `observed_relevance` (the relevance the camera observed in
+  its voxels, null when none was observed there) and `observations` (the pixels behind it), the
+  stopping rule's "observed" test (vista.plan.detect).
 - "vista.explore/2": the perception trace (vista.explore.trace): `trace` (min_pixels, label_ids,
   per-frame target pixels, the event times), per replan `target_max_relevance` and
   `target_view_sectors`, per detection `failed` (the rules of vista.plan.CONFIRM_RULES it
@@ -39,8 +42,8 @@ from vista.plan.detect import CONFIRM_RULES
 __all__ = ["EARLIER_SCHEMAS", "EPISODE_SCHEMA", "EPISODE_SCHEMAS", "FAILURES", "SCHEMA", "EpisodeResult", "Results",
            "episode_table", "read_episodes", "validate_episode", "validate_results"]
 
-SCHEMA = "vista.explore/2"
-EARLIER_SCHEMAS = ("vista.explore/1",)  # no perception trace
+SCHEMA = "vista.explore/3"
+EARLIER_SCHEMAS = ("vista.explore/2", "vista.explore/1")  # no observed relevance; no perception trace either
 FAILURES = ("timeout", "collision", "wrong_detection")
 
 _NUMBER = {"type": "number"}
@@ -142,7 +145,7 @@ def _extended(base: dict, required: list[str], properties: dict, all_of: list[di
 
 
 # vista.explore/2: the perception trace.
-_DETECTION = _extended(
+_DETECTION_2 = _extended(
     _DETECTION_1, ["failed"],
     {"failed": {"type": "array", "items": {"enum": list(CONFIRM_RULES)}, "uniqueItems": True}},
     [{"if": {"properties": {"confirmed": {"const": True}}},  # failed rules <=> not confirmed
@@ -161,14 +164,22 @@ _TRACE = {
                    "additionalProperties": _OPTIONAL_SECONDS},
     },
 }
-EPISODE_SCHEMA = _extended(EPISODE_SCHEMA_1, ["trace", "budget"], {
+EPISODE_SCHEMA_2 = _extended(EPISODE_SCHEMA_1, ["trace", "budget"], {
     "budget": {"type": "number", "exclusiveMinimum": 0},
-    "found": {"oneOf": [{"type": "null"}, _DETECTION]},
-    "detections": {"type": "array", "items": _DETECTION},
+    "found": {"oneOf": [{"type": "null"}, _DETECTION_2]},
+    "detections": {"type": "array", "items": _DETECTION_2},
     "replans": {"type": "array", "items": _REPLAN},
     "trace": _TRACE,
 })
-EPISODE_SCHEMAS = {SCHEMA: EPISODE_SCHEMA, "vista.explore/1": EPISODE_SCHEMA_1}
+# vista.explore/3: the observed relevance of every detection.
+_DETECTION = _extended(_DETECTION_2, ["observed_relevance", "observations"],
+                       {"observed_relevance": {"type": ["number", "null"]},
+                        "observations": {"type": "number", "minimum": 0}})
+EPISODE_SCHEMA = _extended(EPISODE_SCHEMA_2, [], {
+    "found": {"oneOf": [{"type": "null"}, _DETECTION]},
+    "detections": {"type": "array", "items": _DETECTION},
+})
+EPISODE_SCHEMAS = {SCHEMA: EPISODE_SCHEMA, "vista.explore/2": EPISODE_SCHEMA_2, "vista.explore/1": EPISODE_SCHEMA_1}
 
 
 @dataclass

@@ -7,7 +7,7 @@ read. The closed-loop episode (vista.explore.mapping.episode_mapper), the bag re
                           semantic=cfg_semantic, encoders=(image, text), query="find the ladder")
     mapper.add_frame(frame)                 # a PosedFrame with depth (labels for the oracle rungs)
     mapper.train(steps)                     # integrate new frames, then train `steps` steps
-    update = mapper.update(robot_xy)        # MapUpdate: snapshot, voxel_map (relevance set), timings
+    update = mapper.update(robot_xy)        # MapUpdate: snapshot, voxel_map (relevance set), observed, timings
 
 It lives in vista.online, the stage between the splat and the planner (DESIGN.md), so that
 neither entry point (vista.explore, vista.robot) imports the other's code.
@@ -22,6 +22,12 @@ Decisions:
   `semantic.bounds_margin`. The query is embedded once with the text encoder and scored on
   every rebuilt map by vista.semantic.voxel_relevance (`semantic.relevance`: LERF against the
   canonical negatives, or clamped cosine), the one relevance of a VoxelMap.
+- Beside the field's relevance, every update carries the relevance the camera observed in each
+  occupied voxel (`MapUpdate.observed`, vista.online.observations): every pixel of every frame,
+  lifted with its sensor depth, scored by the query on the image encoder's own features at that
+  pixel (the features the field is trained on, encoded once per frame). The stopping rule's
+  "observed" test reads it (vista.plan.detect), so the field's extrapolation cannot confirm a
+  target by itself. On the oracle rungs the observation is the label relevance itself.
 - `perception` (the ablation ladder, vista.online.config.PERCEPTIONS): "learned" as above;
   "oracle_semantics": the same splat, relevance from the simulator's labels
   (vista.online.oracle: 1 on voxels holding a captured point of the target class, else 0), the
@@ -45,6 +51,7 @@ from vista.data.frame import PosedFrame
 from vista.data.streaming import StreamingDataset
 from vista.map.voxel_map import VoxelMap
 from vista.online.config import MapConfig, check_perception
+from vista.online.observations import ObservedRelevance
 from vista.online.oracle import CapturedSurfaces, label_relevance
 from vista.splat.snapshot import MapSnapshot
 from vista.splat.streaming import StreamingConfig, StreamingTrainer
@@ -61,12 +68,16 @@ class MapUpdate:
         snapshot: the MapSnapshot the map was built from (the splat's, or the oracle map's
             captured points and cameras).
         voxel_map: the VoxelMap rebuilt from it, relevance set for the query.
+        observed: (sums [N], counts [N]) float64 per occupied voxel (order of
+            `voxel_map.occupied_indices()`): the summed observed relevance and the observations
+            behind it (module docstring); None without a query.
         timings: seconds of "snapshot" and "voxel_map" (rebuild and relevance).
     """
 
     index: int
     snapshot: MapSnapshot
     voxel_map: VoxelMap
+    observed: tuple[torch.Tensor, torch.Tensor] | None = None
     timings: dict[str, float] = field(default_factory=dict)
 
 
@@ -142,6 +153,12 @@ class OnlineMapper:
         self.surfaces = None if learned else CapturedSurfaces(device=device)
         self.voxel_map = VoxelMap(centre - self.extent / 2, centre + self.extent / 2, config.voxel_size, device=device,
                                   max_directions=config.max_directions)
+        self.observations = None
+        if self.query is not None:
+            field_box = self.field_trainer.field
+            self.observations = ObservedRelevance(field_box.lower.cpu(), field_box.upper.cpu(),
+                                                  voxel_size=config.voxel_size, origin=self.voxel_map.lower,
+                                                  device=device)
         self.updates = 0
         self.snapshot: MapSnapshot | None = None
 
@@ -188,7 +205,30 @@ class OnlineMapper:
             raise ValueError(f"frame {frame.name!r}: the online map needs RGB-D frames (depth is None)")
         if self.surfaces is not None:
             self.surfaces.add(frame)
+        if self.observations is not None:
+            self._observe(frame)
         self.dataset.append(frame)
+
+    @torch.no_grad()
+    def _observe(self, frame: PosedFrame) -> None:
+        """Add the frame's per-pixel observed relevance (module docstring) to `observations`."""
+        from vista.semantic.field import distillation_targets, distillation_targets_torch
+
+        trainer = self.field_trainer
+        features = trainer.features_of(frame)
+        depth = frame.depth.to(trainer.device, torch.float32)
+        pixels = torch.arange(frame.height * frame.width, dtype=torch.int32, device=trainer.device)
+        box = trainer.field
+        if box.config.backend == "warp":
+            points, targets, weights = distillation_targets(depth, pixels, features, frame.K, frame.c2w,
+                                                            box.lower, box.upper)
+        else:
+            points, targets, weights = distillation_targets_torch(depth, pixels, features, frame.K.to(trainer.device),
+                                                                  frame.c2w.to(trainer.device), box.lower, box.upper)
+        values = self.query.relevance(targets, mode=self.relevance.mode, temperature=self.relevance.temperature)
+        if self.relevance.mode == "cosine":
+            values = values.clamp(min=0.0)
+        self.observations.add(points, values, weights)
 
     def poll(self) -> None:
         """Integrate the frames that arrived (and train `streaming.iterations_per_frame` steps after
@@ -226,8 +266,9 @@ class OnlineMapper:
         self.voxel_map.recenter(self._grid_centre(center))
         self.voxel_map.rebuild(snapshot, pixel_stride=m.pixel_stride, far=m.far, min_opacity=m.min_opacity)
         self._set_relevance()
+        observed = self.observed()
         timings["voxel_map"] = _time.perf_counter() - clock
-        update = MapUpdate(self.updates, snapshot, self.voxel_map, timings)
+        update = MapUpdate(self.updates, snapshot, self.voxel_map, observed, timings)
         self.updates += 1
         self.snapshot = snapshot
         return update
@@ -240,6 +281,16 @@ class OnlineMapper:
             label_relevance(vmap, self.surfaces.points, self.surfaces.labels, self.target_label)
         elif self.query is not None and vmap.feature_sums is not None:
             voxel_relevance(vmap, self.query, mode=self.relevance.mode, temperature=self.relevance.temperature)
+
+    def observed(self) -> tuple[torch.Tensor, torch.Tensor] | None:
+        """Per occupied voxel of the current map: (sums, counts) of observed relevance (MapUpdate.observed)."""
+        vmap = self.voxel_map
+        if self.target_label is not None:
+            values = vmap.relevance.double()
+            return values, torch.ones_like(values)
+        if self.observations is None:
+            return None
+        return self.observations.lookup(vmap.voxel_centers())
 
     @torch.no_grad()
     def point_relevance(self, snapshot: MapSnapshot) -> torch.Tensor:

@@ -175,7 +175,9 @@ class DetectConfig:
     threshold: voxels with relevance above it form detections; confirm_relevance: a confirmed
     detection's mean relevance is at least this; min_voxels: and it has at least this many
     voxels; min_view_bins: seen from at least this many view sectors; view_sectors: azimuth
-    sectors (360 / view_sectors degrees each) the stored view directions are counted in.
+    sectors (360 / view_sectors degrees each) the stored view directions are counted in;
+    confirm_observed: and the relevance the camera observed in its voxels is at least this
+    (vista.plan.detect; None: no such test).
     """
 
     threshold: float = 0.5
@@ -183,11 +185,16 @@ class DetectConfig:
     min_voxels: int = 4
     min_view_bins: int = 3
     view_sectors: int = 12
+    confirm_observed: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("threshold", "confirm_relevance"):
             if not math.isfinite(getattr(self, name)):
                 raise ValueError(f"{name}: expected a finite number, got {getattr(self, name)!r}")
+        if self.confirm_observed is not None and (isinstance(self.confirm_observed, bool)
+                                                  or not isinstance(self.confirm_observed, (int, float))
+                                                  or not math.isfinite(self.confirm_observed)):
+            raise ValueError(f"confirm_observed: expected a finite relevance or null, got {self.confirm_observed!r}")
         require_ints(self, 1, "min_voxels", "min_view_bins", "view_sectors")
 
 

@@ -1,9 +1,9 @@
 """Finding the target: every instance of the query in the VoxelMap, and the stopping rule.
 
-    detections = detect_targets(voxel_map, threshold=0.5)     # list[Detection], best first
+    detections = detect_targets(voxel_map, threshold=0.5, observed=update.observed)  # list[Detection], best first
     done = any(confirmed(d, DetectConfig()) for d in detections)
     failed_rules(detections[0], DetectConfig())     # ("view_sectors",): the rules it fails, () if confirmed
-    rule_shortfalls(detections[0], DetectConfig())  # {"relevance": 0.0, "voxels": 0.0, "view_sectors": 0.33}
+    rule_shortfalls(detections[0], DetectConfig())  # {"relevance": 0.0, ..., "view_sectors": 0.33, "observed": 0.0}
 
 The paper stops "when the stopping condition triggers" without defining it, and names telling
 instances apart as a limitation. Here a detection is one connected cluster of occupied voxels
@@ -19,10 +19,18 @@ Decisions:
   the sector is that of the camera's side, -direction). Bins within 1e-3 of vertical have no
   azimuth and are not counted. One camera looking at an object fills one or two adjacent
   sectors (an object subtends a few degrees); being seen from several sides fills more.
-- `confirmed`: mean relevance >= confirm_relevance, at least min_voxels voxels, and at least
-  min_view_bins sectors: "seen well", not one noisy glimpse. The three rules (CONFIRM_RULES:
-  "relevance", "voxels", "view_sectors") live in one table that `failed_rules` reads and
-  `confirmed` calls, so a reported failure and the stopping rule cannot disagree. The height band
+- `observed_relevance`: with `observed` (per occupied voxel: sums and counts of the relevance
+  the camera observed there, vista.online.observations), the cluster's observed relevance
+  (its voxels' summed observed relevance over their summed observations; None without
+  `observed` or when no observation fell in the cluster) and `observations` (that count).
+- `confirmed`: mean relevance >= confirm_relevance, at least min_voxels voxels, at least
+  min_view_bins sectors ("seen well", not one noisy glimpse), and observed relevance >=
+  confirm_observed (the camera itself saw the query there: the field's relevance alone is
+  interpolation; a detection without observations fails; confirm_observed None: no such test).
+  The rules (CONFIRM_RULES: "relevance", "voxels", "view_sectors", "observed") live in one
+  table that `failed_rules` reads and `confirmed` calls, so a reported failure and the stopping
+  rule cannot disagree. A detection record without `observed_relevance` (results of studies
+  made before the rule) is judged on the other rules. The height band
   (`z_range`) is not a rule of `confirmed`: it filters voxels before clustering, so no detection
   can fail it.
 - `rule_shortfalls`: how far a detection is from passing each rule, in [0, 1]: 0 passes, 1 is
@@ -38,8 +46,10 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 import numpy as np
+import torch
 from scipy import ndimage
 
+from vista.checks import as_tensor
 from vista.map import directions as dirs
 from vista.map.voxel_map import VoxelMap
 from vista.plan.config import DetectConfig
@@ -49,7 +59,7 @@ __all__ = ["CONFIRM_RULES", "confirmed", "covered_sectors", "detect_targets", "f
            "view_sector_of_bins"]
 
 # The stopping rule's tests, in the order reports list them.
-CONFIRM_RULES = ("relevance", "voxels", "view_sectors")
+CONFIRM_RULES = ("relevance", "voxels", "view_sectors", "observed")
 
 
 def view_sector_of_bins(max_directions: int, sectors: int) -> np.ndarray:
@@ -76,7 +86,7 @@ def covered_sectors(bins: np.ndarray, max_directions: int, sectors: int) -> np.n
 
 
 def detect_targets(voxel_map: VoxelMap, *, threshold: float = 0.5, view_sectors: int = 12,
-                   z_range=None) -> list[Detection]:
+                   z_range=None, observed=None) -> list[Detection]:
     """Every connected cluster of occupied voxels with relevance > threshold (module docstring).
 
     Args:
@@ -85,6 +95,8 @@ def detect_targets(voxel_map: VoxelMap, *, threshold: float = 0.5, view_sectors:
         view_sectors: azimuth sectors for `Detection.view_bins`.
         z_range: (low, high) metres: only voxels whose centre lies in it join detections (e.g.
             leave the floor's voxel layers out), or None for every voxel.
+        observed: (sums [N], counts [N]) per occupied voxel (order of `occupied_indices`), the
+            relevance the camera observed there (vista.online.MapUpdate.observed), or None.
     """
     if not np.isfinite(threshold):
         raise ValueError(f"threshold: expected a finite relevance, got {threshold!r}")
@@ -98,6 +110,13 @@ def detect_targets(voxel_map: VoxelMap, *, threshold: float = 0.5, view_sectors:
             raise ValueError(f"z_range: expected (low, high) with low < high, got {z_range!r}")
         z = voxel_map.voxel_centers()[:, 2]
         selected_t = selected_t & (z >= low) & (z <= high)
+    if observed is not None:
+        if not isinstance(observed, (tuple, list)) or len(observed) != 2:
+            raise ValueError("observed: expected (sums [N], counts [N]) per occupied voxel or None")
+        n = voxel_map.num_occupied
+        observed_sums, observed_counts = (as_tensor(v, f"observed {name}", (n,), dtype=torch.float64,
+                                                    device=voxel_map.device)
+                                          for v, name in zip(observed, ("sums", "counts")))
     if not bool(selected_t.any()):
         return []
     indices = voxel_map.occupied_indices()[selected_t].cpu().numpy()
@@ -125,28 +144,42 @@ def detect_targets(voxel_map: VoxelMap, *, threshold: float = 0.5, view_sectors:
     cluster_bins = np.logical_or.reduceat(masks[order], starts, axis=0)  # [count, K]
     view_bins = covered_sectors(cluster_bins, voxel_map.max_directions, int(view_sectors)).sum(1)
     # Cluster numbers follow C order of the first voxel (scipy's labelling), the order of ties.
+    observed_relevance = [None] * count
+    observations = np.zeros(count)
+    if observed is not None:
+        sums = np.bincount(voxel_label, weights=observed_sums[selected_t].cpu().numpy(), minlength=count)
+        observations = np.bincount(voxel_label, weights=observed_counts[selected_t].cpu().numpy(), minlength=count)
+        observed_relevance = [float(a / b) if b > 0 else None for a, b in zip(sums, observations)]
     rank = np.lexsort((-size, -mean_rel))
     members = np.split(indices[order], np.cumsum(size)[:-1])
     return [
         Detection(centroid=centroid[c], lower=lower + lo[c] * s, upper=lower + (hi[c] + 1) * s,
                   voxel_count=int(size[c]), mean_relevance=float(mean_rel[c]), max_relevance=float(max_rel[c]),
-                  view_bins=int(view_bins[c]), voxels=members[c].astype(np.int64))
+                  view_bins=int(view_bins[c]), voxels=members[c].astype(np.int64),
+                  observed_relevance=observed_relevance[c], observations=float(observations[c]))
         for c in rank.tolist()
     ]
 
 
 def _rule_table(detection, config: DetectConfig) -> dict[str, tuple[float, float, float]]:
-    """Per rule of CONFIRM_RULES: (the detection's value, the value required, the least value a
-    detection can have). `detection`: a Detection or its record (a mapping with mean_relevance,
-    voxel_count, view_bins, as results files hold it)."""
+    """Per rule of CONFIRM_RULES that applies: (the detection's value, the value required, the
+    least value a detection can have). `detection`: a Detection or its record (a mapping with
+    mean_relevance, voxel_count, view_bins and, since the observed rule, observed_relevance, as
+    results files hold it)."""
     if isinstance(detection, Mapping):
         values = (detection["mean_relevance"], detection["voxel_count"], detection["view_bins"])
+        judge_observed = "observed_relevance" in detection
+        observed = detection.get("observed_relevance")
     else:
         values = (detection.mean_relevance, detection.voxel_count, detection.view_bins)
+        judge_observed, observed = True, detection.observed_relevance
     relevance, voxels, sectors = (float(v) for v in values)
-    return {"relevance": (relevance, float(config.confirm_relevance), float(config.threshold)),
-            "voxels": (voxels, float(config.min_voxels), 1.0),
-            "view_sectors": (sectors, float(config.min_view_bins), 0.0)}
+    table = {"relevance": (relevance, float(config.confirm_relevance), float(config.threshold)),
+             "voxels": (voxels, float(config.min_voxels), 1.0),
+             "view_sectors": (sectors, float(config.min_view_bins), 0.0)}
+    if config.confirm_observed is not None and judge_observed:
+        table["observed"] = (0.0 if observed is None else float(observed), float(config.confirm_observed), 0.0)
+    return table
 
 
 def failed_rules(detection, config: DetectConfig | None = None) -> tuple[str, ...]:

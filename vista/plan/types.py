@@ -237,6 +237,10 @@ class Detection:
         view_bins: distinct view-direction sectors (azimuth bins of the stored training-ray
             directions, VISTA-Map's record) over the cluster's voxels.
         voxels: [n, 3] int64 grid indices of the cluster's voxels.
+        observed_relevance: the relevance the camera observed in the cluster's voxels (their
+            summed observed relevance over their observations, vista.online.observations), or
+            None: no observation given or none fell in the cluster.
+        observations: the observations behind observed_relevance (pixels; 0 without).
     """
 
     centroid: np.ndarray
@@ -247,6 +251,8 @@ class Detection:
     max_relevance: float
     view_bins: int
     voxels: np.ndarray
+    observed_relevance: float | None = None
+    observations: float = 0.0
 
     @property
     def extent(self) -> np.ndarray:
@@ -257,7 +263,9 @@ class Detection:
         """JSON-ready summary (no voxel list)."""
         return {"centroid": self.centroid.tolist(), "lower": self.lower.tolist(), "upper": self.upper.tolist(),
                 "voxel_count": int(self.voxel_count), "mean_relevance": float(self.mean_relevance),
-                "max_relevance": float(self.max_relevance), "view_bins": int(self.view_bins)}
+                "max_relevance": float(self.max_relevance), "view_bins": int(self.view_bins),
+                "observed_relevance": None if self.observed_relevance is None else float(self.observed_relevance),
+                "observations": float(self.observations)}
 
 
 # ---------------------------------------------------------------------------------- planner I/O

@@ -109,7 +109,8 @@ def _plan(cfg: dict, mapper, semantic_off, frame, trajectory: np.ndarray, record
     state = np.array([pose[0], pose[1], pose[5]])
     plan = VistaPlanner(config).plan(PlannerInput(state, mapper.voxel_map, robot, replan_index=0, time=frame.timestamp,
                                                   snapshot=mapper.snapshot, visited_xy=trajectory[:, :2]))
-    detections = detect_targets(mapper.voxel_map, threshold=config.detect.threshold, view_sectors=config.detect.view_sectors)
+    detections = detect_targets(mapper.voxel_map, threshold=config.detect.threshold, view_sectors=config.detect.view_sectors,
+                                observed=mapper.observed())
     if recorder is not None:
         from vista.viz.plan import log_plan
 
