@@ -107,9 +107,11 @@ scene = memo(path, ('raycast-scene', 'hard', 0), lambda: make_scene('hard', seed
       # The object-search sweep in the background (outlives this shell); EXPLORE: its output
       # (default /tmp/explore), EXPLORE_JOBS (12), EXPLORE_SEEDS ("0 1"), EXPLORE_LIMIT (seconds
       # from now, default 840): jobs still running then stop, their finished episodes are kept.
+      # EXPLORE_OVERRIDES: Hydra overrides for every job; PRESET, DEVICE, PARAPHRASE_SEEDS pass
+      # through to explore_sweep.sh (PRESET=none DEVICE=cpu: the CPU study on the host's cores).
       mkdir -p "${EXPLORE:-/tmp/explore}"
       JOBS=${EXPLORE_JOBS:-12} SEEDS=${EXPLORE_SEEDS:-0 1} LIMIT=${EXPLORE_LIMIT:-840} ARCHIVE=/tmp/explore.tar.gz \
-        setsid nohup bash experiments/explore_sweep.sh "${EXPLORE:-/tmp/explore}" > /tmp/explore_sweep.log 2>&1 < /dev/null &
+        setsid nohup bash experiments/explore_sweep.sh "${EXPLORE:-/tmp/explore}" ${EXPLORE_OVERRIDES:-} > /tmp/explore_sweep.log 2>&1 < /dev/null &
       echo "== explore-start: sweep pid $!" ;;
     explore-wait)
       waited=0
