@@ -11,6 +11,9 @@ with z up, units are metres and radians. This module converts from the outside c
   z up) with R = Rz(yaw) Ry(pitch) Rx(roll), so positive pitch tips the nose down; the camera
   looks along body +x (OpenCV axes: cam x = -body y, cam y = -body z, cam z = body x).
 
+`intrinsics_from_fov` gives the K of a centred pinhole with square pixels (the simulator's and
+the planners' cameras); `vista.cameras.Cameras` carries K with poses and image size.
+
 All functions take numpy arrays or torch tensors with arbitrary leading batch dimensions and
 return torch tensors (float32 unless the input was float64); `quat_to_rotmat` (quaternions
 (w, x, y, z) to rotation matrices, used inside autograd graphs) takes torch tensors only.
@@ -18,9 +21,11 @@ return torch tensors (float32 unless the input was float64); `quat_to_rotmat` (q
 
 from __future__ import annotations
 
+import math
+
 import torch
 
-from vista.checks import as_tensor
+from vista.checks import as_tensor, check_positive
 
 _OPENGL_FLIP = torch.diag(torch.tensor([1.0, -1.0, -1.0, 1.0]))
 # Columns: the OpenCV camera axes expressed in the FLU body frame.
@@ -158,3 +163,14 @@ def project_points(K, w2c, points) -> tuple[torch.Tensor, torch.Tensor]:
     z = cam[..., 2]
     pix = cam @ K.T
     return pix[..., :2] / pix[..., 2:3], z
+
+
+def intrinsics_from_fov(fov_deg: float, width: int, height: int) -> torch.Tensor:
+    """K [3, 3] float32 of a pinhole with horizontal field of view `fov_deg`, square pixels,
+    principal point at the image centre (width / 2, height / 2)."""
+    if not 0 < fov_deg < 180:
+        raise ValueError(f"fov_deg: expected a value in (0, 180), got {fov_deg!r}")
+    check_positive(width, "width")
+    check_positive(height, "height")
+    f = 0.5 * width / math.tan(math.radians(fov_deg) / 2)
+    return torch.tensor([[f, 0.0, width / 2], [0.0, f, height / 2], [0.0, 0.0, 1.0]], dtype=torch.float32)

@@ -54,7 +54,9 @@ import numpy as np
 import torch
 
 from vista import device as vista_device
+from vista.cameras import Cameras
 from vista.data.frame import PosedFrame
+from vista.geometry import intrinsics_from_fov
 from vista.explore.config import EpisodeConfig
 from vista.explore.mapping import episode_mapper
 from vista.explore.results import EpisodeResult
@@ -66,7 +68,6 @@ from vista.plan import PlannerInput, detect_targets, failed_rules
 from vista.plan.types import Planner
 from vista.robot.interface import RobotInterface
 from vista.sim.capture import robot_for
-from vista.sim.render import intrinsics_from_fov
 
 log = logging.getLogger(__name__)
 
@@ -154,7 +155,7 @@ class Episode:
     def _frame(self, renderer, K: torch.Tensor, state: np.ndarray, t: float, index: int) -> PosedFrame:
         c2w = self.model.camera_c2w(torch.as_tensor(state, dtype=torch.float32))
         cam = self.config.camera
-        views = renderer.render(K, c2w[None].to(self.device), cam.width, cam.height)
+        views = renderer.render(Cameras(K, c2w[None].to(self.device), cam.width, cam.height))
         return PosedFrame(rgb=views.rgb[0].cpu(), K=K.clone(), c2w=c2w.cpu(), depth=views.depth[0].cpu(),
                           timestamp=float(t), labels=views.labels[0].cpu(), name=f"frame_{index:05d}")
 

@@ -1,13 +1,13 @@
 """How much of the test views' still-unobserved space a selection round's picks look at.
 
-    cov = unobserved_coverage(vmap, test, picks)   # test, picks: CameraBatch-like (K, c2w, width, height)
+    cov = unobserved_coverage(vmap, test, picks)   # test, picks: vista.cameras.Cameras
     cov.unobserved_share, cov.covered_share, cov.to_dict()
 
 A test pixel is *unobserved* when its ray, cast through the map of the training views as the
 gain casts it, stops in an unobserved voxel (the first non-free voxel on the ray is unobserved).
 It is *covered* by the picks when one of the picks' rays stops in that same voxel: the voxel is
 where the pick's gain counted 1 and what the batch-aware gain marks as seen
-(vista/map/pending.py). `covered_share` = covered / unobserved test pixels: how much of what
+(vista/score/pending.py). `covered_share` = covered / unobserved test pixels: how much of what
 the test views still miss the round's picks look at first; a method whose picks all stare at
 one hole covers little of it.
 
@@ -60,18 +60,15 @@ def unobserved_coverage(vmap: VoxelMap, test, picks, *, far=None, pixel_stride: 
 
     Args:
         vmap: the map of the training views.
-        test, picks: cameras with attributes c2w [B, 4, 4] (OpenCV camera-to-world), K [3, 3],
-            width, height (e.g. vista.score.base.CameraBatch); picks may be empty (B = 0).
+        test, picks: vista.cameras.Cameras (each its own camera model); picks may be empty (B = 0).
         far, pixel_stride: as `VoxelMap.first_hits`.
     """
-    test_voxels, test_classes = vmap.first_hits(test.K, test.c2w, test.width, test.height, far=far,
-                                                pixel_stride=pixel_stride)
+    test_voxels, test_classes = vmap.first_hits(test, far=far, pixel_stride=pixel_stride)
     unobserved = test_classes == UNOBSERVED
     covered = 0
-    if picks.c2w.shape[0] > 0:
-        pick_voxels, _ = vmap.first_hits(picks.K, picks.c2w, picks.width, picks.height, far=far,
-                                         pixel_stride=pixel_stride)
-        reached = torch.zeros(vmap._classes.numel(), dtype=torch.bool, device=vmap.device)
+    if len(picks) > 0:
+        pick_voxels, _ = vmap.first_hits(picks, far=far, pixel_stride=pixel_stride)
+        reached = torch.zeros(vmap.num_voxels, dtype=torch.bool, device=vmap.device)
         reached[pick_voxels[pick_voxels >= 0]] = True
         covered = int(reached[test_voxels[unobserved]].sum())
     return UnobservedCoverage(int(test_voxels.numel()), int(unobserved.sum()), covered)

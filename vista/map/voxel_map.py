@@ -1,14 +1,13 @@
 """VISTA-Map: a fixed-size voxel grid with occupancy classes, bounded per-voxel view directions,
-colour, features and semantic relevance; rendering of gain / semantic / depth / colour images
-from candidate cameras.
+colour, features and semantic relevance, and the traversal of camera rays through it.
 
 Data flow (paper Sec. IV-B): `integrate_points` registers a point cloud (the splat's means) into
 occupied voxels; `integrate_cameras` casts every training pixel ray (Amanatides-Woo, all rays of
 all cameras in one launch), marks the voxels it crosses free and registers its unit direction in
-the occupied voxel where it ends; `render` / `image_gains` cast candidate rays that stop at the
-first occupied or unobserved voxel and evaluate the VISTA pixel gain there; `first_hits` says
-which voxel that is. `render` / `image_gains` take `pending=` (a `vista.map.pending.PendingViews`)
-for the batch-aware gain of a selection round.
+the occupied voxel where it ends; `first_hits` says where candidate rays stop (the first occupied
+or unobserved voxel), `trace` walks rays through every voxel. The gain evaluated where candidate
+rays stop (VISTA-Score: `render_gains`, `image_gains`, `trajectory_scores`) is in vista.score,
+built on `kernel_grid` / `camera_rays`, the kernels' views of this map and of a `Cameras`.
 
 Decisions where the spec is silent:
 - Voxels are cubes of side `voxel_size`; the grid has ceil((upper - lower) / voxel_size) voxels per
@@ -19,9 +18,8 @@ Decisions where the spec is silent:
 - Direction storage: a cube-map bin bit mask per occupied voxel (vista/map/directions.py): bound
   K = max_directions distinct directions, order-independent atomic update, worst-case gain error
   sin(r / 2) (0.067 for the default K = 486; directions.py also gives the measured error).
-- A ray that starts inside an occupied or unobserved voxel stops there (depth 0, class reported).
-  Depth is the ray distance (not z) from the camera centre to where the ray enters the voxel it
-  stopped in; "stopped nowhere" (left the grid, passed far) gives depth 0 and class -1.
+- A ray that starts inside an occupied or unobserved voxel stops there (`first_hits` reports it,
+  its entry distance is 0); a ray that leaves the grid or passes `far` stopped nowhere (-1).
 - Free-space carving never clears an occupied voxel; points arriving later turn free voxels into
   occupied ones. When the splat moves, `rebuild(snapshot)` starts over.
 - Points outside the grid are the normal case of a local rolling grid: they are counted
@@ -37,7 +35,6 @@ Decisions where the spec is silent:
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -46,6 +43,7 @@ import warp as wp
 from vista_kernels import voxel as kv
 from vista_kernels.camera import Pinhole
 from vista import device as vista_device
+from vista.cameras import Cameras
 from vista.checks import as_tensor, check_positive
 from vista.map import directions as dirs
 
@@ -54,27 +52,6 @@ logger = logging.getLogger(__name__)
 UNOBSERVED, FREE, OCCUPIED = 0, 1, 2
 _NO_FAR = 1.0e30
 _MAX_VOXELS = 1 << 30
-# Rays summed per thread in `image_gains`: depends only on the image size, never on the batch.
-_RAYS_PER_LANE = 32
-
-
-@dataclass
-class VoxelRender:
-    """Images rendered from B candidate cameras (rows = ceil(height / stride), cols likewise).
-
-    Attributes:
-        gain: [B, rows, cols] VISTA pixel gain in [0, 1].
-        semantic: [B, rows, cols] relevance of the voxel each ray stopped in (0 elsewhere).
-        depth: [B, rows, cols] ray distance (m) to the entry of that voxel; 0 where it stopped nowhere.
-        color: [B, rows, cols, 3] mean colour of the occupied voxel hit (0 elsewhere).
-        classes: [B, rows, cols] int8 class of that voxel (0 unobserved, 2 occupied), -1 nowhere.
-    """
-
-    gain: torch.Tensor
-    semantic: torch.Tensor
-    depth: torch.Tensor
-    color: torch.Tensor
-    classes: torch.Tensor
 
 
 def _stream(device: str):
@@ -139,10 +116,9 @@ class VoxelMap:
         self._num = 0
         self._feature_dim: int | None = None
         self.points_outside = 0
-        # Bumped by every change of classes, slots or directions: PendingViews refuses a stale map.
+        # Bumped by every change of classes, slots or directions: vista.score.PendingViews refuses
+        # a stale map.
         self.version = 0
-        self._no_pending = (torch.zeros(0, dtype=torch.int32, device=self.device),
-                            torch.zeros(0, self._words, dtype=torch.int32, device=self.device))
         self._allocate(max(1, int(capacity)))
 
     # ------------------------------------------------------------------ storage
@@ -167,7 +143,9 @@ class VoxelMap:
         self._relevance = grow(get("_relevance"), (capacity,), torch.float32)
         self._capacity = capacity
 
-    def _grid(self) -> kv.VoxelGrid:
+    def kernel_grid(self) -> kv.VoxelGrid:
+        """The kernels' view of this map (vista_kernels.voxel.VoxelGrid: views of its arrays, no
+        copy), for kernels built on its traversal such as the gains of vista_kernels.score."""
         g = kv.VoxelGrid()
         g.lower = wp.vec3(*[float(x) for x in self.lower])
         g.voxel_size = self.voxel_size
@@ -205,6 +183,16 @@ class VoxelMap:
     @property
     def num_occupied(self) -> int:
         return self._num
+
+    @property
+    def num_voxels(self) -> int:
+        """nx * ny * nz, the length of the kernels' per-voxel arrays (linear index)."""
+        return int(self._classes.numel())
+
+    @property
+    def direction_words(self) -> int:
+        """int32 words per direction bit mask (ceil(max_directions / 32))."""
+        return self._words
 
     @property
     def feature_dim(self) -> int | None:
@@ -316,7 +304,7 @@ class VoxelMap:
                                  f"got {list(features.shape)}")
         voxels = torch.empty(m, dtype=torch.int32, device=self.device)
         with _stream(self.device):
-            wp.launch(kv.locate_points, dim=m, inputs=[self._grid(), wp.from_torch(xyz, dtype=wp.vec3)],
+            wp.launch(kv.locate_points, dim=m, inputs=[self.kernel_grid(), wp.from_torch(xyz, dtype=wp.vec3)],
                       outputs=[wp.from_torch(voxels)], device=self.device)
         inside = voxels >= 0
         lin = voxels[inside].long()
@@ -369,152 +357,81 @@ class VoxelMap:
         voxels = torch.empty(xyz.shape[0], dtype=torch.int32, device=self.device)
         if xyz.shape[0]:
             with _stream(self.device):
-                wp.launch(kv.locate_points, dim=xyz.shape[0], inputs=[self._grid(), wp.from_torch(xyz, dtype=wp.vec3)],
+                wp.launch(kv.locate_points, dim=xyz.shape[0], inputs=[self.kernel_grid(), wp.from_torch(xyz, dtype=wp.vec3)],
                           outputs=[wp.from_torch(voxels)], device=self.device)
         slots = torch.full((xyz.shape[0],), -1, dtype=torch.int64, device=self.device)
         inside = voxels >= 0
         slots[inside] = self._slots[voxels[inside].long()].long()
         return slots
 
-    def _camera_rays(self, K, c2w, width, height, pixel_stride, far):
-        K = as_tensor(K, "K", (3, 3), dtype=torch.float64)
-        if not (K[0, 0] > 0 and K[1, 1] > 0):
-            raise ValueError(f"K: expected positive focal lengths, got fx={float(K[0, 0])} fy={float(K[1, 1])}")
-        c2w = as_tensor(c2w, "c2w", (None, 4, 4), device=self.device)
-        if c2w.shape[0] == 0:
-            raise ValueError("c2w: expected at least one camera, got [0, 4, 4]")
-        rot = c2w[:, :3, :3]
-        eye = torch.eye(3, device=self.device).expand_as(rot)
-        if float((rot.transpose(1, 2) @ rot - eye).abs().max()) > 1e-3:
-            raise ValueError("c2w: rotation parts must be orthonormal (rigid camera-to-world poses)")
-        width = _positive_int(width, "width")
-        height = _positive_int(height, "height")
+    def camera_rays(self, cameras: Cameras, *, far=None, pixel_stride: int = 1) -> kv.CameraRays:
+        """The kernels' view of `cameras` on this map's device (vista_kernels.voxel.CameraRays:
+        rays through every `pixel_stride`-th pixel centre, draw distance `far` in metres, None:
+        to the grid boundary), after checking the cameras are rigid and there is at least one."""
+        if not isinstance(cameras, Cameras):
+            raise ValueError(f"cameras: expected a vista.cameras.Cameras, got {type(cameras).__name__}")
+        if len(cameras) == 0:
+            raise ValueError("cameras: expected at least one camera, got c2w of shape [0, 4, 4]")
+        cameras.check_rigid()
+        c2w = cameras.c2w.to(self.device).contiguous()
         stride = _positive_int(pixel_stride, "pixel_stride")
         if far is None:
             far = _NO_FAR
         check_positive(far, "far")
+        K = cameras.K
         rays = kv.CameraRays()
         cam = Pinhole()
         cam.fx, cam.fy, cam.cx, cam.cy = (float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]))
-        cam.width, cam.height = width, height
+        cam.width, cam.height = cameras.width, cameras.height
         rays.cam = cam
-        rays.c2w = wp.from_torch(c2w, dtype=wp.mat44)
+        rays.c2w = wp.from_torch(c2w, dtype=wp.mat44)  # keeps the tensor alive while the struct lives
         rays.stride = stride
-        rays.rows = -(-height // stride)
-        rays.cols = -(-width // stride)
+        rays.rows = -(-cameras.height // stride)
+        rays.cols = -(-cameras.width // stride)
         rays.far = float(far)
-        # The tensor must outlive the launch: the wp.array only views its memory.
-        return rays, c2w
+        return rays
 
-    def integrate_cameras(self, K, c2w, width: int, height: int, *, pixel_stride: int = 1, far=None,
-                          return_steps: bool = False):
+    def integrate_cameras(self, cameras: Cameras, *, pixel_stride: int = 1, far=None, return_steps: bool = False):
         """Carve free space and register view directions from training cameras (one launch).
 
         Args:
-            K: [3, 3] intrinsics for width x height images.
-            c2w: [B, 4, 4] OpenCV camera-to-world.
+            cameras: the B training cameras (vista.cameras.Cameras).
             pixel_stride: cast rays through every pixel_stride-th row and column.
             far: draw distance in metres (None: until the grid boundary).
             return_steps: also return [B, rows * cols] int32 voxels visited per ray.
         """
-        rays, keep = self._camera_rays(K, c2w, width, height, pixel_stride, far)
-        count = keep.shape[0] * rays.rows * rays.cols
+        rays = self.camera_rays(cameras, far=far, pixel_stride=pixel_stride)
+        b = len(cameras)
+        count = b * rays.rows * rays.cols
         steps = torch.zeros(count if return_steps else 0, dtype=torch.int32, device=self.device)
         with _stream(self.device):
-            wp.launch(kv.integrate_rays, dim=count, inputs=[self._grid(), rays], outputs=[wp.from_torch(steps)],
+            wp.launch(kv.integrate_rays, dim=count, inputs=[self.kernel_grid(), rays], outputs=[wp.from_torch(steps)],
                       device=self.device)
         self.version += 1
         if return_steps:
-            return steps.view(keep.shape[0], rays.rows * rays.cols)
+            return steps.view(b, rays.rows * rays.cols)
         return None
 
-    # ------------------------------------------------------------------ rendering
+    # ------------------------------------------------------------------ traversal
 
-    def render(self, K, c2w, width: int, height: int, *, far=None, pixel_stride: int = 1,
-               pending=None) -> VoxelRender:
-        """Render gain, semantic, depth, colour and class images from B cameras in one launch.
-
-        Args: as `integrate_cameras`; images are [B, ceil(height / stride), ceil(width / stride)].
-            pending: a PendingViews of this map (batch-aware gain), or None (the paper's gain).
-        """
-        rays, keep = self._camera_rays(K, c2w, width, height, pixel_stride, far)
-        b = keep.shape[0]
-        shape = (b, rays.rows, rays.cols)
-        count = b * rays.rows * rays.cols
-        out = VoxelRender(
-            gain=torch.empty(shape, device=self.device),
-            semantic=torch.empty(shape, device=self.device),
-            depth=torch.empty(shape, device=self.device),
-            color=torch.empty(shape + (3,), device=self.device),
-            classes=torch.empty(shape, dtype=torch.int8, device=self.device),
-        )
-        images = kv.RenderImages()
-        images.gain = wp.from_torch(out.gain.view(-1))
-        images.semantic = wp.from_torch(out.semantic.view(-1))
-        images.depth = wp.from_torch(out.depth.view(-1))
-        images.color = wp.from_torch(out.color.view(-1, 3), dtype=wp.vec3)
-        images.hit_class = wp.from_torch(out.classes.view(-1), dtype=wp.int8)
-        with _stream(self.device):
-            wp.launch(kv.render_rays, dim=count, inputs=[self._grid(), self._pending(pending), rays], outputs=[images],
-                      device=self.device)
-        return out
-
-    def camera_gain_partials(self, K, c2w, width: int, height: int, *, far=None, pixel_stride: int = 1,
-                             pending=None):
-        """Launch the per-camera partial sums used by `image_gains` and trajectory scoring.
-
-        Returns (partial wp.array [B * lanes] of vec2 (gain, relevance) sums, lanes, rays per camera).
-        """
-        rays, keep = self._camera_rays(K, c2w, width, height, pixel_stride, far)
-        per_camera = rays.rows * rays.cols
-        lanes = -(-per_camera // _RAYS_PER_LANE)
-        sums = torch.empty(keep.shape[0] * lanes, 2, device=self.device)
-        partial = wp.from_torch(sums, dtype=wp.vec2)
-        with _stream(self.device):
-            wp.launch(kv.accumulate_camera_gains, dim=keep.shape[0] * lanes,
-                      inputs=[self._grid(), self._pending(pending), rays, lanes], outputs=[partial], device=self.device)
-        return partial, lanes, per_camera
-
-    def image_gains(self, K, c2w, width: int, height: int, *, far=None, pixel_stride: int = 1, pending=None):
-        """Mean pixel gain G_I [B] and mean relevance G_S [B] of B cameras, without images
-        (`pending`: as `render`)."""
-        partial, lanes, per_camera = self.camera_gain_partials(K, c2w, width, height, far=far,
-                                                               pixel_stride=pixel_stride, pending=pending)
-        b = partial.shape[0] // lanes
-        gains = torch.empty(b, device=self.device)
-        semantics = torch.empty(b, device=self.device)
-        with _stream(self.device):
-            wp.launch(kv.reduce_camera_gains, dim=b, inputs=[partial, lanes, per_camera],
-                      outputs=[wp.from_torch(gains), wp.from_torch(semantics)], device=self.device)
-        return gains, semantics
-
-    def first_hits(self, K, c2w, width: int, height: int, *, far=None, pixel_stride: int = 1):
-        """The voxel where each camera ray stops (first occupied or unobserved voxel), one launch.
+    def first_hits(self, cameras: Cameras, *, far=None, pixel_stride: int = 1):
+        """The voxel where each camera ray stops (first occupied or unobserved voxel), one launch:
+        the voxel VISTA's gain is evaluated at (vista.score).
 
         Args: as `integrate_cameras`.
         Returns:
             (voxels [B, rows * cols] int64 linear index, -1 where the ray stopped nowhere;
             classes [B, rows * cols] int8: 0 unobserved, 2 occupied, -1 nowhere).
         """
-        rays, keep = self._camera_rays(K, c2w, width, height, pixel_stride, far)
-        return self._first_hits(rays, keep.shape[0])
-
-    def _first_hits(self, rays: kv.CameraRays, cameras: int):
+        rays = self.camera_rays(cameras, far=far, pixel_stride=pixel_stride)
+        b = len(cameras)
         per_camera = rays.rows * rays.cols
-        voxels = torch.empty(cameras * per_camera, dtype=torch.int32, device=self.device)
-        kinds = torch.empty(cameras * per_camera, dtype=torch.int8, device=self.device)
+        voxels = torch.empty(b * per_camera, dtype=torch.int32, device=self.device)
+        kinds = torch.empty(b * per_camera, dtype=torch.int8, device=self.device)
         with _stream(self.device):
-            wp.launch(kv.locate_first_hits, dim=cameras * per_camera, inputs=[self._grid(), rays],
+            wp.launch(kv.locate_first_hits, dim=b * per_camera, inputs=[self.kernel_grid(), rays],
                       outputs=[wp.from_torch(voxels), wp.from_torch(kinds, dtype=wp.int8)], device=self.device)
-        return voxels.long().view(cameras, per_camera), kinds.view(cameras, per_camera)
-
-    def _pending(self, pending) -> kv.PendingDirections:
-        """The kernels' view of `pending` (None: no pending directions, the paper's gain)."""
-        slots, masks = self._no_pending if pending is None else pending.buffers(self)
-        out = kv.PendingDirections()
-        out.slots = wp.from_torch(slots)
-        out.masks = wp.from_torch(masks)
-        return out
+        return voxels.long().view(b, per_camera), kinds.view(b, per_camera)
 
     def trace(self, origins, directions, *, far=None, max_steps: int | None = None):
         """Ordered voxels of each ray's walk through the grid (classes ignored).
@@ -542,7 +459,7 @@ class VoxelMap:
         if n:
             with _stream(self.device):
                 wp.launch(kv.trace_rays, dim=n,
-                          inputs=[self._grid(), wp.from_torch(origins, dtype=wp.vec3),
+                          inputs=[self.kernel_grid(), wp.from_torch(origins, dtype=wp.vec3),
                                   wp.from_torch(directions, dtype=wp.vec3), float(far)],
                           outputs=[wp.from_torch(voxels), wp.from_torch(entries), wp.from_torch(counts)],
                           device=self.device)
@@ -628,7 +545,7 @@ class VoxelMap:
         if features is not None and self._feature_dim is not None and features.shape[1] != self._feature_dim:
             self._feature_dim = None  # a new feature space
         self.integrate_points(means, colors, features)
-        self.integrate_cameras(snapshot.K, snapshot.c2w, snapshot.width, snapshot.height,
+        self.integrate_cameras(Cameras(snapshot.K, snapshot.c2w, snapshot.width, snapshot.height),
                                pixel_stride=pixel_stride, far=far)
         return self
 

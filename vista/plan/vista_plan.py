@@ -33,14 +33,15 @@ import time as _time
 import numpy as np
 import torch
 
+from vista.cameras import Cameras
+from vista.geometry import intrinsics_from_fov, pose6_to_c2w
 from vista.plan.config import VistaPlannerConfig
 from vista.plan.paths import shortest_paths
 from vista.plan.sampling import feasible_headings, fit_gmm, full_poses, sample_trajectories, semantic_samples
 from vista.plan.common import top_down_map
 from vista.plan.topdown import frontiers
 from vista.plan.types import Candidates, Plan, PlannerInput
-from vista.score.vista_gain import trajectory_scores
-from vista.sim.render import intrinsics_from_fov
+from vista.score.gain import trajectory_scores
 
 __all__ = ["VistaPlanner", "geometric_weight"]
 
@@ -117,10 +118,11 @@ class VistaPlanner:
         poses = full_poses(samples.xy, yaw, inputs.camera_height, inputs.camera_pitch)
         c = geometric_weight(cfg.score.c, cfg.score.beta, inputs.replan_index)
         sc = cfg.score
-        K = intrinsics_from_fov(sc.fov_deg, sc.width, sc.height)
-        scores, gains, semantics = trajectory_scores(
-            vmap, K, torch.as_tensor(poses, dtype=torch.float32, device=vmap.device), sc.width, sc.height, c=c,
-            gamma=sc.gamma, far=sc.far, pixel_stride=sc.pixel_stride, return_gains=True)
+        c2w = pose6_to_c2w(torch.as_tensor(poses, dtype=torch.float32, device=vmap.device))
+        cameras = Cameras(intrinsics_from_fov(sc.fov_deg, sc.width, sc.height), c2w.reshape(-1, 4, 4), sc.width,
+                          sc.height)
+        scores, gains, semantics = trajectory_scores(vmap, cameras, poses.shape[1], c=c, gamma=sc.gamma, far=sc.far,
+                                                     pixel_stride=sc.pixel_stride, return_gains=True)
         scores = scores.cpu().numpy().astype(np.float64)
         lap("score")
         best = int(np.argmax(scores))

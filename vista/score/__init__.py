@@ -1,4 +1,6 @@
-"""VISTA's gain and the baseline information metrics behind one `Scorer` interface.
+"""VISTA's gain (`render_gains`, `image_gains`, `trajectory_scores`, `PendingViews`; the
+kernels are vista_kernels/score.py) and the baseline information metrics behind one `Scorer`
+interface (`VistaScorer`, FisherRF, Bayes' Rays, random, uniform).
 
 Public names are loaded on first use, so `import vista.score` stays cheap and free of cycles.
 """
@@ -6,11 +8,14 @@ Public names are loaded on first use, so `import vista.score` stays cheap and fr
 import importlib
 
 _EXPORTS = {
-    "CameraBatch": "vista.score.base",
+    "GainImages": "vista.score.gain",
+    "PendingViews": "vista.score.pending",
     "Scorer": "vista.score.base",
     "ScoringState": "vista.score.base",
     "VistaScorer": "vista.score.vista_gain",
-    "trajectory_scores": "vista.score.vista_gain",
+    "image_gains": "vista.score.gain",
+    "render_gains": "vista.score.gain",
+    "trajectory_scores": "vista.score.gain",
     "FisherRFScorer": "vista.score.fisherrf",
     "BayesRaysScorer": "vista.score.bayesrays",
     "RandomScorer": "vista.score.simple",

@@ -1,4 +1,7 @@
-"""The Scorer interface: every next-best-view metric (VISTA and the baselines) implements it."""
+"""The Scorer interface: every next-best-view metric (VISTA and the baselines) implements it.
+
+Candidates and training cameras are `vista.cameras.Cameras` (one pinhole model per batch).
+"""
 
 from __future__ import annotations
 
@@ -9,32 +12,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from vista.checks import check_shape
-
-
-@dataclass
-class CameraBatch:
-    """Candidate cameras sharing one pinhole model.
-
-    Attributes:
-        c2w: [B, 4, 4] OpenCV camera-to-world.
-        K: [3, 3] intrinsics in pixels for an image of width x height.
-    """
-
-    c2w: torch.Tensor
-    K: torch.Tensor
-    width: int
-    height: int
-
-    def __post_init__(self) -> None:
-        check_shape(self.c2w, "c2w", (None, 4, 4))
-        check_shape(self.K, "K", (3, 3))
-
-    def __len__(self) -> int:
-        return int(self.c2w.shape[0])
-
-    def subset(self, indices) -> "CameraBatch":
-        return CameraBatch(self.c2w[indices], self.K, self.width, self.height)
+from vista.cameras import Cameras
 
 
 @dataclass
@@ -49,7 +27,7 @@ class ScoringState:
     """
 
     model: Any
-    train: CameraBatch
+    train: Cameras
     train_frames: list = field(default_factory=list)
     extras: dict = field(default_factory=dict)
 
@@ -70,10 +48,10 @@ class Scorer(ABC):
     last_scores: torch.Tensor | None = None
 
     @abstractmethod
-    def score(self, state: ScoringState, candidates: CameraBatch) -> torch.Tensor:
+    def score(self, state: ScoringState, candidates: Cameras) -> torch.Tensor:
         """Return [B] scores for the candidate cameras."""
 
-    def select(self, state: ScoringState, candidates: CameraBatch, k: int) -> list[int]:
+    def select(self, state: ScoringState, candidates: Cameras, k: int) -> list[int]:
         if k > len(candidates):
             raise ValueError(f"k: asked for {k} views from a pool of {len(candidates)}")
         scores = self.score(state, candidates).detach().double().cpu()

@@ -44,8 +44,9 @@ from dataclasses import dataclass
 
 import torch
 
+from vista.cameras import Cameras
 from vista.geometry import invert_rigid
-from vista.score.base import CameraBatch, Scorer, ScoringState
+from vista.score.base import Scorer, ScoringState
 from vista.score.fisherrf import default_fisher, model_inputs
 
 LOG_FLOOR = -3.0
@@ -193,7 +194,7 @@ class BayesRaysScorer(Scorer):
         variance = 1.0 / (hessian / rays + self.regularizer)
         return 0.5 * torch.log10((grid.weights.square() * variance[grid.corners]).sum(dim=1))
 
-    def images(self, state: ScoringState, candidates: CameraBatch) -> torch.Tensor:
+    def images(self, state: ScoringState, candidates: Cameras) -> torch.Tensor:
         """[B, H, W] uncertainty images in [0, 1] at the candidates."""
         model = state.model
         log_sigma = self.gaussian_uncertainty(state)
@@ -213,7 +214,7 @@ class BayesRaysScorer(Scorer):
             return torch.zeros(0, candidates.height, candidates.width, device=log_sigma.device)
         return torch.stack(out).detach()
 
-    def score(self, state: ScoringState, candidates: CameraBatch) -> torch.Tensor:
+    def score(self, state: ScoringState, candidates: Cameras) -> torch.Tensor:
         """[B] mean uncertainty over each candidate's image."""
         return self.images(state, candidates).mean(dim=(1, 2))
 

@@ -28,9 +28,10 @@ from collections.abc import Callable, Sequence
 
 import torch
 
+from vista.cameras import Cameras
 from vista.checks import check_positive
 from vista.geometry import invert_rigid
-from vista.score.base import CameraBatch, Scorer, ScoringState
+from vista.score.base import Scorer, ScoringState
 
 PARAMETERS = ("means", "sh_dc", "sh_rest", "log_scales", "opacity_logits", "quats")
 DEFAULT_PARAMETERS = ("means", "sh_dc", "sh_rest", "log_scales", "opacity_logits")
@@ -123,10 +124,10 @@ class FisherRFScorer(Scorer):
         sizes = {"means": 3, "sh_dc": 3, "sh_rest": 3 * (k - 1), "log_scales": 3, "opacity_logits": 1, "quats": 4}
         return n * sum(sizes[name] for name in self.params)
 
-    def _candidate_fisher(self, inputs: dict, candidates: CameraBatch, b: int) -> torch.Tensor:
+    def _candidate_fisher(self, inputs: dict, candidates: Cameras, b: int) -> torch.Tensor:
         return self.view_fisher(inputs, candidates.c2w[b], candidates.K, candidates.width, candidates.height)
 
-    def _candidate_fishers(self, inputs: dict, candidates: CameraBatch) -> torch.Tensor:
+    def _candidate_fishers(self, inputs: dict, candidates: Cameras) -> torch.Tensor:
         # The rasterizer renders one camera per call, so candidates are a loop over views; each
         # view is kernel launches over pixels and Gaussians. Rows are filled in place: the peak
         # is the [B, P] result plus one view, not twice the result.
@@ -142,7 +143,7 @@ class FisherRFScorer(Scorer):
         """[B] sum_j H_v[j] / (H_train[j] + damping) for stacked diagonals [B, P]."""
         return (h_views / (h_train + self.damping)[None, :]).sum(dim=1)
 
-    def score(self, state: ScoringState, candidates: CameraBatch) -> torch.Tensor:
+    def score(self, state: ScoringState, candidates: Cameras) -> torch.Tensor:
         """[B] expected information gain of each candidate given the training views."""
         inputs = model_inputs(state.model)
         if len(candidates) == 0:
@@ -150,7 +151,7 @@ class FisherRFScorer(Scorer):
         h_train = self.train_fisher(state, inputs)
         return self._gains(self._candidate_fishers(inputs, candidates), h_train).float()
 
-    def select(self, state: ScoringState, candidates: CameraBatch, k: int) -> list[int]:
+    def select(self, state: ScoringState, candidates: Cameras, k: int) -> list[int]:
         """Greedy batch: pick the best, add its diagonal to H_train, rescore, k times."""
         if k > len(candidates):
             raise ValueError(f"k: asked for {k} views from a pool of {len(candidates)}")

@@ -24,8 +24,9 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from vista.cameras import Cameras
 from vista.checks import check_positive
-from vista.score.base import CameraBatch, Scorer, ScoringState
+from vista.score.base import Scorer, ScoringState
 
 
 def _centres_axes(c2w: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -64,7 +65,7 @@ class RandomScorer(Scorer):
     def __init__(self, seed: int | np.random.Generator = 0):
         self.rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
 
-    def score(self, state: ScoringState, candidates: CameraBatch) -> torch.Tensor:
+    def score(self, state: ScoringState, candidates: Cameras) -> torch.Tensor:
         """[B] i.i.d. uniform scores on the candidates' device."""
         values = self.rng.random(len(candidates))
         return torch.as_tensor(values, dtype=torch.float32, device=candidates.c2w.device)
@@ -94,7 +95,7 @@ class UniformScorer(Scorer):
             return camera_distance(cand_p, cand_f, centroid_p, centroid_f, scale, weight)[:, 0]
         return camera_distance(cand_p, cand_f, ref_p, ref_f, scale, self.angle_weight).min(dim=1).values
 
-    def score(self, state: ScoringState, candidates: CameraBatch) -> torch.Tensor:
+    def score(self, state: ScoringState, candidates: Cameras) -> torch.Tensor:
         """[B] distance of each candidate to its nearest training camera (module docstring)."""
         ref_p, ref_f = _centres_axes(state.train.c2w)
         cand_p, cand_f = _centres_axes(candidates.c2w)
@@ -102,7 +103,7 @@ class UniformScorer(Scorer):
         scores = self._coverage(ref_p, ref_f, cand_p, cand_f, scale)
         return scores.float().to(candidates.c2w.device)
 
-    def select(self, state: ScoringState, candidates: CameraBatch, k: int) -> list[int]:
+    def select(self, state: ScoringState, candidates: Cameras, k: int) -> list[int]:
         """Greedy farthest-point sampling of k candidates; ties break towards the lower index."""
         if k > len(candidates):
             raise ValueError(f"k: asked for {k} views from a pool of {len(candidates)}")

@@ -1,12 +1,9 @@
-"""VISTA-Score: the view-diversity gain of candidate cameras and trajectories (paper Sec. IV-C).
+"""VistaScorer: VISTA's view-diversity gain as the next-best-view `Scorer` (paper Sec. IV-C).
 
-`trajectory_scores` scores T trajectories of P waypoints (all T * P cameras in one traversal
-launch) as G = sum_k gamma^(P-k) (c G_I(x_k) + G_S(x_k)), k = 1..P: the last waypoint has weight
-1 and earlier ones are discounted, exactly the paper's eq. (5). `VistaScorer` is the `Scorer` of
-the next-best-view study: it keeps a VoxelMap of the current splat and its training cameras in
-`state.extras` and scores candidates by G_I (plus c-weighted semantics when asked); with
-`batch_aware=True` its `select` counts each pick of a round as seen before scoring the next
-(vista/map/pending.py); `coverage` reports how much of the test views' unobserved space a
+It keeps a VoxelMap of the current splat and its training cameras in `state.extras` and scores
+candidates by G_I (plus c-weighted semantics when asked; the gain itself is vista/score/gain.py);
+with `batch_aware=True` its `select` counts each pick of a round as seen before scoring the next
+(vista/score/pending.py); `coverage` reports how much of the test views' unobserved space a
 round's picks look at (vista/map/coverage.py).
 
 Decisions where the spec is silent:
@@ -30,73 +27,24 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
-import warp as wp
 
-from vista_kernels import score as ks
+from vista.cameras import Cameras
 from vista.checks import as_tensor, check_positive
-from vista.geometry import pose6_to_c2w
 from vista.map.coverage import UnobservedCoverage, unobserved_coverage
-from vista.map.pending import PendingViews
-from vista.map.voxel_map import VoxelMap, _stream
-from vista.score.base import CameraBatch, Scorer, ScoringState, top_k
+from vista.map.voxel_map import VoxelMap
+from vista.score.base import Scorer, ScoringState, top_k
+from vista.score.gain import image_gains
+from vista.score.pending import PendingViews
 
 _CACHE_KEY = "vista_map"
 log = logging.getLogger(__name__)
-
-
-def _poses_to_c2w(poses, device: str) -> torch.Tensor:
-    poses = as_tensor(poses, "poses", None, device=device)
-    if poses.ndim == 3 and poses.shape[2] == 6:
-        c2w = pose6_to_c2w(poses)
-    elif poses.ndim == 4 and tuple(poses.shape[2:]) == (4, 4):
-        c2w = poses
-    else:
-        raise ValueError(f"poses: expected [T, P, 4, 4] camera-to-world or [T, P, 6] (x, y, z, roll, pitch, yaw), "
-                         f"got {list(poses.shape)}")
-    if c2w.shape[0] == 0 or c2w.shape[1] == 0:
-        raise ValueError(f"poses: expected at least one trajectory and one waypoint, got {list(poses.shape)}")
-    return c2w.contiguous()
-
-
-def trajectory_scores(voxel_map: VoxelMap, K, poses, width: int, height: int, *, c: float = 1.0, gamma: float = 0.9,
-                      far=None, pixel_stride: int = 1, return_gains: bool = False):
-    """VISTA score of T candidate trajectories.
-
-    Args:
-        voxel_map: the VoxelMap to render from.
-        K: [3, 3] intrinsics for width x height images.
-        poses: [T, P, 4, 4] OpenCV camera-to-world or [T, P, 6] (x, y, z, roll, pitch, yaw).
-        c: weight of the geometric gain; gamma: discount (waypoint k weighs gamma^(P-k)).
-        far: draw distance (m); pixel_stride: rays through every stride-th pixel.
-        return_gains: also return the per-waypoint G_I and G_S.
-    Returns:
-        scores [T] (torch, on the map's device), or (scores [T], G_I [T, P], G_S [T, P]).
-    """
-    if not np.isfinite(c):
-        raise ValueError(f"c: expected a finite weight, got {c!r}")
-    if not (np.isfinite(gamma) and gamma >= 0):
-        raise ValueError(f"gamma: expected a finite discount >= 0, got {gamma!r}")
-    c2w = _poses_to_c2w(poses, voxel_map.device)
-    t, p = int(c2w.shape[0]), int(c2w.shape[1])
-    partial, lanes, per_camera = voxel_map.camera_gain_partials(K, c2w.view(t * p, 4, 4), width, height, far=far,
-                                                                pixel_stride=pixel_stride)
-    device = voxel_map.device
-    scores = torch.empty(t, device=device)
-    gains = torch.empty(t * p, device=device)
-    semantics = torch.empty(t * p, device=device)
-    with _stream(device):
-        wp.launch(ks.score_trajectories, dim=t, inputs=[partial, lanes, per_camera, p, float(c), float(gamma)],
-                  outputs=[wp.from_torch(scores), wp.from_torch(gains), wp.from_torch(semantics)], device=device)
-    if return_gains:
-        return scores, gains.view(t, p), semantics.view(t, p)
-    return scores
 
 
 @dataclass
 class _Cached:
     vmap: VoxelMap
     fingerprint: tuple
-    cameras: torch.Tensor  # [n, 4, 4] training cameras already integrated
+    cameras: torch.Tensor  # [n, 4, 4] training poses already integrated
     K: torch.Tensor
     size: tuple[int, int]
     config: tuple  # the building scorer's parameters: another scorer's map is never reused
@@ -213,7 +161,7 @@ class VistaScorer(Scorer):
                 and torch.equal(c2w[: cached.cameras.shape[0]], cached.cameras)):
             new = c2w[cached.cameras.shape[0]:]
             if new.shape[0]:
-                cached.vmap.integrate_cameras(K, new, *size, pixel_stride=self.train_pixel_stride)
+                cached.vmap.integrate_cameras(Cameras(K, new, *size), pixel_stride=self.train_pixel_stride)
                 cached.cameras = c2w.clone()
             return cached.vmap
         if self.bounds is not None:
@@ -233,20 +181,19 @@ class VistaScorer(Scorer):
             from vista.semantic.relevance import voxel_relevance
 
             voxel_relevance(vmap, self.query, mode="cosine")
-        vmap.integrate_cameras(K, c2w, *size, pixel_stride=self.train_pixel_stride)
+        vmap.integrate_cameras(Cameras(K, c2w, *size), pixel_stride=self.train_pixel_stride)
         state.extras[_CACHE_KEY] = _Cached(vmap, fingerprint, c2w.clone(), K.clone(), size, config)
         return vmap
 
-    def score(self, state: ScoringState, candidates: CameraBatch) -> torch.Tensor:
+    def score(self, state: ScoringState, candidates: Cameras) -> torch.Tensor:
         """[B] G_I of each candidate (c * G_I + G_S when `semantic`)."""
         return self._score_map(self.voxel_map(state), candidates)
 
-    def _score_map(self, vmap: VoxelMap, candidates: CameraBatch, pending: PendingViews | None = None) -> torch.Tensor:
-        gains, semantics = vmap.image_gains(candidates.K, candidates.c2w, candidates.width, candidates.height,
-                                            far=self.far, pixel_stride=self.pixel_stride, pending=pending)
+    def _score_map(self, vmap: VoxelMap, candidates: Cameras, pending: PendingViews | None = None) -> torch.Tensor:
+        gains, semantics = image_gains(vmap, candidates, far=self.far, pixel_stride=self.pixel_stride, pending=pending)
         return self.c * gains + semantics if self.semantic else gains
 
-    def select(self, state: ScoringState, candidates: CameraBatch, k: int) -> list[int]:
+    def select(self, state: ScoringState, candidates: Cameras, k: int) -> list[int]:
         """k candidates: the top k of `score` (paper), or batch-aware picks (`batch_aware`)."""
         if not self.batch_aware:
             return super().select(state, candidates, k)
@@ -263,11 +210,10 @@ class VistaScorer(Scorer):
             best = top_k(scores, 1, self.tie_break)[0]
             picked.append(best)
             if step + 1 < k:
-                pending.add(candidates.K, candidates.c2w[best : best + 1], candidates.width, candidates.height,
-                            far=self.far, pixel_stride=self.pixel_stride)
+                pending.add(candidates[best], far=self.far, pixel_stride=self.pixel_stride)
         return picked
 
-    def coverage(self, state: ScoringState, test: CameraBatch, picks: CameraBatch) -> UnobservedCoverage:
+    def coverage(self, state: ScoringState, test: Cameras, picks: Cameras) -> UnobservedCoverage:
         """Share of the test views' pixels that end in unobserved voxels of `state`'s map, and how
         much of it the `picks` cover (vista/map/coverage.py; the scorer's far and pixel stride)."""
         return unobserved_coverage(self.voxel_map(state), test, picks, far=self.far, pixel_stride=self.pixel_stride)

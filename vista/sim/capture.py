@@ -21,10 +21,10 @@ import numpy as np
 import torch
 
 from vista import device as vista_device
-from vista.checks import as_tensor
+from vista.cameras import Cameras
 from vista.data.frame import PosedFrame
-from vista.geometry import pose6_to_c2w
-from vista.sim.render import DepthSensorModel, intrinsics_from_fov
+from vista.geometry import intrinsics_from_fov, pose6_to_c2w
+from vista.sim.render import DepthSensorModel
 from vista.sim.robot import RobotModel, wrap_angle
 
 _CHUNK = 64  # views per launch: bounds the output buffers of long captures
@@ -123,16 +123,17 @@ def capture_poses(scene, num_frames: int, seed: int, model: RobotModel | None = 
     return c2w, timestamps
 
 
-def render_frames(scene, K, c2w, width: int, height: int, device=None, *, timestamps=None,
+def render_frames(scene, cameras: Cameras, device=None, *, timestamps=None,
                   depth_sensor: DepthSensorModel | None = None, prefix: str = "frame") -> list[PosedFrame]:
-    """Render poses c2w [N, 4, 4] with intrinsics K [3, 3] into N PosedFrames (CPU tensors).
+    """Render N cameras (vista.cameras.Cameras) into N PosedFrames (CPU tensors).
 
     timestamps: [N] seconds (default 0, 1, 2, ...). Frame names are f"{prefix}_{index:05d}".
     """
     device = vista_device.resolve(device)
-    K = as_tensor(K, "K", (3, 3))
-    c2w = as_tensor(c2w, "c2w", (None, 4, 4))
-    count = int(c2w.shape[0])
+    if not isinstance(cameras, Cameras):
+        raise ValueError(f"cameras: expected a vista.cameras.Cameras, got {type(cameras).__name__}")
+    K, c2w = cameras.K.cpu(), cameras.c2w.cpu()
+    count = len(cameras)
     if timestamps is None:
         timestamps = np.arange(count, dtype=np.float64)
     timestamps = np.asarray(timestamps, dtype=np.float64).reshape(-1)
@@ -141,7 +142,7 @@ def render_frames(scene, K, c2w, width: int, height: int, device=None, *, timest
     renderer = scene.renderer(device) if depth_sensor is None else scene.renderer(device, depth_sensor=depth_sensor)
     frames = []
     for start in range(0, count, _CHUNK):
-        views = renderer.render(K, c2w[start:start + _CHUNK], width, height)
+        views = renderer.render(cameras[start:start + _CHUNK])
         rgb, depth, labels = views.rgb.cpu(), views.depth.cpu(), views.labels.cpu()
         for b in range(rgb.shape[0]):
             index = start + b
@@ -154,9 +155,9 @@ def capture_frames(scene, *, num_frames: int = 30, width: int = 160, height: int
                    seed: int = 0, device=None, model: RobotModel | None = None,
                    depth_sensor: DepthSensorModel | None = None) -> list[PosedFrame]:
     """The scripted capture of `scene` (see the module docstring) as PosedFrames with rgb, depth, labels."""
-    K = intrinsics_from_fov(fov_deg, width, height)
     c2w, timestamps = capture_poses(scene, num_frames, seed, model)
-    return render_frames(scene, K, c2w, width, height, device, timestamps=timestamps, depth_sensor=depth_sensor)
+    return render_frames(scene, Cameras(intrinsics_from_fov(fov_deg, width, height), c2w, width, height), device,
+                         timestamps=timestamps, depth_sensor=depth_sensor)
 
 
 def _pool(scene, count: int, seed: int, parity: int, stream: int, device, model) -> torch.Tensor:

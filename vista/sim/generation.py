@@ -409,12 +409,12 @@ def _attempt(rng: np.random.Generator, layout: SceneLayout):
 def _seen_in_panorama(renderer, eye: np.ndarray, label_id: int) -> bool:
     """Whether any pixel of 36 views around `eye` (12 headings x pitch -30, 0, +30 degrees,
     60 degree field of view, 64 x 48) shows `label_id`: catches slivers between sample points."""
-    from vista.geometry import pose6_to_c2w
-    from vista.sim.render import intrinsics_from_fov
+    from vista.cameras import Cameras
+    from vista.geometry import intrinsics_from_fov, pose6_to_c2w
 
     yaws = np.linspace(-np.pi, np.pi, 12, endpoint=False)
     poses = np.array([[eye[0], eye[1], eye[2], 0.0, pitch, yaw] for yaw in yaws for pitch in (-0.52, 0.0, 0.52)])
-    views = renderer.render(intrinsics_from_fov(60.0, 64, 48), pose6_to_c2w(torch.from_numpy(poses)), 64, 48)
+    views = renderer.render(Cameras(intrinsics_from_fov(60.0, 64, 48), pose6_to_c2w(torch.from_numpy(poses)), 64, 48))
     return bool((views.labels == label_id).any())
 
 

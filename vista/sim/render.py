@@ -29,6 +29,7 @@ import warp as wp
 from vista_kernels.camera import Pinhole
 from vista_kernels.raycast import SceneArrays, Shading, Texture, cast_rays, render_views
 from vista import device as vista_device
+from vista.cameras import Cameras
 from vista.checks import as_tensor, check_positive
 from vista.sim.shapes import TEXTURE_KINDS
 
@@ -114,16 +115,6 @@ class DepthSensorModel:
         return out
 
 
-def intrinsics_from_fov(fov_deg: float, width: int, height: int) -> torch.Tensor:
-    """K [3, 3] of a pinhole with horizontal field of view `fov_deg`, square pixels, centred."""
-    if not 0 < fov_deg < 180:
-        raise ValueError(f"fov_deg: expected a value in (0, 180), got {fov_deg!r}")
-    check_positive(width, "width")
-    check_positive(height, "height")
-    f = 0.5 * width / math.tan(math.radians(fov_deg) / 2)
-    return torch.tensor([[f, 0.0, width / 2], [0.0, f, height / 2], [0.0, 0.0, 1.0]], dtype=torch.float32)
-
-
 class Renderer:
     """Ray-casting renderer of one scene on one device.
 
@@ -190,13 +181,11 @@ class Renderer:
         ordered with the torch ops that allocate their inputs and read their outputs."""
         return wp.stream_from_torch(self.device) if self.device.startswith("cuda") else None
 
-    def render(self, K, c2w, width: int, height: int, out: RenderedViews | None = None) -> RenderedViews:
+    def render(self, cameras: Cameras, out: RenderedViews | None = None) -> RenderedViews:
         """Render B views.
 
         Args:
-            K: [3, 3] pinhole intrinsics in pixels (shared by the batch).
-            c2w: [B, 4, 4] or [4, 4] camera-to-world, OpenCV axes.
-            width, height: image size in pixels.
+            cameras: the B cameras (vista.cameras.Cameras: shared K, c2w [B, 4, 4], width x height).
             out: optional preallocated RenderedViews (contiguous, on this device, float32 /
                 float32 / int32 of the shapes below) written in place, e.g. for a control loop
                 that renders every step without allocating.
@@ -205,18 +194,11 @@ class Renderer:
             RenderedViews with rgb [B, H, W, 3], depth [B, H, W], labels [B, H, W] int32 (`out`
             itself when given; with a depth-sensor model its depth is replaced in place too).
         """
-        if isinstance(width, bool) or not isinstance(width, (int, np.integer)) or width <= 0:
-            raise ValueError(f"width: expected a positive int, got {width!r}")
-        if isinstance(height, bool) or not isinstance(height, (int, np.integer)) or height <= 0:
-            raise ValueError(f"height: expected a positive int, got {height!r}")
-        K = as_tensor(K, "K", (3, 3)).double()
-        if not (K[0, 0] > 0 and K[1, 1] > 0):
-            raise ValueError(f"K: expected positive focal lengths, got fx={float(K[0, 0])}, fy={float(K[1, 1])}")
-        c2w = as_tensor(c2w, "c2w", device=self.device)
-        if c2w.ndim == 2:
-            c2w = c2w[None]
-        if c2w.ndim != 3 or tuple(c2w.shape[1:]) != (4, 4):
-            raise ValueError(f"c2w: expected shape [B, 4, 4] or [4, 4], got {list(c2w.shape)}")
+        if not isinstance(cameras, Cameras):
+            raise ValueError(f"cameras: expected a vista.cameras.Cameras, got {type(cameras).__name__}")
+        K = cameras.K.double()
+        c2w = cameras.c2w.to(self.device)
+        width, height = cameras.width, cameras.height
         batch = int(c2w.shape[0])
         cam = Pinhole()
         cam.fx, cam.fy = float(K[0, 0]), float(K[1, 1])

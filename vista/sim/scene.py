@@ -1,7 +1,7 @@
 """A generated indoor scene (triangle mesh with labels and materials, floor plan, target) and its I/O.
 
     scene = make_scene("hard", seed=0, target="sofa", distance="medium")
-    scene.renderer().render(K, c2w, width, height)       # vista.sim.render
+    scene.renderer().render(Cameras(K, c2w, width, height))   # vista.sim.render
     scene.clearance(xy), scene.at_target(xy), scene.occupancy()
     Scene.from_json(scene.to_json()); scene.save(path); Scene.load(path); scene.export_obj(path)
 

@@ -29,13 +29,14 @@ import numpy as np
 import torch
 
 from vista.checks import require_ints, require_non_negative
-from vista.geometry import invert_rigid, pose6_to_c2w
+from vista.cameras import Cameras
+from vista.geometry import intrinsics_from_fov, invert_rigid, pose6_to_c2w
 from vista.plan.baselines.base import BaselinePlanner, HorizonConfig, Lap, ViewConfig, check_input, map_and_paths
 from vista.plan.config import FrontierConfig, GMMConfig, MapConfig, from_dict
 from vista.plan.sampling import feasible_headings, fit_gmm, full_poses, sample_trajectories
 from vista.plan.topdown import frontiers
 from vista.plan.types import Candidates, Plan, PlannerInput
-from vista.sim.render import intrinsics_from_fov
+from vista.score.gain import render_gains
 
 __all__ = ["RTGuideConfig", "RTGuidePlanner", "visible_counts"]
 
@@ -85,7 +86,7 @@ def visible_counts(voxel_map, poses: np.ndarray, points: torch.Tensor, weights: 
     margin = math.sqrt(3.0) * voxel_map.voxel_size
     for start in range(0, c2w.shape[0], chunk):  # bounded [chunk, G] blocks
         block = c2w[start:start + chunk]
-        render = voxel_map.render(K, block, view.width, view.height, far=view.far)
+        render = render_gains(voxel_map, Cameras(K, block, view.width, view.height), far=view.far)
         w2c = invert_rigid(block)
         cam = torch.einsum("cij,gj->cgi", w2c[:, :3, :3], points) + w2c[:, None, :3, 3]  # [c, G, 3]
         z = cam[..., 2]

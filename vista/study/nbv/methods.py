@@ -99,13 +99,13 @@ class GreedyBatch:
         return getattr(self.scorer, name)
 
     def select(self, state, candidates, k: int) -> list[int]:
-        from vista.score.base import CameraBatch, ScoringState, top_k
+        from vista.score.base import ScoringState, top_k
 
         if k > len(candidates):
             raise ValueError(f"k: asked for {k} views from a pool of {len(candidates)}")
         picked: list[int] = []
         for _ in range(k):
-            train = CameraBatch(torch.cat([state.train.c2w, candidates.c2w[picked]]), state.train.K, state.train.width, state.train.height)
+            train = state.train.with_poses(torch.cat([state.train.c2w, candidates.c2w[picked]]))
             scores = self.scorer.score(ScoringState(state.model, train, state.train_frames, state.extras), candidates).double().cpu()
             if not picked:
                 self.scorer.last_scores = scores

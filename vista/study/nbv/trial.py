@@ -176,13 +176,15 @@ def coverage_scorer(cfg: DictConfig, bounds, device: str):
 
 
 def camera_batches(frames: list) -> list:
-    """The frames' cameras as one CameraBatch per camera model (width, height, K), in first-seen order."""
-    from vista.score.base import CameraBatch
+    """The frames' cameras as one vista.cameras.Cameras per camera model (width, height, K), in
+    first-seen order."""
+    from vista.cameras import Cameras
 
     groups: dict[tuple, list] = {}
     for frame in frames:
         groups.setdefault((frame.width, frame.height, tuple(frame.K.flatten().tolist())), []).append(frame)
-    return [CameraBatch(torch.stack([f.c2w for f in group]), group[0].K, group[0].width, group[0].height) for group in groups.values()]
+    return [Cameras(group[0].K, torch.stack([f.c2w for f in group]), group[0].width, group[0].height)
+            for group in groups.values()]
 
 
 def scoring_state(trainer, frames: list):
@@ -194,10 +196,9 @@ def scoring_state(trainer, frames: list):
 def gain_images(scorer, state, candidates):
     """Gain / uncertainty images [B, rows, cols] of a scorer that defines them, else None."""
     if hasattr(scorer, "voxel_map"):  # VISTA: the VoxelMap's gain image, the quantity G_I averages
-        render = scorer.voxel_map(state).render(
-            candidates.K, candidates.c2w, candidates.width, candidates.height, far=scorer.far, pixel_stride=scorer.pixel_stride
-        )
-        return render.gain
+        from vista.score.gain import render_gains
+
+        return render_gains(scorer.voxel_map(state), candidates, far=scorer.far, pixel_stride=scorer.pixel_stride).gain
     fn = getattr(scorer, "images", None)
     return None if fn is None else fn(state, candidates)
 

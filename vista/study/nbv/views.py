@@ -2,7 +2,7 @@
 
     views = load_views(cfg, device)   # Views(scene, pool, test, bounds, points)
     initial = initial_indices(cfg, views.pool, seed)
-    batch = camera_batch(frames)      # one CameraBatch (one camera model), or a clear error
+    batch = camera_batch(frames)      # one vista.cameras.Cameras (one camera model), or a clear error
 
 Decisions:
 - Candidate pool: the dataset's training split (blender: train; nerfstudio: its
@@ -24,7 +24,7 @@ Decisions:
   and test views included, so they tell every method the same about geometry it has not seen:
   fair between methods, and said here because it is not the strict few-view protocol
   (`dataset.points=false` is).
-- One camera model per pool: the scorers take a `vista.score.CameraBatch` (one K for all of its
+- One camera model per pool: the scorers take a `vista.cameras.Cameras` (one K for all of its
   cameras), and VISTA's map traverses every training ray with one K per launch. A pool whose
   frames have different intrinsics or image sizes is refused with the frames named.
 """
@@ -111,8 +111,9 @@ def initial_points(folder: str | pathlib.Path) -> tuple | None:
 
 def simulated_views(cfg: DictConfig, device: str) -> Views:
     from vista.data.datasets import with_depth
+    from vista.cameras import Cameras
+    from vista.geometry import intrinsics_from_fov
     from vista.sim.capture import candidate_poses, render_frames, test_poses
-    from vista.sim.render import intrinsics_from_fov
     from vista.sim.scene import make_scene
 
     d = cfg.data
@@ -123,8 +124,8 @@ def simulated_views(cfg: DictConfig, device: str) -> Views:
     K = intrinsics_from_fov(float(d.fov_deg), int(d.width), int(d.height))
     pool_c2w = candidate_poses(scene, int(d.pool_size), seed=scene_seed)
     test_c2w = test_poses(scene, int(d.test_size), seed=scene_seed)
-    pool = render_frames(scene, K, pool_c2w, int(d.width), int(d.height), device=device, prefix="pool")
-    test = render_frames(scene, K, test_c2w, int(d.width), int(d.height), device=device, prefix="test")
+    pool = render_frames(scene, Cameras(K, pool_c2w, int(d.width), int(d.height)), device=device, prefix="pool")
+    test = render_frames(scene, Cameras(K, test_c2w, int(d.width), int(d.height)), device=device, prefix="test")
     pool = with_depth(pool, d.use_depth, name=f"scene {name} (pool)")
     test = with_depth(test, False)
     lower, upper = scene.bounds
@@ -146,17 +147,18 @@ def initial_indices(cfg: DictConfig, pool: list, seed: int) -> list[int]:
         return list(range(count))
     if mode == "random":
         return sorted(np.random.default_rng(seed).choice(len(pool), size=count, replace=False).tolist())
-    from vista.score.base import CameraBatch, ScoringState
+    from vista.score.base import ScoringState
     from vista.score.simple import UniformScorer
 
     batch = camera_batch(pool)
-    empty = CameraBatch(torch.zeros(0, 4, 4), batch.K, batch.width, batch.height)
+    empty = batch.with_poses(torch.zeros(0, 4, 4))
     return UniformScorer().select(ScoringState(None, empty), batch, count)
 
 
 def camera_batch(frames: list):
-    """The frames' cameras as one CameraBatch; ValueError naming two frames whose cameras differ."""
-    from vista.score.base import CameraBatch
+    """The frames' cameras as one vista.cameras.Cameras (K of the first frame; the others' K equal
+    within rtol 1e-4, atol 1e-3 px); ValueError naming two frames whose cameras differ."""
+    from vista.cameras import Cameras
 
     first = frames[0]
     for frame in frames[1:]:
@@ -166,7 +168,7 @@ def camera_batch(frames: list):
                 f"fy={float(first.K[1, 1]):.2f}, cx={float(first.K[0, 2]):.2f}, cy={float(first.K[1, 2]):.2f}) and "
                 f"{frame.name!r} ({frame.width}x{frame.height}, fx={float(frame.K[0, 0]):.2f}, fy={float(frame.K[1, 1]):.2f}, "
                 f"cx={float(frame.K[0, 2]):.2f}, cy={float(frame.K[1, 2]):.2f}) have different cameras. The scorers "
-                "take one pinhole model per batch (vista.score.CameraBatch) and VISTA's map traverses the training "
+                "take one pinhole model per batch (vista.cameras.Cameras) and VISTA's map traverses the training "
                 "rays with one K per launch, so a pool must share one camera: resample the images to one camera "
                 "model, or keep the frames of one camera in the folder's train_filenames / test_filenames")
-    return CameraBatch(torch.stack([f.c2w for f in frames]), first.K, first.width, first.height)
+    return Cameras(first.K, torch.stack([f.c2w for f in frames]), first.width, first.height)

@@ -9,8 +9,8 @@ ray that stops in that voxel then gains (min over its stored and pending directi
 -d_v . d + 1) / 2, as if a training ray had ended there.
 
     pending = PendingViews(vmap)
-    gains, _ = vmap.image_gains(K, candidates, W, H, pending=pending)  # = the paper's gain while empty
-    pending.add(K, candidates[best : best + 1], W, H)                   # then rescore
+    gains, _ = image_gains(vmap, candidates, pending=pending)  # = the paper's gain while empty
+    pending.add(candidates[best])                              # then rescore
 
 Decisions:
 - The map itself is not changed (no carving, no direction registered in it): a pick's rays do
@@ -27,8 +27,10 @@ from __future__ import annotations
 import torch
 import warp as wp
 
-from vista_kernels import voxel as kv
-from vista.map.voxel_map import VoxelMap, _stream
+from vista_kernels import score as ks
+from vista import device as vista_device
+from vista.cameras import Cameras
+from vista.map.voxel_map import VoxelMap
 
 
 class PendingViews:
@@ -48,9 +50,9 @@ class PendingViews:
         self.vmap = vmap
         self._version = vmap.version
         device = vmap.device
-        self._slots = torch.full((vmap._classes.numel(),), -1, dtype=torch.int32, device=device)
+        self._slots = torch.full((vmap.num_voxels,), -1, dtype=torch.int32, device=device)
         self._voxels = torch.full((max(1, int(capacity)),), -1, dtype=torch.int64, device=device)
-        self._masks = torch.zeros(max(1, int(capacity)), vmap._words, dtype=torch.int32, device=device)
+        self._masks = torch.zeros(max(1, int(capacity)), vmap.direction_words, dtype=torch.int32, device=device)
         self.num_voxels = 0
         self.num_views = 0
 
@@ -66,8 +68,8 @@ class PendingViews:
         self._check(vmap)
         return self._slots, self._masks
 
-    def add(self, K, c2w, width: int, height: int, *, far=None, pixel_stride: int = 1) -> int:
-        """Count cameras c2w [B, 4, 4] as seen: each ray's direction bin goes to the voxel where it stops.
+    def add(self, cameras: Cameras, *, far=None, pixel_stride: int = 1) -> int:
+        """Count `cameras` as seen: each ray's direction bin goes to the voxel where it stops.
 
         Args: as `VoxelMap.integrate_cameras` (use the scorer's far and pixel_stride, so that the
         pick is counted through the rays it was scored with). Returns the number of voxels that
@@ -75,8 +77,8 @@ class PendingViews:
         """
         vmap = self.vmap
         self._check(vmap)
-        rays, keep = vmap._camera_rays(K, c2w, width, height, pixel_stride, far)
-        voxels, _ = vmap._first_hits(rays, keep.shape[0])
+        voxels, _ = vmap.first_hits(cameras, far=far, pixel_stride=pixel_stride)
+        rays = vmap.camera_rays(cameras, far=far, pixel_stride=pixel_stride)
         hit = voxels[voxels >= 0]
         new = torch.unique(hit[self._slots[hit] < 0])
         count = int(new.numel())
@@ -87,10 +89,13 @@ class PendingViews:
             self._slots[new] = torch.arange(self.num_voxels, needed, dtype=torch.int32, device=vmap.device)
             self._voxels[self.num_voxels : needed] = new
             self.num_voxels = needed
-        with _stream(vmap.device):
-            wp.launch(kv.register_pending_directions, dim=keep.shape[0] * rays.rows * rays.cols,
-                      inputs=[vmap._grid(), vmap._pending(self), rays], device=vmap.device)
-        self.num_views += int(keep.shape[0])
+        pending = ks.PendingDirections()
+        pending.slots = wp.from_torch(self._slots)
+        pending.masks = wp.from_torch(self._masks)
+        with vista_device.torch_stream(vmap.device):
+            wp.launch(ks.register_pending_directions, dim=len(cameras) * rays.rows * rays.cols,
+                      inputs=[vmap.kernel_grid(), pending, rays], device=vmap.device)
+        self.num_views += len(cameras)
         return count
 
     def _grow(self, capacity: int) -> None:
