@@ -26,10 +26,11 @@ import torch
 
 from benchmarks.common import parser, report, table, time_median
 from vista import device as vista_device
+from vista.cameras import Cameras
+from vista.geometry import intrinsics_from_fov, pose6_to_c2w
 from vista.map.voxel_map import VoxelMap
 from vista.plan import PlannerInput, VistaPlanner, VistaPlannerConfig
-from vista.score.vista_gain import trajectory_scores
-from vista.sim.render import intrinsics_from_fov
+from vista.score.gain import trajectory_scores
 from vista.sim.robot import RobotModel
 
 SIDE, HEIGHT, CEILING = 12.8, 3.2, 2.8
@@ -77,7 +78,7 @@ def build_map(voxel: float, device: str, rng: np.random.Generator) -> tuple[Voxe
     xy = rng.uniform(1.0, SIDE / 2 - 1.0, (16, 2))
     states = torch.as_tensor(np.concatenate([xy, rng.uniform(-np.pi, np.pi, (16, 1))], 1), dtype=torch.float32)
     K = intrinsics_from_fov(70.0, 160, 120)
-    vmap.integrate_cameras(K, robot.camera_c2w(states).to(device), 160, 120)
+    vmap.integrate_cameras(Cameras(K, robot.camera_c2w(states).to(device), 160, 120))
     centres = vmap.voxel_centers()
     lo = torch.as_tensor(box_lo, dtype=torch.float32, device=device) - voxel
     hi = torch.as_tensor(box_hi, dtype=torch.float32, device=device) + voxel
@@ -120,9 +121,10 @@ def main() -> None:
     poses = torch.as_tensor(np.resize(last.candidates.poses, (count,) + last.candidates.poses.shape[1:]),
                             dtype=torch.float32, device=device)
     sc = config.score
-    K = intrinsics_from_fov(sc.fov_deg, sc.width, sc.height)
-    full = time_median(lambda: trajectory_scores(vmap, K, poses, sc.width, sc.height, c=1.0, gamma=sc.gamma,
-                                                 far=sc.far), device, args.repeats, args.warmup)
+    cams = Cameras(intrinsics_from_fov(sc.fov_deg, sc.width, sc.height), pose6_to_c2w(poses).reshape(-1, 4, 4),
+                   sc.width, sc.height)
+    full = time_median(lambda: trajectory_scores(vmap, cams, poses.shape[1], c=1.0, gamma=sc.gamma, far=sc.far), device,
+                       args.repeats, args.warmup)
     rows.append([f"score alone, {count} x 8 (no collapse)", full * 1e3, "-"])
     sizes = (f"map {'x'.join(map(str, vmap.dims))} ({voxel} m), {last.candidates.count} distinct of {count} "
              f"trajectories x 8 waypoints scored at {width}x{height} rays, {last.frontiers.count} frontier cells, "

@@ -14,7 +14,9 @@ import time
 
 from benchmarks.common import memo, parser, report, table, time_median
 from vista import device as vista_device
-from vista.sim import candidate_poses, capture_frames, intrinsics_from_fov, make_scene
+from vista.cameras import Cameras
+from vista.geometry import intrinsics_from_fov
+from vista.sim import candidate_poses, capture_frames, make_scene
 
 
 def main() -> None:
@@ -32,7 +34,8 @@ def main() -> None:
     for batch, width, height in sizes:
         K = intrinsics_from_fov(70.0, width, height)
         c2w = memo(args.memo, ("raycast-poses", batch), lambda: candidate_poses(scene, batch, seed=0)).to(device)
-        seconds = time_median(lambda: renderer.render(K, c2w, width, height), device, repeats, warmup)
+        cams = Cameras(K, c2w, width, height)
+        seconds = time_median(lambda: renderer.render(cams), device, repeats, warmup)
         rays = batch * width * height
         rows.append([batch, f"{width}x{height}", rays, seconds * 1e3, rays / seconds / 1e6])
     frames = 30

@@ -18,13 +18,14 @@ from __future__ import annotations
 
 from benchmarks.common import memo, parser, report, table, time_median
 from vista import device as vista_device
-from vista.score.base import CameraBatch, ScoringState
+from vista.cameras import Cameras
+from vista.geometry import intrinsics_from_fov
+from vista.score.base import ScoringState
 from vista.score.bayesrays import BayesRaysScorer
 from vista.score.fisherrf import FisherRFScorer
 from vista.score.simple import RandomScorer, UniformScorer
 from vista.score.vista_gain import VistaScorer
 from vista.sim.capture import candidate_poses, render_frames
-from vista.sim.render import intrinsics_from_fov
 from vista.sim.scene import make_scene
 from vista.splat.model import GaussianModel
 
@@ -41,10 +42,10 @@ def setup(size: dict, device: str, seed: int = 0, memo_path: str | None = None):
 
     scene, c2w = memo(memo_path, ("selection", seed, tuple(sorted(size.items()))), scene_and_poses)
     K = intrinsics_from_fov(size["fov"], size["width"], size["height"])
-    frames = render_frames(scene, K, c2w[: size["train"]], size["width"], size["height"], device=device)
+    frames = render_frames(scene, Cameras(K, c2w[: size["train"]], size["width"], size["height"]), device=device)
     model = GaussianModel.from_depth(frames, stride=size["stride"], max_points=size["points"], seed=seed, sh_degree=3, device=device)
-    train = CameraBatch(c2w[: size["train"]].to(device), K.to(device), size["width"], size["height"])
-    candidates = CameraBatch(c2w[size["train"]:].to(device), K.to(device), size["width"], size["height"])
+    train = Cameras(K.to(device), c2w[: size["train"]].to(device), size["width"], size["height"])
+    candidates = Cameras(K.to(device), c2w[size["train"]:].to(device), size["width"], size["height"])
     return model, frames, train, candidates
 
 

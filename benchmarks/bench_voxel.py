@@ -26,12 +26,12 @@ import torch
 
 from benchmarks.common import parser, report, table, time_median
 from vista import device as vista_device
+from vista.cameras import Cameras
 from vista.geometry import look_at
 from vista.map.coverage import unobserved_coverage
-from vista.map.pending import PendingViews
 from vista.map.voxel_map import VoxelMap
-from vista.score.base import CameraBatch
-from vista.score.vista_gain import trajectory_scores
+from vista.score.gain import image_gains, render_gains, trajectory_scores
+from vista.score.pending import PendingViews
 
 ROOM = 6.4  # m, side of the cubic grid
 
@@ -93,16 +93,16 @@ def authors_check(device: str, args, rng: np.random.Generator) -> list[list]:
         d /= np.linalg.norm(d, axis=1, keepdims=True)
         return look_at(2.5 * d, np.zeros((count, 3)), up=(0.3, 0.2, 0.93)).to(device)
 
-    train, cands = ring(cams), ring(cams)
     K = np.array([[100.0 * size / 200, 0, size / 2], [0, 100.0 * size / 200, size / 2], [0, 0, 1]])
+    train, cands = Cameras(K, ring(cams), size, size), Cameras(K, ring(cams), size, size)
 
     def integrate():
         vmap._classes.copy_(points_only)
         vmap._masks.zero_()
-        vmap.integrate_cameras(K, train, size, size)
+        vmap.integrate_cameras(train)
 
     t_int = time_median(integrate, device, args.repeats, args.warmup)
-    t_ren = time_median(lambda: vmap.render(K, cands, size, size), device, args.repeats, args.warmup)
+    t_ren = time_median(lambda: render_gains(vmap, cands), device, args.repeats, args.warmup)
     rays = cams * size * size
     return [
         [f"authors' check: integrate {cams} x {size}x{size}", f"{n}^3", t_int * 1e3, rays / t_int, "-",
@@ -122,10 +122,10 @@ def main() -> None:
         grids, frames, (fw, fh), n_cand, (n_traj, n_way) = [128, 256], 30, (640, 480), 20000, (2000, 10)
     cw, ch = 64, 48
     rows = []
-    train = cameras(frames, rng).to(device)
-    cands = cameras(n_cand, rng).to(device)
-    traj = cameras(n_traj * n_way, rng).to(device).view(n_traj, n_way, 4, 4)
     K, Kc = intrinsics(fw, fh), intrinsics(cw, ch)
+    train = Cameras(K, cameras(frames, rng).to(device), fw, fh)
+    cands = Cameras(Kc, cameras(n_cand, rng).to(device), cw, ch)
+    traj = Cameras(Kc, cameras(n_traj * n_way, rng).to(device), cw, ch)  # n_traj trajectories of n_way
     for n in grids:
         voxel = ROOM / n
         vmap = VoxelMap([0, 0, 0], [ROOM] * 3, voxel, device=device, capacity=1 << 16)
@@ -135,40 +135,40 @@ def main() -> None:
         def integrate():
             vmap._classes.copy_(points_only)  # start each repetition from an uncarved grid
             vmap._masks.zero_()
-            vmap.integrate_cameras(K, train, fw, fh)
+            vmap.integrate_cameras(train)
 
         seconds = time_median(integrate, device, args.repeats, args.warmup)
         vmap._classes.copy_(points_only)
         vmap._masks.zero_()
-        steps = int(vmap.integrate_cameras(K, train, fw, fh, return_steps=True).sum())
+        steps = int(vmap.integrate_cameras(train, return_steps=True).sum())
         rays = frames * fw * fh
         rows.append([f"integrate_cameras {frames} x {fw}x{fh}", f"{n}^3", seconds * 1e3, rays / seconds,
                      steps / seconds, f"{steps / rays:.1f} steps/ray"])
         if n == grids[0]:
-            seconds = time_median(lambda: vmap.image_gains(Kc, cands, cw, ch), device, args.repeats, args.warmup)
+            seconds = time_median(lambda: image_gains(vmap, cands), device, args.repeats, args.warmup)
             rows.append([f"image_gains {n_cand} x {cw}x{ch}", f"{n}^3", seconds * 1e3, n_cand * cw * ch / seconds,
                          "-", f"{n_cand / seconds:.4g} candidates/s"])
-            seconds = time_median(lambda: vmap.render(Kc, cands, cw, ch), device, args.repeats, args.warmup)
+            seconds = time_median(lambda: render_gains(vmap, cands), device, args.repeats, args.warmup)
             rows.append([f"render {n_cand} x {cw}x{ch}", f"{n}^3", seconds * 1e3, n_cand * cw * ch / seconds,
                          "-", f"{n_cand / seconds:.4g} candidates/s"])
-            seconds = time_median(lambda: trajectory_scores(vmap, Kc, traj, cw, ch, c=1.0, gamma=0.9), device,
+            seconds = time_median(lambda: trajectory_scores(vmap, traj, n_way, c=1.0, gamma=0.9), device,
                                   args.repeats, args.warmup)
             rows.append([f"trajectory_scores {n_traj} x {n_way} x {cw}x{ch}", f"{n}^3", seconds * 1e3,
                          n_traj * n_way * cw * ch / seconds, "-",
                          f"{n_traj * n_way / seconds:.4g} cameras/s"])
             pending = PendingViews(vmap)
-            pending.add(Kc, cands[:3], cw, ch)
-            seconds = time_median(lambda: vmap.image_gains(Kc, cands, cw, ch, pending=pending), device, args.repeats,
+            pending.add(cands[:3])
+            seconds = time_median(lambda: image_gains(vmap, cands, pending=pending), device, args.repeats,
                                   args.warmup)
             rows.append([f"image_gains {n_cand} x {cw}x{ch}, 3 pending views", f"{n}^3", seconds * 1e3,
                          n_cand * cw * ch / seconds, "-", f"{n_cand / seconds:.4g} candidates/s"])
-            seconds = time_median(lambda: PendingViews(vmap).add(Kc, cands[:1], cw, ch), device, args.repeats,
+            seconds = time_median(lambda: PendingViews(vmap).add(cands[:1]), device, args.repeats,
                                   args.warmup)
             rows.append([f"PendingViews + add 1 x {cw}x{ch}", f"{n}^3", seconds * 1e3, cw * ch / seconds, "-",
                          "one batch-aware pick"])
             tw, th = (80, 60) if args.small else (320, 240)
-            test = CameraBatch(cameras(20, rng).to(device), torch.as_tensor(intrinsics(tw, th), dtype=torch.float32), tw, th)
-            picks = CameraBatch(cands[:4], torch.as_tensor(Kc, dtype=torch.float32), cw, ch)
+            test = Cameras(torch.as_tensor(intrinsics(tw, th), dtype=torch.float32), cameras(20, rng).to(device), tw, th)
+            picks = cands[:4]
             seconds = time_median(lambda: unobserved_coverage(vmap, test, picks), device, args.repeats, args.warmup)
             rows.append([f"unobserved_coverage 20 x {tw}x{th} + 4 picks", f"{n}^3", seconds * 1e3,
                          (20 * tw * th + 4 * cw * ch) / seconds, "-", "per-round record of the study"])

@@ -30,15 +30,16 @@ def truth_map(scene, states, *, width: int = 32, height: int = 24, voxel_size: f
     """A VoxelMap built from exact rendered depth at robot states [N, 3] (no splat): the points
     are the back-projected pixels, the cameras the rendered views; relevance 1 on voxels holding
     points of `relevant_label`, else 0."""
+    from vista.cameras import Cameras
+    from vista.geometry import intrinsics_from_fov
     from vista.map.voxel_map import VoxelMap
     from vista.sim import robot_for
-    from vista.sim.render import intrinsics_from_fov
     from vista.splat.model import backproject_depth
 
     model = robot_for(scene)
     K = intrinsics_from_fov(70.0, width, height)
     c2w = model.camera_c2w(torch.as_tensor(np.asarray(states), dtype=torch.float32))
-    views = scene.renderer("cpu").render(K, c2w, width, height)
+    views = scene.renderer("cpu").render(Cameras(K, c2w, width, height))
     points, labels = [], []
     for b in range(c2w.shape[0]):  # a few test views
         xyz, index = backproject_depth(views.depth[b], K, c2w[b])
@@ -50,7 +51,7 @@ def truth_map(scene, states, *, width: int = 32, height: int = 24, voxel_size: f
     hi = [float(upper[0]) + 0.2, float(upper[1]) + 0.2, 2.3]
     vmap = VoxelMap(lo, hi, voxel_size, device="cpu")
     vmap.integrate_points(points, torch.full_like(points, 0.5))
-    vmap.integrate_cameras(K, c2w, width, height)
+    vmap.integrate_cameras(Cameras(K, c2w, width, height))
     if relevant_label is not None:
         from vista.semantic.relevance import voxel_relevance_from_points
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from vista.cameras import Cameras
 from vista.geometry import look_at
 from vista.map.voxel_map import VoxelMap
 
@@ -42,7 +43,7 @@ def hole_map(device) -> VoxelMap:
     ring = [(i, j) for i in range(3) for j in range(3) if (i, j) != (1, 1)]
     eyes = np.array([[i + 0.5, j + 0.5, 0.5] for i, j in ring])
     outward = eyes + 10.0 * (eyes - [1.5, 1.5, 0.5])
-    vmap.integrate_cameras([[100.0, 0, 0.5], [0, 100.0, 0.5], [0, 0, 1]], look_at(eyes, outward), 1, 1)
+    vmap.integrate_cameras(Cameras([[100.0, 0, 0.5], [0, 100.0, 0.5], [0, 0, 1]], look_at(eyes, outward), 1, 1))
     return vmap
 
 

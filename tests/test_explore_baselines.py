@@ -206,8 +206,9 @@ def test_rtguide_uncertainty_is_the_change_of_means_with_last_value_kept():
 def test_visible_counts_closed_form():
     """A wall at x in [2.0, 2.2] and one camera at the origin looking along +x: points before the
     wall inside the field of view count, points behind it, outside the view or beyond `far` do not."""
+    from vista.cameras import Cameras
+    from vista.geometry import intrinsics_from_fov
     from vista.map.voxel_map import VoxelMap
-    from vista.sim.render import intrinsics_from_fov
 
     vmap = VoxelMap([-0.5, -2.0, -1.0], [3.0, 2.0, 1.0], 0.1, device="cpu")
     ys, zs = np.meshgrid(np.linspace(-1.95, 1.95, 40), np.linspace(-0.95, 0.95, 20))
@@ -217,7 +218,7 @@ def test_visible_counts_closed_form():
     pose = np.array([[0.0, 0.0, 0.0, 0.0, 0.0, 0.0]])  # x, y, z, roll, pitch, yaw: looking along +x
     from vista.geometry import pose6_to_c2w
 
-    vmap.integrate_cameras(intrinsics_from_fov(70.0, 32, 24), pose6_to_c2w(torch.as_tensor(pose)).float(), 32, 24)
+    vmap.integrate_cameras(Cameras(intrinsics_from_fov(70.0, 32, 24), pose6_to_c2w(torch.as_tensor(pose)).float(), 32, 24))
     points = torch.tensor([[1.0, 0.0, 0.0], [1.5, 0.3, 0.1], [2.5, 0.0, 0.0],   # front, front, behind the wall
                            [1.0, 3.0, 0.0], [-1.0, 0.0, 0.0]])                 # outside the view, behind the camera
     weights = torch.tensor([1.0, 1.0, 1.0, 1.0, 1.0])

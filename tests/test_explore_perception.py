@@ -8,12 +8,13 @@ import numpy as np
 import torch
 
 from tests import explore_helpers as H
+from vista.cameras import Cameras
 from vista.explore.study import compose
 from vista.explore.text_cache import CachedTextEncoder
+from vista.geometry import intrinsics_from_fov
 from vista.semantic import LabelTextEncoder, encode_query
 from vista.semantic.relevance import relevance
 from vista.sim import robot_for
-from vista.sim.render import intrinsics_from_fov
 
 
 def _target_pixel_relevance(object_weight: float) -> torch.Tensor:
@@ -30,8 +31,7 @@ def _target_pixel_relevance(object_weight: float) -> torch.Tensor:
     target = np.asarray(scene.target.position[:2])
     angles = np.linspace(0.0, 2 * np.pi, 8, endpoint=False)
     states = [[*(target + r * np.array([np.cos(a), np.sin(a)])), a + np.pi] for r in (3.0, 4.0) for a in angles]
-    views = scene.renderer("cpu").render(K, robot_for(scene).camera_c2w(torch.tensor(states, dtype=torch.float32)),
-                                         width, height)
+    views = scene.renderer("cpu").render(Cameras(K, robot_for(scene).camera_c2w(torch.tensor(states, dtype=torch.float32)), width, height))
     features = encoder.encode(views.rgb, views.labels)  # [B, h, w, l]
     patch = int(cfg.encoder.patch_size)
     per_pixel = features.repeat_interleave(patch, 1).repeat_interleave(patch, 2)[:, :height, :width]

@@ -18,8 +18,10 @@ import pytest
 
 from tests.helpers import all_devices
 from tests.map_reference import reference_rays
+from vista.cameras import Cameras
 from vista.geometry import look_at
 from vista.map.voxel_map import VoxelMap
+from vista.score.gain import render_gains
 
 K = np.array([[16.0, 0.0, 16.0], [0.0, 16.0, 12.0], [0.0, 0.0, 1.0]])
 
@@ -43,7 +45,7 @@ def _gain_errors(max_directions):
     vmap = VoxelMap([-1.5] * 3, [1.5] * 3, 0.1, device="cpu", max_directions=max_directions)
     vmap.integrate_points(points)
     train = _cameras(12, 1, ring=True)
-    vmap.integrate_cameras(K, train, 32, 24)
+    vmap.integrate_cameras(Cameras(K, train, 32, 24))
     classes = vmap.classes.numpy()
     dims = vmap.dims
 
@@ -67,7 +69,7 @@ def _gain_errors(max_directions):
         if voxel >= 0:
             stored.setdefault(int(voxel), []).append(direction)
     cands = _cameras(16, 2, ring=False)
-    out = vmap.render(K, cands, 32, 24).gain.reshape(-1).numpy()
+    out = render_gains(vmap, Cameras(K, cands, 32, 24)).gain.reshape(-1).numpy()
     o, d = reference_rays(K, cands.astype(np.float32), 32, 24)
     stops = first_stop(o, d, [0, 2])
     errors = []
@@ -101,11 +103,11 @@ def test_every_bit_position_is_stored_and_read(device):
     chosen = np.array([b for b in range(vmap.max_directions) if b % 32 in (0, 1, 17, 30, 31)])
     one = np.array([[100.0, 0.0, 0.5], [0.0, 100.0, 0.5], [0.0, 0.0, 1.0]])
     centre = np.full(3, 0.5)
-    vmap.integrate_cameras(one, look_at(centre - 5.0 * centers[chosen], np.tile(centre, (len(chosen), 1))), 1, 1)
+    vmap.integrate_cameras(Cameras(one, look_at(centre - 5.0 * centers[chosen], np.tile(centre, (len(chosen), 1))), 1, 1))
     np.testing.assert_array_equal(np.flatnonzero(vmap.direction_masks()[0].cpu().numpy()), chosen)
     rng = np.random.default_rng(4)
     d = rng.normal(size=(300, 3))
     d /= np.linalg.norm(d, axis=1, keepdims=True)
-    gains = vmap.render(one, look_at(centre - 5.0 * d, np.tile(centre, (300, 1))), 1, 1).gain.reshape(-1)
+    gains = render_gains(vmap, Cameras(one, look_at(centre - 5.0 * d, np.tile(centre, (300, 1))), 1, 1)).gain.reshape(-1)
     expected = (1.0 - (d @ centers[chosen].T).max(1)) / 2.0
     np.testing.assert_allclose(gains.cpu().numpy(), expected, atol=2e-5)

@@ -9,8 +9,10 @@ import torch
 from tests.helpers import all_devices
 from tests.map_helpers import K_SMALL, ring_candidates, voxel_scene
 from tests.map_reference import reference_cast, reference_integrate, reference_rays, reference_walk
+from vista.cameras import Cameras
 from vista.geometry import look_at
 from vista.map.voxel_map import VoxelMap
+from vista.score.gain import image_gains, render_gains
 from vista.semantic.relevance import voxel_relevance
 from vista.splat.snapshot import MapSnapshot
 
@@ -45,7 +47,7 @@ def test_points_give_occupancy_mean_colour_and_feature(device):
 def test_carving_and_directions_match_reference(device):
     vmap, _, _, _, c2w = voxel_scene(device)
     occupied = vmap.classes.cpu().numpy() == 2
-    steps = vmap.integrate_cameras(K_SMALL, c2w, 8, 6, return_steps=True).reshape(-1).cpu().numpy()
+    steps = vmap.integrate_cameras(Cameras(K_SMALL, c2w, 8, 6), return_steps=True).reshape(-1).cpu().numpy()
     origins, dirs = reference_rays(K_SMALL, c2w.astype(np.float32), 8, 6)
     classes, _, bins = reference_integrate(vmap.lower, 0.25, vmap.dims, occupied, origins, dirs)
     # Voxels visited per ray: up to and including the occupied voxel that ends it.
@@ -67,13 +69,13 @@ def test_carving_and_directions_match_reference(device):
 def test_occlusion_voxels_behind_the_wall_stay_unobserved(device):
     vmap = VoxelMap([0.0, 0.0, 0.0], [3.0, 1.0, 1.0], 1.0, device=device)
     vmap.integrate_points([[1.5, 0.5, 0.5]])
-    vmap.integrate_cameras(K_ONE, look_at([10.0, 0.5, 0.5], [0.0, 0.5, 0.5])[None], 1, 1)
+    vmap.integrate_cameras(Cameras(K_ONE, look_at([10.0, 0.5, 0.5], [0.0, 0.5, 0.5])[None], 1, 1))
     assert vmap.classes[:, 0, 0].tolist() == [0, 2, 1]
     assert vmap.stored_directions([1, 0, 0]).tolist() == [[-1.0, 0.0, 0.0]]
     # A training ray that passes its draw distance first carves up to it and registers nothing.
     short = VoxelMap([0.0, 0.0, 0.0], [3.0, 1.0, 1.0], 1.0, device=device)
     short.integrate_points([[0.5, 0.5, 0.5]])
-    short.integrate_cameras(K_ONE, look_at([3.5, 0.5, 0.5], [0.0, 0.5, 0.5])[None], 1, 1, far=1.6)
+    short.integrate_cameras(Cameras(K_ONE, look_at([3.5, 0.5, 0.5], [0.0, 0.5, 0.5])[None], 1, 1), far=1.6)
     assert short.classes[:, 0, 0].tolist() == [2, 1, 1]
     assert short.stored_directions([0, 0, 0]).shape == (0, 3)
 
@@ -82,9 +84,9 @@ def test_occlusion_voxels_behind_the_wall_stay_unobserved(device):
 def test_recursive_integration_equals_one_batch(device):
     a, *_, c2w = voxel_scene(device)
     b, *_ = voxel_scene(device)
-    a.integrate_cameras(K_SMALL, c2w, 8, 6)
-    b.integrate_cameras(K_SMALL, c2w[1:], 8, 6)
-    b.integrate_cameras(K_SMALL, c2w[:1], 8, 6)
+    a.integrate_cameras(Cameras(K_SMALL, c2w, 8, 6))
+    b.integrate_cameras(Cameras(K_SMALL, c2w[1:], 8, 6))
+    b.integrate_cameras(Cameras(K_SMALL, c2w[:1], 8, 6))
     assert torch.equal(a.classes, b.classes)
     assert torch.equal(a.direction_masks(), b.direction_masks())
 
@@ -95,7 +97,7 @@ def _closed_form_map(device):
     vmap = VoxelMap([0.0, 0.0, 0.0], [3.0, 3.0, 1.0], 1.0, device=device)
     vmap.integrate_points([[0.5, 2.5, 0.5], [0.5, 1.5, 0.5], [1.5, 1.5, 0.5]], rgb=[[1, 0, 0], [0, 1, 0], [0, 0, 1]])
     train = look_at([[10.0, 2.5, 0.5], [10.0, 1.5, 0.5]], [[0.0, 2.5, 0.5], [0.0, 1.5, 0.5]])
-    vmap.integrate_cameras(K_ONE, train, 1, 1)
+    vmap.integrate_cameras(Cameras(K_ONE, train, 1, 1))
     return vmap
 
 
@@ -106,7 +108,7 @@ def test_closed_form_gains(device):
             [10.0, 2.5, 0.5], [10.0, 1.5, 0.5], [-10.0, 1.5, 0.5]]
     targets = [[0.0, 2.5, 0.5], [5.0, 2.5, 0.5], [0.5, 0.0, 0.5], [0.5, 5.0, 0.5],
                [20.0, 2.5, 0.5], [0.0, 1.5, 0.5], [5.0, 1.5, 0.5]]
-    out = vmap.render(K_ONE, look_at(eyes, targets), 1, 1)
+    out = render_gains(vmap, Cameras(K_ONE, look_at(eyes, targets), 1, 1))
     # along the stored view, against it, across it, an unobserved voxel, a miss,
     # the occluder (not the voxel behind it), a voxel that no training ray reached.
     assert out.gain.flatten().tolist() == [0.0, 1.0, 0.5, 1.0, 0.0, 0.0, 1.0]
@@ -114,21 +116,21 @@ def test_closed_form_gains(device):
     np.testing.assert_allclose(out.depth.flatten().cpu().numpy(), [9.0, 10.0, 7.0, 10.0, 0.0, 8.0, 10.0], atol=1e-5)
     np.testing.assert_allclose(out.color.reshape(-1, 3).cpu().numpy(),
                                [[1, 0, 0], [1, 0, 0], [1, 0, 0], [0, 0, 0], [0, 0, 0], [0, 0, 1], [0, 1, 0]])
-    gains, _ = vmap.image_gains(K_ONE, look_at(eyes, targets), 1, 1)
+    gains, _ = image_gains(vmap, Cameras(K_ONE, look_at(eyes, targets), 1, 1))
     assert gains.tolist() == [0.0, 1.0, 0.5, 1.0, 0.0, 0.0, 1.0]
     # A draw distance short of the voxel: the ray passes far and gains 0.
-    short = vmap.render(K_ONE, look_at(eyes[:1], targets[:1]), 1, 1, far=7.5)
+    short = render_gains(vmap, Cameras(K_ONE, look_at(eyes[:1], targets[:1]), 1, 1), far=7.5)
     assert short.gain.item() == 0.0 and short.classes.item() == -1
 
 
 @all_devices
 def test_render_matches_reference_cast(device):
     vmap, *_, c2w = voxel_scene(device)
-    vmap.integrate_cameras(K_SMALL, c2w, 8, 6)
+    vmap.integrate_cameras(Cameras(K_SMALL, c2w, 8, 6))
     classes = vmap.classes.cpu().numpy()
     vmap.set_relevance(torch.arange(vmap.num_occupied, dtype=torch.float32) / vmap.num_occupied)
     cands = ring_candidates(3, 5)
-    out = vmap.render(K_SMALL, cands, 8, 6)
+    out = render_gains(vmap, Cameras(K_SMALL, cands, 8, 6))
     origins, dirs = reference_rays(K_SMALL, cands.astype(np.float32), 8, 6)
     masks = vmap.direction_masks().cpu().numpy()
     centers = vmap._bin_centers.cpu().numpy().astype(float)
@@ -157,20 +159,20 @@ def test_render_matches_reference_cast(device):
 @all_devices
 def test_batched_equals_one_camera_at_a_time(device):
     vmap, *_, c2w = voxel_scene(device)
-    vmap.integrate_cameras(K_SMALL, c2w, 8, 6)
+    vmap.integrate_cameras(Cameras(K_SMALL, c2w, 8, 6))
     voxel_relevance(vmap, np.ones(5), mode="cosine")
     cands = torch.as_tensor(ring_candidates(6, 7))
-    batch = vmap.render(K_SMALL, cands, 8, 6)
-    gains, sems = vmap.image_gains(K_SMALL, cands, 8, 6)
+    batch = render_gains(vmap, Cameras(K_SMALL, cands, 8, 6))
+    gains, sems = image_gains(vmap, Cameras(K_SMALL, cands, 8, 6))
     for b in range(6):
-        one = vmap.render(K_SMALL, cands[b : b + 1], 8, 6)
+        one = render_gains(vmap, Cameras(K_SMALL, cands[b : b + 1], 8, 6))
         for name in ("gain", "semantic", "depth", "color", "classes"):
             assert torch.equal(getattr(batch, name)[b : b + 1], getattr(one, name)), name
-        g, s = vmap.image_gains(K_SMALL, cands[b : b + 1], 8, 6)
+        g, s = image_gains(vmap, Cameras(K_SMALL, cands[b : b + 1], 8, 6))
         assert torch.equal(g, gains[b : b + 1]) and torch.equal(s, sems[b : b + 1])
     torch.testing.assert_close(gains, batch.gain.mean((1, 2)), atol=1e-6, rtol=0)
     torch.testing.assert_close(sems, batch.semantic.mean((1, 2)), atol=1e-6, rtol=0)
-    strided = vmap.image_gains(K_SMALL, cands, 8, 6, pixel_stride=3)[0]
+    strided = image_gains(vmap, Cameras(K_SMALL, cands, 8, 6), pixel_stride=3)[0]
     torch.testing.assert_close(strided, batch.gain[:, ::3, ::3].mean((1, 2)), atol=1e-6, rtol=0)
 
 
@@ -230,7 +232,7 @@ def test_locate_gives_the_occupied_slot_of_each_point(device):
 @all_devices
 def test_recenter_keeps_overlap_and_clears_new_cells(device):
     vmap, *_, c2w = voxel_scene(device)
-    vmap.integrate_cameras(K_SMALL, c2w, 8, 6)
+    vmap.integrate_cameras(Cameras(K_SMALL, c2w, 8, 6))
     vmap.set_relevance(torch.rand(vmap.num_occupied, generator=torch.Generator().manual_seed(0)))
     before_classes = vmap.classes.cpu().numpy()
     before = {tuple(v): n for n, v in enumerate(vmap.occupied_indices().cpu().numpy())}
@@ -273,7 +275,7 @@ def test_from_snapshot_equals_manual_build(device):
     manual = VoxelMap([0, 0, 0], [2, 2, 1], 0.25, device=device)
     keep = opac >= 0.5
     manual.integrate_points(means[keep], colors[keep])
-    manual.integrate_cameras(K_SMALL, c2w, 8, 6)
+    manual.integrate_cameras(Cameras(K_SMALL, c2w, 8, 6))
     assert torch.equal(vmap.classes, manual.classes)
     assert torch.equal(vmap.direction_masks(), manual.direction_masks())
     # rebuild forgets the old content.
@@ -305,19 +307,27 @@ def test_bad_input_raises_clear_errors():
     nan_pose = pose.clone()
     nan_pose[0, 0, 3] = float("nan")
     with pytest.raises(ValueError, match="c2w.*NaN"):
-        vmap.integrate_cameras(K_SMALL, nan_pose, 8, 6)
+        vmap.integrate_cameras(Cameras(K_SMALL, nan_pose, 8, 6))
     with pytest.raises(ValueError, match="c2w.*NaN"):
-        vmap.render(K_SMALL, nan_pose, 8, 6)
-    with pytest.raises(ValueError, match="c2w"):
-        vmap.image_gains(K_SMALL, pose[0], 8, 6)
+        render_gains(vmap, Cameras(K_SMALL, nan_pose, 8, 6))
+    with pytest.raises(ValueError, match=r"c2w: expected shape \[B, 4, 4\]"):
+        image_gains(vmap, Cameras(K_SMALL, pose[:, :3], 8, 6))
+    with pytest.raises(ValueError, match="cameras: expected a vista.cameras.Cameras"):
+        vmap.integrate_cameras(pose)
+    with pytest.raises(ValueError, match="cameras: expected at least one camera"):
+        vmap.first_hits(Cameras(K_SMALL, pose[:0], 8, 6))
+    with pytest.raises(ValueError, match="voxel_map: expected a vista.map.VoxelMap"):
+        image_gains(None, Cameras(K_SMALL, pose, 8, 6))
+    with pytest.raises(ValueError, match="pending: expected a vista.score.PendingViews"):
+        render_gains(vmap, Cameras(K_SMALL, pose, 8, 6), pending="none")
     with pytest.raises(ValueError, match="orthonormal"):
-        vmap.render(K_SMALL, pose * 2.0, 8, 6)
+        render_gains(vmap, Cameras(K_SMALL, pose * 2.0, 8, 6))
     with pytest.raises(ValueError, match="K"):
-        vmap.render(K_SMALL[:2], pose, 8, 6)
+        render_gains(vmap, Cameras(K_SMALL[:2], pose, 8, 6))
     with pytest.raises(ValueError, match="width"):
-        vmap.render(K_SMALL, pose, 0, 6)
+        render_gains(vmap, Cameras(K_SMALL, pose, 0, 6))
     with pytest.raises(ValueError, match="far"):
-        vmap.render(K_SMALL, pose, 8, 6, far=-1.0)
+        render_gains(vmap, Cameras(K_SMALL, pose, 8, 6), far=-1.0)
     with pytest.raises(ValueError, match="values"):
         vmap.set_relevance(np.ones(7))
     with pytest.raises(ValueError, match="query: expected shape"):

@@ -297,14 +297,15 @@ def test_schema_check_rejects_broken_documents(all_run):
 
 def test_grow_from_depth_adds_gaussians_only_where_the_splat_is_transparent():
     from vista.sim.capture import candidate_poses, render_frames
-    from vista.sim.render import intrinsics_from_fov
+    from vista.cameras import Cameras
+    from vista.geometry import intrinsics_from_fov
     from vista.sim.scene import make_scene
     from vista.splat.trainer import Trainer
 
     cfg = _compose(["method=[random]"])
     scene = make_scene("default", seed=0)
     K = intrinsics_from_fov(70.0, 32, 24)
-    frames = render_frames(scene, K, candidate_poses(scene, 2, seed=0), 32, 24, device="cpu")
+    frames = render_frames(scene, Cameras(K, candidate_poses(scene, 2, seed=0), 32, 24), device="cpu")
     trainer = Trainer(None, [frames[0]], {"init_stride": 4, "sh_degree": 0}, device="cpu", seed=0)
     before = len(trainer.model)
     alpha = trainer.model.render(frames[1].w2c, K, 32, 24).alpha
@@ -329,15 +330,16 @@ def test_greedy_batch_over_coverage_is_farthest_point_sampling():
     # Treating each pick as a training camera and rescoring, over the uniform-coverage score, is
     # exactly farthest-point sampling: the two implementations must agree.
     from vista.geometry import look_at
-    from vista.score.base import CameraBatch, ScoringState
+    from vista.cameras import Cameras
+    from vista.score.base import ScoringState
     from vista.score.simple import UniformScorer
 
     rng = np.random.default_rng(5)
     eyes, targets = rng.uniform(-3, 3, (14, 3)), rng.uniform(-1, 1, (14, 3))
     c2w = torch.stack([look_at(torch.tensor(e, dtype=torch.float32), torch.tensor(t, dtype=torch.float32)) for e, t in zip(eyes, targets)])
     K = torch.tensor([[20.0, 0, 8], [0, 20.0, 8], [0, 0, 1]])
-    state = ScoringState(None, CameraBatch(c2w[:2], K, 16, 16))
-    candidates = CameraBatch(c2w[2:], K, 16, 16)
+    state = ScoringState(None, Cameras(K, c2w[:2], 16, 16))
+    candidates = Cameras(K, c2w[2:], 16, 16)
     scorer = UniformScorer()
     assert GreedyBatch(scorer).select(state, candidates, 5) == scorer.select(state, candidates, 5)
     with pytest.raises(ValueError, match="k: asked for 13"):

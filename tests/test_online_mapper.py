@@ -43,13 +43,14 @@ def tiny():
 @pytest.fixture(scope="module")
 def frames():
     """The easy scene (the ladder in view from the start) seen by a turn on the spot at the start."""
+    from vista.cameras import Cameras
+    from vista.geometry import intrinsics_from_fov
     from vista.sim import robot_for
-    from vista.sim.render import intrinsics_from_fov
 
     scene = H.scene()
     c2w = robot_for(scene).camera_c2w(torch.as_tensor(H.turn_states(scene, 8), dtype=torch.float32))
     K = intrinsics_from_fov(70.0, WIDTH, HEIGHT)
-    views = scene.renderer("cpu").render(K, c2w, WIDTH, HEIGHT)
+    views = scene.renderer("cpu").render(Cameras(K, c2w, WIDTH, HEIGHT))
     return [PosedFrame(rgb=views.rgb[b], K=K, c2w=c2w[b], depth=views.depth[b], labels=views.labels[b],
                        timestamp=0.5 * b, name=f"f{b}") for b in range(c2w.shape[0])]
 

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from tests.helpers import all_devices
+from vista.cameras import Cameras
 from vista.geometry import look_at
 from vista.map.voxel_map import VoxelMap
 from vista.plan import CONFIRM_RULES, DetectConfig, Detection, confirmed, detect_targets, failed_rules, rule_shortfalls
@@ -28,8 +29,8 @@ def _scene(device):
     # A is seen from 8 directions around it, B from one.
     angles = np.arange(8) * np.pi / 4 + 0.1
     eyes = np.stack([1.0 + 0.6 * np.cos(angles), 1.0 + 0.6 * np.sin(angles), np.full(8, 0.5)], 1)
-    vmap.integrate_cameras(K_NARROW, look_at(eyes, np.tile([1.0, 1.0, 0.5], (8, 1))).numpy(), 8, 8)
-    vmap.integrate_cameras(K_NARROW, look_at(np.array([[3.0, 0.25, 0.5]]), np.array([[3.0, 1.0, 0.5]])).numpy(), 8, 8)
+    vmap.integrate_cameras(Cameras(K_NARROW, look_at(eyes, np.tile([1.0, 1.0, 0.5], (8, 1))).numpy(), 8, 8))
+    vmap.integrate_cameras(Cameras(K_NARROW, look_at(np.array([[3.0, 0.25, 0.5]]), np.array([[3.0, 1.0, 0.5]])).numpy(), 8, 8))
     occupied = vmap.occupied_indices().cpu().numpy()
     centres = vmap.voxel_centers().cpu().numpy()
     relevance = np.zeros(len(occupied), dtype=np.float32)

@@ -13,9 +13,12 @@ import numpy as np
 import pytest
 import torch
 
+from vista.cameras import Cameras
+from vista.geometry import intrinsics_from_fov
 from vista.map.voxel_map import VoxelMap
 from vista.plan import PlannerInput, VistaPlanner, confirmed, detect_targets
-from vista.sim import PathFollower, intrinsics_from_fov, make_scene, render_frames, robot_for
+from vista.score.gain import render_gains
+from vista.sim import PathFollower, make_scene, render_frames, robot_for
 from vista.splat.model import backproject_depth
 
 CONFIG = {"trajectories": {"count": 48, "waypoints": 6}, "score": {"width": 16, "height": 12}}
@@ -29,7 +32,7 @@ def start_map():
     states = np.stack([np.full(8, s0[0]), np.full(8, s0[1]), s0[2] + np.arange(8) * np.pi / 4], 1)
     c2w = robot.camera_c2w(torch.as_tensor(states, dtype=torch.float32))
     K = intrinsics_from_fov(70.0, 64, 48)
-    frames = render_frames(scene, K, c2w, 64, 48, "cpu")
+    frames = render_frames(scene, Cameras(K, c2w, 64, 48), "cpu")
     points, labels = [], []
     for frame in frames:  # eight frames
         xyz, index = backproject_depth(frame.depth, frame.K, frame.c2w)
@@ -39,7 +42,7 @@ def start_map():
     lower, upper = scene.bounds
     vmap = VoxelMap(lower.numpy(), upper.numpy(), 0.1, device="cpu")
     vmap.integrate_points(points)
-    vmap.integrate_cameras(K, c2w, 64, 48)
+    vmap.integrate_cameras(Cameras(K, c2w, 64, 48))
     ijk = torch.floor((points - torch.as_tensor(vmap.lower, dtype=torch.float32)) / 0.1).long()
     nx, ny, nz = vmap.dims
     linear = (ijk[:, 0] * ny + ijk[:, 1]) * nz + ijk[:, 2]
@@ -64,8 +67,8 @@ def test_heads_for_unobserved_space_then_for_the_object(start_map, seed):
     end = explore.poses[-1]
     # Nothing relevant: the robot moves to the frontier and its last view is mostly unobserved space.
     assert _nearest(front.xy, end[:2]) < _nearest(front.xy, s0[:2]) - 0.5
-    views = vmap.render(K, torch.stack([robot.camera_c2w(torch.as_tensor(s, dtype=torch.float32))
-                                        for s in (s0, explore.states[-1])]), 64, 48, far=6.0)
+    views = render_gains(vmap, Cameras(K, torch.stack([robot.camera_c2w(torch.as_tensor(s, dtype=torch.float32))
+                                        for s in (s0, explore.states[-1])]), 64, 48), far=6.0)
     unseen = (views.classes == 0).float().mean(dim=(1, 2))
     assert unseen[1] > 0.8 and unseen[0] < 0.1
     assert explore.candidates.image_gains[explore.best].mean() > 0.6

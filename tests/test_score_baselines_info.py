@@ -7,8 +7,9 @@ import pytest
 import torch
 
 from tests.helpers import all_devices
+from vista.cameras import Cameras
 from vista.geometry import invert_rigid, look_at
-from vista.score.base import CameraBatch, ScoringState
+from vista.score.base import ScoringState
 from vista.score.bayesrays import BayesRaysScorer, DeformationGrid
 from vista.score.fisherrf import FisherRFScorer, model_inputs
 from vista.splat.model import GaussianModel
@@ -29,9 +30,9 @@ def _model(device, count=5, seed=0, sh_degree=1):
     return model
 
 
-def _cams(eyes) -> CameraBatch:
+def _cams(eyes) -> Cameras:
     c2w = torch.stack([look_at(torch.tensor(e, dtype=torch.float32), torch.zeros(3)) for e in eyes])
-    return CameraBatch(c2w, K, W, H)
+    return Cameras(K, c2w, W, H)
 
 
 def _fisher_by_pixels(model, c2w) -> torch.Tensor:
@@ -93,7 +94,7 @@ def test_fisherrf_parameter_groups_and_errors():
     assert full.train_fisher(state).numel() == inputs_size
     assert FisherRFScorer(params=("means",)).train_fisher(state).numel() == 9
     # No training view: H_train = 0 and the score is the view's information over the damping.
-    empty = ScoringState(model, CameraBatch(torch.zeros(0, 4, 4), K, W, H))
+    empty = ScoringState(model, Cameras(K, torch.zeros(0, 4, 4), W, H))
     h_train = full.train_fisher(empty)
     assert h_train.numel() == inputs_size and not bool(h_train.any())
     h_view = full.view_fisher(model_inputs(model), cams.c2w[0], K, W, H)

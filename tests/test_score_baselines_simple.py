@@ -6,16 +6,17 @@ import numpy as np
 import pytest
 import torch
 
+from vista.cameras import Cameras
 from vista.geometry import look_at
-from vista.score.base import CameraBatch, ScoringState
+from vista.score.base import ScoringState
 from vista.score.simple import RandomScorer, UniformScorer
 
 K = torch.tensor([[20.0, 0, 8], [0, 20.0, 8], [0, 0, 1]])
 
 
-def _batch(eyes, targets) -> CameraBatch:
+def _batch(eyes, targets) -> Cameras:
     c2w = torch.stack([look_at(torch.tensor(e, dtype=torch.float32), torch.tensor(t, dtype=torch.float32)) for e, t in zip(eyes, targets)])
-    return CameraBatch(c2w, K, 16, 16)
+    return Cameras(K, c2w, 16, 16)
 
 
 def _brute_distance(c2w_a: np.ndarray, c2w_b: np.ndarray, scale: float, angle_weight: float) -> float:
@@ -83,7 +84,7 @@ def test_uniform_angle_term_separates_co_located_cameras():
 
 
 def test_uniform_without_training_cameras_starts_far_from_the_centroid():
-    empty = CameraBatch(torch.zeros(0, 4, 4), K, 16, 16)
+    empty = Cameras(K, torch.zeros(0, 4, 4), 16, 16)
     eyes = [(1, 0, 1), (0, 1, 1), (-1, 0, 1), (6, 6, 1)]
     cand = _batch(eyes, [(x + 1, y, z) for x, y, z in eyes])  # one heading: position decides
     picked = UniformScorer().select(ScoringState(None, empty), cand, 2)
@@ -92,7 +93,7 @@ def test_uniform_without_training_cameras_starts_far_from_the_centroid():
 
 def test_random_is_seeded_and_a_permutation():
     cand = _batch([(i, 0, 1) for i in range(10)], [(0, 5, 1)] * 10)
-    state = ScoringState(None, cand.subset([0]))
+    state = ScoringState(None, cand[[0]])
     a = [RandomScorer(7).select(state, cand, 4) for _ in range(2)]
     assert a[0] == a[1]
     scorer = RandomScorer(7)

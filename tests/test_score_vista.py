@@ -9,10 +9,12 @@ import pytest
 import torch
 
 from tests.helpers import all_devices
-from vista.geometry import c2w_to_pose6, look_at
+from vista.cameras import Cameras
+from vista.geometry import c2w_to_pose6, look_at, pose6_to_c2w
 from vista.map.voxel_map import VoxelMap
-from vista.score.base import CameraBatch, ScoringState
-from vista.score.vista_gain import VistaScorer, trajectory_scores
+from vista.score.base import ScoringState
+from vista.score.gain import image_gains, trajectory_scores
+from vista.score.vista_gain import VistaScorer
 from vista.semantic.relevance import voxel_relevance
 from vista.splat.model import GaussianModel
 from vista.splat.snapshot import MapSnapshot
@@ -36,7 +38,7 @@ def _ring(n, seed, radius=3.0, z=0.4):
 def _map(device):
     vmap = VoxelMap([-1.6] * 3, [1.6] * 3, 0.1, device=device)
     vmap.integrate_points(_points(), features=np.random.default_rng(1).normal(size=(3000, 4)))
-    vmap.integrate_cameras(K, _ring(6, 1), 16, 12)
+    vmap.integrate_cameras(Cameras(K, _ring(6, 1), 16, 12))
     voxel_relevance(vmap, [1.0, 0.0, 0.5, 0.0], mode="cosine")
     return vmap
 
@@ -46,8 +48,9 @@ def test_trajectory_scores_equal_formula_from_camera_gains(device):
     vmap = _map(device)
     t, p, c, gamma = 5, 4, 2.5, 0.8
     poses = _ring(t * p, 2).view(t, p, 4, 4)
-    scores, g_i, g_s = trajectory_scores(vmap, K, poses, 16, 12, c=c, gamma=gamma, return_gains=True)
-    single_i, single_s = vmap.image_gains(K, poses.reshape(-1, 4, 4), 16, 12)
+    scores, g_i, g_s = trajectory_scores(vmap, Cameras(K, poses.reshape(-1, 4, 4), 16, 12), p, c=c, gamma=gamma,
+                                         return_gains=True)
+    single_i, single_s = image_gains(vmap, Cameras(K, poses.reshape(-1, 4, 4), 16, 12))
     assert torch.equal(g_i.reshape(-1), single_i) and torch.equal(g_s.reshape(-1), single_s)
     gi, gs = single_i.double().cpu().numpy().reshape(t, p), single_s.double().cpu().numpy().reshape(t, p)
     weights = gamma ** (p - np.arange(1, p + 1))
@@ -56,42 +59,46 @@ def test_trajectory_scores_equal_formula_from_camera_gains(device):
     assert gi.std() > 0.01 and gs.max() > 0.0  # the scene gives non-trivial gains
     # The planner's 6-vector poses give the same scores.
     six = c2w_to_pose6(poses)
-    torch.testing.assert_close(trajectory_scores(vmap, K, six, 16, 12, c=c, gamma=gamma), scores, atol=1e-5, rtol=0)
+    six_cameras = Cameras(K, pose6_to_c2w(six).reshape(-1, 4, 4), 16, 12)
+    torch.testing.assert_close(trajectory_scores(vmap, six_cameras, p, c=c, gamma=gamma), scores, atol=1e-5, rtol=0)
 
 
 def test_trajectory_scores_bad_input():
     vmap = _map("cpu")
-    with pytest.raises(ValueError, match="poses"):
-        trajectory_scores(vmap, K, np.zeros((3, 6)), 16, 12)
-    with pytest.raises(ValueError, match="poses"):
-        trajectory_scores(vmap, K, np.zeros((0, 2, 6)), 16, 12)
-    bad = _ring(2, 0).view(1, 2, 4, 4).clone()
-    bad[0, 1, 2, 3] = float("nan")
-    with pytest.raises(ValueError, match="NaN"):
-        trajectory_scores(vmap, K, bad, 16, 12)
+    three = Cameras(K, _ring(3, 0), 16, 12)
+    with pytest.raises(ValueError, match=r"cameras: expected T \* 2 cameras"):
+        trajectory_scores(vmap, three, 2)
+    with pytest.raises(ValueError, match="cameras: expected T"):
+        trajectory_scores(vmap, Cameras(K, torch.zeros(0, 4, 4), 16, 12), 2)
+    with pytest.raises(ValueError, match="waypoints"):
+        trajectory_scores(vmap, three, 0)
+    with pytest.raises(ValueError, match="cameras: expected a vista.cameras.Cameras"):
+        trajectory_scores(vmap, _ring(2, 0), 2)
+    with pytest.raises(ValueError, match="voxel_map"):
+        trajectory_scores("map", three, 3)
     with pytest.raises(ValueError, match="gamma"):
-        trajectory_scores(vmap, K, _ring(2, 0).view(1, 2, 4, 4), 16, 12, gamma=float("nan"))
+        trajectory_scores(vmap, Cameras(K, _ring(2, 0), 16, 12), 2, gamma=float("nan"))
 
 
 def _state(cameras):
     model = SimpleNamespace(means=torch.as_tensor(_points()))
-    return ScoringState(model=model, train=CameraBatch(cameras, torch.as_tensor(K, dtype=torch.float32), 16, 12))
+    return ScoringState(model=model, train=Cameras(torch.as_tensor(K, dtype=torch.float32), cameras, 16, 12))
 
 
 @all_devices
 def test_vista_scorer_matches_manual_map_and_updates_recursively(device):
     train = _ring(8, 3)
-    cands = CameraBatch(_ring(10, 4, radius=2.5), torch.as_tensor(K, dtype=torch.float32), 16, 12)
+    cands = Cameras(torch.as_tensor(K, dtype=torch.float32), _ring(10, 4, radius=2.5), 16, 12)
     scorer = VistaScorer(0.1, None, 1, bounds=([-1.6] * 3, [1.6] * 3), tie_break="index", device=device)
     state = _state(train[:4])
     first = scorer.score(state, cands)
     manual = VoxelMap([-1.6] * 3, [1.6] * 3, 0.1, device=device)
     manual.integrate_points(_points())
-    manual.integrate_cameras(K, train[:4], 16, 12)
-    assert torch.equal(first, manual.image_gains(K, cands.c2w, 16, 12)[0])
+    manual.integrate_cameras(Cameras(K, train[:4], 16, 12))
+    assert torch.equal(first, image_gains(manual, Cameras(K, cands.c2w, 16, 12))[0])
     cached = state.extras["vista_map"].vmap
     # More training cameras: the cached map is updated, not rebuilt, and equals a fresh build.
-    state.train = CameraBatch(train, state.train.K, 16, 12)
+    state.train = Cameras(state.train.K, train, 16, 12)
     second = scorer.score(state, cands)
     assert state.extras["vista_map"].vmap is cached
     fresh = VistaScorer(0.1, None, 1, bounds=([-1.6] * 3, [1.6] * 3), device=device).score(_state(train), cands)
@@ -121,14 +128,14 @@ def test_vista_scorer_min_opacity_with_a_gaussian_model():
     with torch.no_grad():
         model.opacity_logits.copy_(torch.logit(opacity))
     train = _ring(6, 8)
-    state = ScoringState(model=model, train=CameraBatch(train, torch.as_tensor(K, dtype=torch.float32), 16, 12))
-    cands = CameraBatch(_ring(5, 9, radius=2.5), torch.as_tensor(K, dtype=torch.float32), 16, 12)
+    state = ScoringState(model=model, train=Cameras(torch.as_tensor(K, dtype=torch.float32), train, 16, 12))
+    cands = Cameras(torch.as_tensor(K, dtype=torch.float32), _ring(5, 9, radius=2.5), 16, 12)
     box = ([-1.6] * 3, [1.6] * 3)
     gains = VistaScorer(0.1, None, 1, bounds=box, min_opacity=0.5, device="cpu").score(state, cands)
     kept = VoxelMap(*box, 0.1, device="cpu")
     kept.integrate_points(points[opacity.numpy() >= 0.5])
-    kept.integrate_cameras(K, train, 16, 12)
-    assert torch.equal(gains, kept.image_gains(K, cands.c2w, 16, 12)[0])
+    kept.integrate_cameras(Cameras(K, train, 16, 12))
+    assert torch.equal(gains, image_gains(kept, Cameras(K, cands.c2w, 16, 12))[0])
     every = VistaScorer(0.1, None, 1, bounds=box, min_opacity=0.0, device="cpu").score(ScoringState(model=model, train=state.train), cands)
     assert not torch.equal(gains, every)
     # Nothing opaque enough: a map of free and unobserved space only, in the box of every point.
@@ -136,8 +143,8 @@ def test_vista_scorer_min_opacity_with_a_gaussian_model():
     got = none.score(ScoringState(model=model, train=state.train), cands)
     lo, hi = points.min(0), points.max(0)
     empty = VoxelMap(lo, hi, float((hi - lo).max()) / 16, device="cpu")
-    empty.integrate_cameras(K, train, 16, 12)
-    assert torch.equal(got, empty.image_gains(K, cands.c2w, 16, 12)[0])
+    empty.integrate_cameras(Cameras(K, train, 16, 12))
+    assert torch.equal(got, image_gains(empty, Cameras(K, cands.c2w, 16, 12))[0])
     assert none.voxel_map(ScoringState(model=model, train=state.train)).point_counts.numel() == 0
 
 
@@ -149,14 +156,14 @@ def test_vista_scorer_from_snapshot_with_semantics(device):
     train = _ring(6, 6)
     snap = MapSnapshot(points, torch.rand(len(points), 3), torch.ones(len(points)), features,
                        torch.as_tensor(K, dtype=torch.float32), train, 16, 12)
-    state = ScoringState(model=None, train=CameraBatch(train, snap.K, 16, 12), extras={"snapshot": snap})
-    cands = CameraBatch(torch.cat([train[:3], _ring(2, 7)]), snap.K, 16, 12)
+    state = ScoringState(model=None, train=Cameras(snap.K, train, 16, 12), extras={"snapshot": snap})
+    cands = Cameras(snap.K, torch.cat([train[:3], _ring(2, 7)]), 16, 12)
     query = [0.0, 1.0, 0.0, 0.0]
     scorer = VistaScorer(None, 4.0, 2, resolution=32, semantic=True, c=3.0, query=query, device=device)
     score = scorer.score(state, cands)
     vmap = state.extras["vista_map"].vmap
     assert max(vmap.dims) == 32  # `resolution` voxels along the longest side of the box
-    g_i, g_s = vmap.image_gains(K, cands.c2w, 16, 12, far=4.0, pixel_stride=2)
+    g_i, g_s = image_gains(vmap, Cameras(K, cands.c2w, 16, 12), far=4.0, pixel_stride=2)
     torch.testing.assert_close(score, 3.0 * g_i + g_s)
     assert float(g_s.max()) > 0.0
 
@@ -167,12 +174,12 @@ def test_candidates_in_unobserved_space_tie_at_gain_one_and_ties_break_by_the_se
     from vista.score.base import top_k
 
     model = SimpleNamespace(means=torch.as_tensor(_points(n=800)))
-    train = CameraBatch(_ring(2, 3), torch.as_tensor(K, dtype=torch.float32), 16, 12)
+    train = Cameras(torch.as_tensor(K, dtype=torch.float32), _ring(2, 3), 16, 12)
     # Cameras inside the box, in the corner behind the sphere from the training cameras: unobserved.
     eyes = np.array([[1.4, 1.4, 1.4], [1.45, 1.35, 1.4], [1.35, 1.45, 1.45], [1.4, 1.4, 1.3]])
     inside = look_at(eyes, np.zeros((4, 3)))
     outside = _ring(4, 11)
-    cands = CameraBatch(torch.cat([torch.as_tensor(outside), torch.as_tensor(inside)]).float(), train.K, 16, 12)
+    cands = Cameras(train.K, torch.cat([torch.as_tensor(outside), torch.as_tensor(inside)]).float(), 16, 12)
     scorer = VistaScorer(0.1, None, 1, bounds=([-1.6] * 3, [1.6] * 3), tie_break="index", device="cpu")
     state = ScoringState(model=model, train=train)
     gains = scorer.score(state, cands).double()
@@ -203,8 +210,7 @@ def _hole_state(scorer_kwargs=None):
     model = SimpleNamespace(means=torch.tensor([[0.2, 0.2, 0.2], [2.8, 2.8, 0.8]]), opacities=torch.zeros(2))
     ring = [(i, j) for i in range(3) for j in range(3) if (i, j) != (1, 1)]
     eyes = np.array([[i + 0.5, j + 0.5, 0.5] for i, j in ring])
-    train = CameraBatch(look_at(eyes, eyes + 10.0 * (eyes - [1.5, 1.5, 0.5])).float(),
-                        torch.tensor([[100.0, 0, 0.5], [0, 100.0, 0.5], [0, 0, 1]]), 1, 1)
+    train = Cameras(torch.tensor([[100.0, 0, 0.5], [0, 100.0, 0.5], [0, 0, 1]]), look_at(eyes, eyes + 10.0 * (eyes - [1.5, 1.5, 0.5])).float(), 1, 1)
     scorer = VistaScorer(1.0, None, 1, bounds=([0.0] * 3, [3.0, 3.0, 1.0]), min_opacity=0.5, tie_break="index",
                          device="cpu", **(scorer_kwargs or {}))
     state = ScoringState(model=model, train=train)
@@ -218,7 +224,7 @@ def test_batch_aware_picks_spread_where_the_paper_gain_ties():
     first pick's directions, so the second pick is the view from the opposite side."""
     from tests.map_helpers import HOLE_K, hole_candidates
 
-    cands = CameraBatch(hole_candidates().float(), torch.as_tensor(HOLE_K, dtype=torch.float32), 4, 4)
+    cands = Cameras(torch.as_tensor(HOLE_K, dtype=torch.float32), hole_candidates().float(), 4, 4)
     paper, state = _hole_state()
     assert paper.select(state, cands, 2) == [0, 1]
     assert paper.last_scores.tolist() == [1.0] * 8
@@ -240,11 +246,11 @@ def test_batch_aware_selection_matches_brute_force():
     vmap, points, *_, c2w = voxel_scene("cpu")
     model = SimpleNamespace(means=torch.as_tensor(points, dtype=torch.float32))
     K8 = torch.as_tensor(K_SMALL, dtype=torch.float32)
-    state = ScoringState(model=model, train=CameraBatch(torch.as_tensor(c2w).float(), K8, 8, 6))
+    state = ScoringState(model=model, train=Cameras(K8, torch.as_tensor(c2w).float(), 8, 6))
     scorer = VistaScorer(0.25, None, 1, bounds=([0.0] * 3, [2.0, 2.0, 1.0]), batch_aware=True, device="cpu")
-    cands = CameraBatch(torch.as_tensor(ring_candidates(7, 31)).float(), K8, 8, 6)
+    cands = Cameras(K8, torch.as_tensor(ring_candidates(7, 31)).float(), 8, 6)
     picks = scorer.select(state, cands, 3)
-    vmap.integrate_cameras(K_SMALL, c2w, 8, 6)
+    vmap.integrate_cameras(Cameras(K_SMALL, c2w, 8, 6))
     brute = BruteForce(scorer.voxel_map(state))
     assert torch.equal(scorer.voxel_map(state).classes, vmap.classes)
     stops = [brute.stops(K_SMALL, cands.c2w[b : b + 1].numpy(), 8, 6) for b in range(7)]
@@ -269,7 +275,7 @@ def test_batch_aware_selection_matches_brute_force():
 
 
 def test_batch_aware_with_one_pick_is_the_paper_selection():
-    cands = CameraBatch(_ring(12, 13, radius=2.5), torch.as_tensor(K, dtype=torch.float32), 16, 12)
+    cands = Cameras(torch.as_tensor(K, dtype=torch.float32), _ring(12, 13, radius=2.5), 16, 12)
     picks = {}
     for flag in (False, True):
         scorer = VistaScorer(0.1, None, 1, bounds=([-1.6] * 3, [1.6] * 3), batch_aware=flag, device="cpu")

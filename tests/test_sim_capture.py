@@ -10,9 +10,10 @@ import torch
 from hydra import compose, initialize_config_dir
 
 from tests.helpers import REPO
+from vista.cameras import Cameras
+from vista.geometry import intrinsics_from_fov
 from vista.sim import candidate_poses, capture_frames, make_scene, render_frames, test_poses
 from vista.sim.capture import capture_poses, tour_path
-from vista.sim.render import intrinsics_from_fov
 
 
 @pytest.fixture(scope="module")
@@ -39,7 +40,7 @@ def test_capture_frames_content_and_determinism(scene):
     assert all(torch.equal(a.rgb, b.rgb) and torch.equal(a.c2w, b.c2w) for a, b in zip(frames, again))
     # Renders agree with render_frames of the same poses.
     c2w, _ = capture_poses(scene, 6, seed=1)
-    direct = render_frames(scene, K, c2w, 32, 24, device="cpu")
+    direct = render_frames(scene, Cameras(K, c2w, 32, 24), device="cpu")
     assert all(torch.equal(a.depth, b.depth) for a, b in zip(frames, direct))
 
 

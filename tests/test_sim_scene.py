@@ -11,11 +11,11 @@ import pytest
 import torch
 
 from tests.sim_helpers import moller_trumbore
-from vista.geometry import pose6_to_c2w
+from vista.cameras import Cameras
+from vista.geometry import intrinsics_from_fov, pose6_to_c2w
 from vista.sim import labels as L
 from vista.sim.labels import DEFAULT_LABELS, Label, LabelTable
 from vista.sim.objects import OBJECTS
-from vista.sim.render import intrinsics_from_fov
 from vista.sim.scene import Scene, make_scene, target_points
 from vista.sim.shapes import box, extrusion, frustum, sphere
 
@@ -55,7 +55,7 @@ def _start_panorama_labels(scene, device="cpu"):
     yaws = np.linspace(-np.pi, np.pi, 12, endpoint=False)
     poses = [[x, y, scene.layout.camera_height, 0.0, p, yaw] for yaw in yaws for p in (-0.5, 0.0, 0.5)]
     K = intrinsics_from_fov(60.0, 96, 72)
-    views = scene.renderer(device).render(K, pose6_to_c2w(torch.tensor(poses)), 96, 72)
+    views = scene.renderer(device).render(Cameras(K, pose6_to_c2w(torch.tensor(poses)), 96, 72))
     return views.labels
 
 
@@ -124,7 +124,7 @@ def test_easy_scene_shows_target(seed):
     K = intrinsics_from_fov(70.0, 80, 60)
     c2w = pose6_to_c2w(torch.tensor([*scene.start_state[:2].tolist(), scene.layout.camera_height, 0.0, 0.0,
                                      float(scene.start_state[2])]))
-    labels = scene.renderer("cpu").render(K, c2w, 80, 60).labels
+    labels = scene.renderer("cpu").render(Cameras(K, c2w, 80, 60)).labels
     assert (labels == scene.target.label_id).sum() > 20
 
 

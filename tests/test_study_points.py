@@ -18,12 +18,13 @@ from vista.study.nbv.views import camera_batch, load_views
 
 def _frames(count: int = 10, width: int = 32, height: int = 24):
     from vista.sim.capture import candidate_poses, render_frames
-    from vista.sim.render import intrinsics_from_fov
+    from vista.cameras import Cameras
+    from vista.geometry import intrinsics_from_fov
     from vista.sim.scene import make_scene
 
     scene = make_scene("default", seed=0)
     K = intrinsics_from_fov(70.0, width, height)
-    return scene, render_frames(scene, K, candidate_poses(scene, count, seed=0), width, height, device="cpu")
+    return scene, render_frames(scene, Cameras(K, candidate_poses(scene, count, seed=0), width, height), device="cpu")
 
 
 def test_point_ply_round_trip_binary_and_ascii(tmp_path):

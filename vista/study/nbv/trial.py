@@ -288,7 +288,7 @@ class Trial:
         count = min(2, len(candidates))
         sync(self.device)
         start = time.perf_counter()
-        twin.select(scoring_state(self.trainer, frames), candidates.subset(list(range(count))), 1)
+        twin.select(scoring_state(self.trainer, frames), candidates[:count], 1)
         sync(self.device)
         self.record["warmup_seconds"] = time.perf_counter() - start
 
@@ -325,12 +325,12 @@ class Trial:
         if count and self.logger.recorder is not None:
             # The picked candidates first, then the others in pool order.
             order = (list(local) + [b for b in range(len(candidates)) if b not in local])[:count]
-            images = gain_images(scorer, state, candidates.subset(order))
+            images = gain_images(scorer, state, candidates[order])
             if images is not None:
                 for slot, b in enumerate(order):
                     frame = self.views.pool[remaining[b]]
                     self.logger.gray(f"world/nbv/{self.method}/gain_{slot}", frame.K, frame.c2w, frame.width, frame.height, images[slot].cpu(), step)
-        coverage = self.coverage(state, candidates.subset(local))
+        coverage = self.coverage(state, candidates[local])
         for i in chosen:
             if self.cfg.protocol.grow and self.views.pool[i].depth is not None:
                 grow_from_depth(self.trainer, self.views.pool[i], self.cfg)
