@@ -7,7 +7,7 @@ room at 1 to 2 m height looking at random points. Sizes (GPU defaults):
   0.025 m voxels over the same 6.4 m room): rays/s and voxel steps/s;
 - image_gains of 20,000 candidate cameras at 64x48 on the 128^3 grid: candidates/s;
 - trajectory_scores of 2,000 trajectories x 10 waypoints at 64x48 on the 128^3 grid;
-- the batch-aware gain (vista/map/pending.py): image_gains of the 20,000 candidates with 3
+- the batch-aware gain (vista/score/pending.py): image_gains of the 20,000 candidates with 3
   pending views, and one pick added to fresh PendingViews (slot grid, first hits, bits);
 - unobserved_coverage of 20 test views at 320x240 by 4 picks at 64x48 (the study's per-round record);
 - the VISTA authors' own check (their torch code on an H100: integrate 0.70 s, render 0.30 s): an object (a unit sphere of points) in a 100^3 grid over its box, 100 training and
