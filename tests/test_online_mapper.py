@@ -43,13 +43,14 @@ def tiny():
 @pytest.fixture(scope="module")
 def frames():
     """The easy scene (the ladder in view from the start) seen by a turn on the spot at the start."""
+    from vista.cameras import Cameras
+    from vista.geometry import intrinsics_from_fov
     from vista.sim import robot_for
-    from vista.sim.render import intrinsics_from_fov
 
     scene = H.scene()
     c2w = robot_for(scene).camera_c2w(torch.as_tensor(H.turn_states(scene, 8), dtype=torch.float32))
     K = intrinsics_from_fov(70.0, WIDTH, HEIGHT)
-    views = scene.renderer("cpu").render(K, c2w, WIDTH, HEIGHT)
+    views = scene.renderer("cpu").render(Cameras(K, c2w, WIDTH, HEIGHT))
     return [PosedFrame(rgb=views.rgb[b], K=K, c2w=c2w[b], depth=views.depth[b], labels=views.labels[b],
                        timestamp=0.5 * b, name=f"f{b}") for b in range(c2w.shape[0])]
 
@@ -146,6 +147,46 @@ def test_learned_relevance_is_voxel_relevance_and_oracle_semantics_keeps_the_spl
     assert oracle.field_trainer is None and oracle_update.snapshot.features is None
     assert torch.equal(oracle_update.snapshot.means, update.snapshot.means)
     assert torch.equal(oracle_update.voxel_map.classes, vmap.classes)
+
+
+def test_observed_relevance_is_every_pixels_relevance_pooled_per_voxel(runs, frames):
+    """MapUpdate.observed against brute force: every pixel of every frame lifted with its sensor
+    depth (the torch twin of the targets kernel), scored by the query on the encoder's own features
+    and summed into the voxel holding it."""
+    from vista.semantic.field import distillation_targets_torch
+
+    mapper, update = runs["learned"]
+    vmap = update.voxel_map
+    field = mapper.field_trainer.field
+    points, values = [], []
+    for frame in frames:
+        features = mapper.image_encoder.encode(frame.rgb[None], frame=frame)[0]
+        pixels = torch.arange(frame.height * frame.width)
+        xyz, targets, weights = distillation_targets_torch(frame.depth, pixels, features, frame.K, frame.c2w,
+                                                           field.lower, field.upper)
+        keep = weights > 0
+        points.append(xyz[keep].numpy())
+        values.append(mapper.query.relevance(targets[keep], mode="lerf", temperature=10.0).numpy())
+    points, values = np.concatenate(points).astype(np.float64), np.concatenate(values).astype(np.float64)
+    ijk = np.floor((points - np.asarray(vmap.lower, dtype=np.float64)) / vmap.voxel_size).astype(np.int64)
+    occupied = vmap.occupied_indices().cpu().numpy()
+    match = (occupied[:, None, :] == ijk[None, :, :]).all(-1)  # [N, M] every voxel against every pixel
+    sums, counts = (t.numpy() for t in update.observed)
+    np.testing.assert_allclose(counts, match.sum(1))
+    np.testing.assert_allclose(sums, match.astype(np.float64) @ values, rtol=1e-5, atol=1e-9)
+    assert counts.sum() > 0.5 * len(occupied)  # most voxels were seen by the camera
+    # The camera saw the ladder on the ladder: its voxels score above the rest of the room.
+    seen = counts > 0
+    ladder = seen & _on_the_ladder(vmap)
+    observed = sums[seen] / counts[seen]
+    assert ladder.sum() >= 4 and np.median(sums[ladder] / counts[ladder]) > np.percentile(observed, 90)
+    assert mapper.observations.outside == 0  # the field's box holds the room
+    # The oracle rungs observe the truth: the label relevance itself.
+    for rung in ("oracle_semantics", "oracle_map"):
+        oracle_update = runs[rung][1]
+        relevance = oracle_update.voxel_map.relevance.double()
+        torch.testing.assert_close(oracle_update.observed[0], relevance)
+        torch.testing.assert_close(oracle_update.observed[1], torch.ones_like(relevance))
 
 
 def test_oracle_semantics_relevance_is_one_exactly_on_the_targets_voxels(runs, frames):

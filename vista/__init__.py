@@ -5,10 +5,11 @@
     result = vista.Episode(scene, "find the ladder", vista.VistaPlanner()).run()
 
 The curated API (`__all__`, one name per stage; docs/library.md shows each with an example):
-make_scene (sim), load_dataset (data), GaussianModel, rasterize, Trainer (splat: model, render,
-train), OnlineMapper (online: stream -> splat + field -> map), VoxelMap (map), trajectory_scores
-(score), VistaPlanner, detect_targets (plan), Episode (explore), make_robot, read_bag, write_bag
-(robot, bags). Everything else lives in its stage's sub-package, in the order data moves:
+make_scene (sim), load_dataset (data), Cameras (the camera batch every stage takes),
+GaussianModel, rasterize, Trainer (splat: model, render, train), OnlineMapper (online: stream
+-> splat + field -> map), VoxelMap (map), trajectory_scores (score), VistaPlanner,
+detect_targets (plan), Episode (explore), make_robot, read_bag, write_bag (robot, bags).
+Everything else lives in its stage's sub-package, in the order data moves:
 ``vista.sim``, ``vista.data``, ``vista.splat``, ``vista.semantic``, ``vista.map``,
 ``vista.score``, ``vista.online``, ``vista.plan``, ``vista.explore``, ``vista.robot``,
 ``vista.viz``, ``vista.metrics``; the studies are ``vista.study.nbv`` and ``vista.study.explore``.
@@ -28,6 +29,7 @@ __version__ = "0.1.0"
 _EXPORTS = {
     "make_scene": "vista.sim",
     "load_dataset": "vista.data",
+    "Cameras": "vista.cameras",
     "GaussianModel": "vista.splat",
     "rasterize": "vista.splat",
     "Trainer": "vista.splat",
@@ -43,12 +45,13 @@ _EXPORTS = {
 }
 
 # The sub-packages, reachable as attributes (`vista.sim.capture_frames`) without an import.
-SUBPACKAGES = ("sim", "data", "splat", "semantic", "map", "score", "online", "plan", "explore", "robot", "viz",
+SUBPACKAGES = ("sim", "data", "cameras", "splat", "semantic", "map", "score", "online", "plan", "explore", "robot", "viz",
                "metrics", "study", "geometry", "device", "labels")
 
 __all__ = [
     "make_scene",
     "load_dataset",
+    "Cameras",
     "GaussianModel",
     "rasterize",
     "Trainer",
@@ -64,6 +67,7 @@ __all__ = [
 ]
 
 if TYPE_CHECKING:  # for readers, IDEs and type checkers: where each name comes from
+    from vista.cameras import Cameras
     from vista.data import load_dataset
     from vista.explore import Episode
     from vista.map import VoxelMap

@@ -65,18 +65,19 @@ import numpy as np
 import torch
 
 from vista import device as vista_device
+from vista.cameras import Cameras
 from vista.data.frame import PosedFrame
 from vista.explore.config import EpisodeConfig
 from vista.explore.mapping import episode_mapper
 from vista.explore.observers import ProgressObserver, SearchEvaluation, check_observers
 from vista.explore.state import EpisodeClock, EpisodeResult, EpisodeState
 from vista.explore.truth import SearchTruth
+from vista.geometry import intrinsics_from_fov
 from vista.online import MapUpdate
 from vista.plan import PlannerInput, detect_targets, failed_rules
 from vista.plan.types import Planner
 from vista.robot.interface import RobotInterface
 from vista.sim.capture import robot_for
-from vista.sim.render import intrinsics_from_fov
 
 log = logging.getLogger(__name__)
 
@@ -186,14 +187,14 @@ class Episode:
     def _frame(self, renderer, K: torch.Tensor, state: np.ndarray, t: float, index: int) -> PosedFrame:
         c2w = self.model.camera_c2w(torch.as_tensor(state, dtype=torch.float32))
         cam = self.config.camera
-        views = renderer.render(K, c2w[None].to(self.device), cam.width, cam.height)
+        views = renderer.render(Cameras(K, c2w[None].to(self.device), cam.width, cam.height))
         return PosedFrame(rgb=views.rgb[0].cpu(), K=K.clone(), c2w=c2w.cpu(), depth=views.depth[0].cpu(),
                           timestamp=float(t), labels=views.labels[0].cpu(), name=f"frame_{index:05d}")
 
     def _detections(self, update: MapUpdate, t: float) -> tuple[list[dict], dict | None]:
         d = self.config.detect
         found = detect_targets(update.voxel_map, threshold=d.threshold, view_sectors=d.view_sectors,
-                               z_range=self.config.detect_band)
+                               z_range=self.config.detect_band, observed=update.observed)
         records, chosen = [], None
         distance = self.truth.distance(np.array([det.centroid[:2] for det in found]).reshape(-1, 2))
         for det, dist in zip(found, distance):
