@@ -26,6 +26,7 @@ import torch
 
 from benchmarks.common import parser, report, table, time_median
 from vista import device as vista_device
+from vista.config import to_config
 from vista.map.voxel_map import VoxelMap
 from vista.plan import PlannerInput, VistaPlanner, VistaPlannerConfig
 from vista.score.vista_gain import trajectory_scores
@@ -100,7 +101,7 @@ def main() -> None:
     else:
         voxel, count, (width, height) = 0.1, 256, (64, 48)
     vmap, robot, start = build_map(voxel, device, rng)
-    config = VistaPlannerConfig.from_dict({"trajectories": {"count": count, "waypoints": 8},
+    config = to_config(VistaPlannerConfig, {"trajectories": {"count": count, "waypoints": 8},
                                            "score": {"width": width, "height": height}})
     planner = VistaPlanner(config)
     plans = []

@@ -62,9 +62,10 @@ def run(cfg: DictConfig, out_dir: str | pathlib.Path) -> dict:
     (out / "config.yaml").write_text(OmegaConf.to_yaml(cfg))
     bag = None
     if cfg.bag.enabled:
+        from vista.config import to_config
         from vista.robot.bag import BagTopics, write_bag
 
-        bag = write_bag(out / str(cfg.bag.file), frames, BagTopics.from_dict(OmegaConf.to_container(cfg.bag.topics)),
+        bag = write_bag(out / str(cfg.bag.file), frames, to_config(BagTopics, cfg.bag.topics, "bag.topics"),
                         label_table=scene.labels, depth_encoding=str(cfg.bag.depth_encoding))
     if cfg.rerun:
         _record(out / "run.rrd", scene, frames)

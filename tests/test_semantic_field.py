@@ -259,7 +259,7 @@ def test_yaml_config_is_the_dataclass_defaults_and_builds_a_trainer():
 
     from omegaconf import OmegaConf
 
-    from vista.semantic.field import field_trainer_from_config
+    from vista.semantic.config import field_trainer_from_config
 
     config = OmegaConf.load(pathlib.Path(__file__).resolve().parents[1] / "configs" / "semantic" / "default.yaml")
     assert FieldConfig.from_dict(config.field) == FieldConfig()

@@ -91,15 +91,3 @@ def require_ints(obj, minimum: int, *names: str) -> None:
         if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
             raise ValueError(f"{name}: expected an int >= {minimum}, got {value!r}")
 
-
-def config_values(cls, values, what: str) -> dict:
-    """`values` (a mapping or None) as a dict of `cls`'s dataclass fields; unknown keys raise a
-    ValueError that names them, `what` (e.g. "train config") and the known fields."""
-    from dataclasses import fields
-
-    values = dict(values or {})
-    known = {f.name for f in fields(cls)}
-    unknown = set(values) - known
-    if unknown:
-        raise ValueError(f"{what}: unknown keys {sorted(unknown)}; expected some of {sorted(known)}")
-    return values

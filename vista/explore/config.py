@@ -1,15 +1,17 @@
-"""Configuration of one object-search episode: frozen dataclasses that mirror the episode part of
-configs/explore/explore.yaml (`sim`, `init`, `camera`, `map` (vista.online.MapConfig, from
-configs/map), `detect`, `success`, `trace`, `planning.margin`, `perception`) plus the mappings the
-other stages validate themselves (`splat.streaming`, `semantic`, `encoder`). The robot is the
-study's (configs/robot, vista.robot.make_robot).
+"""Configuration of one object-search episode: frozen dataclasses, the schema of the episode part
+of configs/explore/explore.yaml (`sim`, `init`, `camera`, `map` (vista.online.MapConfig, from
+configs/map), `detect`, `success`, `trace`, `planning.margin`, `perception`, `splat.streaming`
+(vista.splat.StreamingConfig), `semantic` (vista.semantic.SemanticConfig)) plus the `encoder`
+mapping, which the encoder registry validates (its options depend on its `name`). The robot is
+the study's (configs/robot, vista.robot.make_robot). explore.yaml starts every group from these
+defaults (vista.study.configs.register_schemas) and holds the study's changes.
 
-    cfg = EpisodeConfig.from_dict(OmegaConf.to_container(hydra_cfg, resolve=True))
-    cfg = EpisodeConfig()              # the library defaults (the CPU default setting)
+    cfg = EpisodeConfig.from_dict(hydra_cfg)     # the composed explore config (a node or a mapping)
+    cfg = EpisodeConfig()                         # the library defaults
 
-`from_dict` ignores top-level keys that are not episode parameters (the study's `method`,
-`scene`, `seed`, ... live beside them) but raises ValueError for unknown keys inside a group,
-naming the key's full path.
+`from_dict` picks the episode's keys out of the study's config (the study's `method`, `scene`,
+`seed`, ... live beside them) and converts them with vista.config.to_config, which raises
+ConfigError (a ValueError) for an unknown key or a bad value inside a group, naming its path.
 """
 
 from __future__ import annotations
@@ -20,9 +22,11 @@ import typing
 from dataclasses import dataclass, field
 
 from vista.checks import require_ints, require_non_negative, require_positive
+from vista.config import _plain, to_config
 from vista.online.config import MapConfig, check_perception
 from vista.plan.config import DetectConfig
-from vista.plan.config import from_dict as _from_dict
+from vista.semantic.config import SemanticConfig
+from vista.splat.streaming import StreamingConfig
 
 __all__ = ["CameraConfig", "EpisodeConfig", "InitConfig", "MapConfig", "SimConfig", "SuccessConfig", "TraceConfig"]
 
@@ -108,15 +112,16 @@ class TraceConfig:
         require_ints(self, 1, "min_pixels")
 
 
-_GROUPS = ("sim", "init", "camera", "map", "detect", "success", "trace")
+_GROUPS = ("sim", "init", "camera", "map", "detect", "success", "trace", "semantic", "encoder", "text_cache",
+           "perception", "detect_band")
 
 
 @dataclass(frozen=True)
 class EpisodeConfig:
-    """Every parameter of an episode. `streaming`, `semantic` and `encoder` are the mappings of
-    configs/splat (its `streaming` part), configs/semantic and configs/encoder, validated by the
-    stages that use them (vista.splat.StreamingConfig, vista.semantic). `text_cache`: the path of
-    a text-embedding cache standing in for the encoder's text model (vista.explore.text_cache).
+    """Every parameter of an episode. `streaming` and `semantic` are configs/splat's `streaming`
+    part and configs/semantic; `encoder` is the configs/encoder mapping (its `name` picks the
+    encoder, which checks its options). `text_cache`: the path of a text-embedding cache standing
+    in for the encoder's text model (vista.explore.text_cache).
 
     `detect_band` (explore.yaml: `detect_band`, metres): only occupied voxels whose centre lies in
     this height range form detections (vista.plan.detect_targets' z_range): the floor's voxel
@@ -143,8 +148,8 @@ class EpisodeConfig:
     trace: TraceConfig = field(default_factory=TraceConfig)
     planning_margin: float = 0.1
     detect_band: tuple[float, float] = (0.1, 2.3)
-    streaming: dict = field(default_factory=dict)
-    semantic: dict = field(default_factory=dict)
+    streaming: StreamingConfig = field(default_factory=lambda: StreamingConfig(iterations_per_frame=0))
+    semantic: SemanticConfig = field(default_factory=SemanticConfig)
     encoder: dict = field(default_factory=lambda: {"name": "label-text", "text": "minilm"})
     text_cache: str | None = None
     perception: str = "learned"
@@ -156,7 +161,7 @@ class EpisodeConfig:
         if len(band) != 2 or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in band) \
                 or not band[0] < band[1]:
             raise ValueError(f"detect_band: expected (low, high) metres with low < high, got {band!r}")
-        iterations = self.streaming.get("iterations_per_frame", 0)
+        iterations = self.streaming.iterations_per_frame
         if iterations != 0:
             raise ValueError("splat.streaming.iterations_per_frame: expected 0 in an episode (training follows "
                              f"sim.train_steps_per_second in simulated time), got {iterations!r}")
@@ -168,35 +173,20 @@ class EpisodeConfig:
 
     @classmethod
     def from_dict(cls, values) -> EpisodeConfig:
-        """From the composed explore config (a plain mapping); see the module docstring."""
+        """From the composed explore config (a node or a mapping); see the module docstring."""
+        values = _plain(values)
         if not isinstance(values, typing.Mapping):
             raise ValueError(f"config: expected a mapping, got {type(values).__name__}")
-        hints = typing.get_type_hints(cls)
-        kwargs = {}
-        for name in _GROUPS:
-            if name in values:
-                kwargs[name] = _from_dict(hints[name], values[name], name)
+        picked = {name: values[name] for name in _GROUPS if name in values}
         splat = values.get("splat") or {}
         if not isinstance(splat, typing.Mapping):
             raise ValueError(f"splat: expected a mapping, got {type(splat).__name__}")
         if "streaming" in splat:
-            kwargs["streaming"] = dict(splat["streaming"])
-        for name in ("semantic", "encoder"):
-            if name in values:
-                kwargs[name] = dict(values[name])
-        if values.get("text_cache") is not None:
-            kwargs["text_cache"] = values["text_cache"]
-        if "perception" in values:
-            kwargs["perception"] = values["perception"]
-        if values.get("detect_band") is not None:
-            kwargs["detect_band"] = tuple(values["detect_band"])
+            picked["streaming"] = splat["streaming"]
         planning = values.get("planning") or {}
         if "margin" in planning:
-            kwargs["planning_margin"] = planning["margin"]
-        try:
-            return cls(**kwargs)
-        except ValueError as error:
-            raise ValueError(str(error)) from None
+            picked["planning_margin"] = planning["margin"]
+        return to_config(cls, picked, "")
 
     def to_dict(self) -> dict:
         """Plain data (tuples as lists): what results.json records as the episode's protocol."""

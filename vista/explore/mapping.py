@@ -16,7 +16,6 @@ import numpy as np
 from vista.explore.config import EpisodeConfig
 from vista.online import OnlineMapper
 from vista.semantic import encoders_from_config
-from vista.splat.streaming import StreamingConfig
 
 __all__ = ["episode_encoders", "episode_mapper"]
 
@@ -57,7 +56,7 @@ def episode_mapper(scene, config: EpisodeConfig, query: str, *, target: str, dev
     if learned and encoders is None:
         encoders = episode_encoders(config, scene.labels, device)
     start = scene.start_state.numpy().astype(np.float64)
-    return OnlineMapper(config.map, StreamingConfig.from_dict(config.streaming), center=start[:2], device=device,
+    return OnlineMapper(config.map, config.streaming, center=start[:2], device=device,
                         seed=seed, semantic=config.semantic if learned else None,
                         encoders=encoders if learned else None, query=query, field_bounds=scene.bounds,
                         perception=config.perception,

@@ -14,6 +14,7 @@ run's `seed`), so every episode seed draws its own samples.
 
 from __future__ import annotations
 
+from vista.config import to_config
 from vista.plan import VistaPlanner, VistaPlannerConfig
 from vista.plan.baselines import (
     FrontierPlanner,
@@ -41,20 +42,20 @@ def _values(context: MethodContext, params: dict) -> dict:
 
 def vista(context: MethodContext, **params) -> VistaPlanner:
     """VISTA-Plan; params: the fields of configs/plan/vista.yaml (VistaPlannerConfig)."""
-    return VistaPlanner(VistaPlannerConfig.from_dict(_values(context, params)))
+    return VistaPlanner(to_config(VistaPlannerConfig, _values(context, params), f"method.{context.name}"))
 
 
 def rtguide(context: MethodContext, **params) -> RTGuidePlanner:
-    return RTGuidePlanner(RTGuideConfig.from_dict(_values(context, params)))
+    return RTGuidePlanner(to_config(RTGuideConfig, _values(context, params), f"method.{context.name}"))
 
 
 def semantic(context: MethodContext, **params) -> SemanticPlanner:
-    return SemanticPlanner(SemanticPlannerConfig.from_dict(_values(context, params)))
+    return SemanticPlanner(to_config(SemanticPlannerConfig, _values(context, params), f"method.{context.name}"))
 
 
 def frontier(context: MethodContext, **params) -> FrontierPlanner:
-    return FrontierPlanner(FrontierPlannerConfig.from_dict(_values(context, params)))
+    return FrontierPlanner(to_config(FrontierPlannerConfig, _values(context, params), f"method.{context.name}"))
 
 
 def random(context: MethodContext, **params) -> RandomPlanner:
-    return RandomPlanner(RandomPlannerConfig.from_dict(_values(context, params)))
+    return RandomPlanner(to_config(RandomPlannerConfig, _values(context, params), f"method.{context.name}"))

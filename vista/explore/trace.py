@@ -37,7 +37,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from vista.plan.config import DetectConfig, from_dict
+from vista.config import to_config
+from vista.plan.config import DetectConfig
 from vista.plan.detect import CONFIRM_RULES, covered_sectors, failed_rules, rule_shortfalls
 
 __all__ = ["EVENTS", "NEVER_DETECTED", "Miss", "PerceptionTrace", "closest_miss", "detect_config_of", "events",
@@ -134,7 +135,7 @@ def detect_config_of(record: dict) -> DetectConfig:
     if detect is None:
         raise ValueError(f"episode {record.get('method')!r} seed {record.get('seed')!r}: its config has no "
                          "'detect' rule")
-    return from_dict(DetectConfig, detect, "config.detect")
+    return to_config(DetectConfig, detect, "config.detect")
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,8 @@
-"""Configuration of the online map (configs/map/default.yaml): the rolling VoxelMap the mapper
-rebuilds at every update, and the perception rungs it can run.
+"""Configuration of the online map, the one map config (configs/map/default.yaml starts from its
+defaults): the rolling VoxelMap the mapper rebuilds at every update, and the perception rungs it
+can run.
 
-    config = MapConfig.from_dict(cfg["map"])      # unknown keys raise, naming the key
+    config = to_config(MapConfig, cfg["map"], "map")    # vista.config: unknown keys raise, naming the key
 """
 
 from __future__ import annotations
@@ -57,10 +58,3 @@ class MapConfig:
         require_ints(self, 1, "pixel_stride", "max_cameras", "max_directions")
         if self.far is not None:
             require_positive(self, "far")
-
-    @classmethod
-    def from_dict(cls, values, where: str = "map") -> MapConfig:
-        """From a mapping (configs/map/default.yaml); ValueError for an unknown key, naming it."""
-        from vista.plan.config import from_dict
-
-        return from_dict(cls, values, where)

@@ -3,7 +3,7 @@ MapSnapshot -> rolling VoxelMap -> the query's relevance, the map that detection
 read. The closed-loop episode (vista.explore.mapping.episode_mapper), the bag replay
 (vista.robot.replay) and the notebook (through the episode) all run this class.
 
-    mapper = OnlineMapper(MapConfig(), StreamingConfig.from_dict(cfg), center=(x, y), device="cpu", seed=0,
+    mapper = OnlineMapper(MapConfig(), StreamingConfig(), center=(x, y), device="cpu", seed=0,
                           semantic=cfg_semantic, encoders=(image, text), query="find the ladder")
     mapper.add_frame(frame)                 # a PosedFrame with depth (labels for the oracle rungs)
     mapper.train(steps)                     # integrate new frames, then train `steps` steps
@@ -34,7 +34,6 @@ Decisions:
 from __future__ import annotations
 
 import time as _time
-from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -79,7 +78,7 @@ class OnlineMapper:
         center: (x, y) or (x, y, z) metres, the first grid's centre (z only with z_low null).
         device: "cpu" / "cuda:0".
         seed: seeds training noise, the field's pixel sampling and the camera subsets.
-        semantic: the configs/semantic mapping (field, trainer, bounds_margin, relevance), or
+        semantic: a vista.semantic.SemanticConfig (or a mapping of its fields: configs/semantic), or
             None: no semantic field (no relevance with perception "learned").
         encoders: the (image, text) encoder pair; required with `semantic` and "learned".
         query: the query's text (embedded with the text encoder for "learned"), or None.
@@ -89,9 +88,11 @@ class OnlineMapper:
     """
 
     def __init__(self, config: MapConfig, streaming: StreamingConfig, *, center, device: str, seed: int,
-                 semantic: Mapping | None = None, encoders=None, query: str | None = None, field_bounds=None,
+                 semantic=None, encoders=None, query: str | None = None, field_bounds=None,
                  perception: str = "learned", target_label: int | None = None):
         from vista.semantic import encode_query, field_trainer_from_config
+        from vista.config import to_config
+        from vista.semantic import SemanticConfig
         from vista.semantic.relevance import RelevanceConfig
 
         if not isinstance(config, MapConfig):
@@ -103,8 +104,7 @@ class OnlineMapper:
         if not learned and (isinstance(target_label, bool) or not isinstance(target_label, int) or target_label < 0):
             raise ValueError(f"target_label: perception {self.perception!r} needs the target class's label id "
                              f"(an int >= 0), got {target_label!r}")
-        if semantic is not None and not isinstance(semantic, Mapping):
-            raise ValueError(f"semantic: expected the configs/semantic mapping or None, got {type(semantic).__name__}")
+        semantic = None if semantic is None else to_config(SemanticConfig, semantic, "semantic")
         if query is not None and (not isinstance(query, str) or not query.strip()):
             raise ValueError(f"query: expected a non-empty text or None, got {query!r}")
         if learned and query is not None and semantic is None:
@@ -114,7 +114,7 @@ class OnlineMapper:
         self.seed = int(seed)
         self.target_label = None if learned else int(target_label)
         self.query_text = query
-        self.relevance = RelevanceConfig.from_dict((semantic or {}).get("relevance"))
+        self.relevance = RelevanceConfig() if semantic is None else semantic.relevance
         self.query = None
         self.image_encoder = self.text_encoder = None
         use_field = learned and semantic is not None

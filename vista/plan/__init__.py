@@ -1,7 +1,7 @@
 """VISTA-Plan and the exploration baselines behind one `Planner` protocol; target detection.
 
     from vista.plan import PlannerInput, VistaPlanner, VistaPlannerConfig, confirmed, detect_targets
-    planner = VistaPlanner(VistaPlannerConfig.load("configs/plan/vista.yaml"))
+    planner = VistaPlanner(VistaPlannerConfig())       # the defaults of configs/plan/vista.yaml
     plan = planner.plan(PlannerInput(state, voxel_map, robot, replan_index=i, time=t))
     plan.poses, plan.times                                  # [P, 6], [P]
     found = [d for d in detect_targets(voxel_map, threshold=0.5) if confirmed(d, planner.config.detect)]

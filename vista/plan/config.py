@@ -1,51 +1,24 @@
-"""Configuration of VISTA-Plan and of target detection: frozen dataclasses that mirror
-configs/plan/vista.yaml group by group (the YAML is the one source of the defaults' values for
-experiments; the dataclass defaults equal it, so the library works without Hydra too).
+"""Configuration of VISTA-Plan and of target detection: frozen dataclasses, the schema of
+configs/plan/vista.yaml group by group. Their defaults are the only ones written: the YAML starts
+from them (vista.study.configs.register_schemas) and holds what a preset changes.
 
-    cfg = VistaPlannerConfig.from_dict(OmegaConf.to_container(hydra_cfg.plan))
-    cfg = VistaPlannerConfig.load("configs/plan/vista.yaml")
+    cfg = to_config(VistaPlannerConfig, hydra_cfg.plan, "plan")     # vista.config.to_config
+    cfg = VistaPlannerConfig.load("my_plan.yaml")                    # a YAML file of overrides
 
-`from_dict` raises ValueError for unknown keys and bad values, naming the key's full path.
+Bad values raise vista.config.ConfigError (a ValueError) naming the key's full path.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import pathlib
-import typing
 from dataclasses import dataclass, field
 
 from vista.checks import require_ints, require_positive
+from vista.config import to_config
 
 __all__ = ["DetectConfig", "FrontierConfig", "GMMConfig", "HeadingConfig", "MapConfig", "ScoreConfig",
-           "SemanticConfig", "TrajectoryConfig", "VistaPlannerConfig", "from_dict"]
-
-
-def from_dict(cls, values, where: str):
-    """Build the (nested) frozen dataclass `cls` from a mapping; lists become tuples."""
-    if values is None:
-        values = {}
-    if not isinstance(values, typing.Mapping):
-        raise ValueError(f"{where}: expected a mapping, got {type(values).__name__}")
-    hints = typing.get_type_hints(cls)
-    known = {f.name for f in dataclasses.fields(cls)}
-    unknown = sorted(set(values) - known)
-    if unknown:
-        raise ValueError(f"{where}: unknown key(s) {unknown}; expected some of {sorted(known)}")
-    kwargs = {}
-    for key, value in values.items():
-        kind = hints[key]
-        if dataclasses.is_dataclass(kind):
-            kwargs[key] = from_dict(kind, value, f"{where}.{key}")
-        elif isinstance(value, (list, tuple)):
-            kwargs[key] = tuple(value)
-        else:
-            kwargs[key] = value
-    try:
-        return cls(**kwargs)
-    except ValueError as error:
-        raise ValueError(f"{where}.{error}") from None
+           "SemanticConfig", "TrajectoryConfig", "VistaPlannerConfig"]
 
 
 @dataclass(frozen=True)
@@ -193,8 +166,8 @@ class DetectConfig:
 
 @dataclass(frozen=True)
 class VistaPlannerConfig:
-    """Every parameter of VISTA-Plan (configs/plan/vista.yaml). `seed` with the replan index
-    seeds every random draw, so the same config and input give the same plan."""
+    """Every parameter of VISTA-Plan (configs/plan/vista.yaml starts from these defaults). `seed`
+    with the replan index seeds every random draw, so the same config and input give the same plan."""
 
     name: str = "vista"
     seed: int = 0
@@ -211,15 +184,11 @@ class VistaPlannerConfig:
         require_ints(self, 0, "seed")
 
     @classmethod
-    def from_dict(cls, values) -> VistaPlannerConfig:
-        return from_dict(cls, values, "plan")
-
-    @classmethod
     def load(cls, path) -> VistaPlannerConfig:
-        """Read a YAML file (e.g. configs/plan/vista.yaml)."""
+        """Read a YAML file of values (the rest: the defaults)."""
         import yaml
 
         path = pathlib.Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"planner config {path} does not exist")
-        return cls.from_dict(yaml.safe_load(path.read_text()))
+        return to_config(cls, yaml.safe_load(path.read_text()), "plan")

@@ -1,6 +1,6 @@
 """VISTA-Plan (paper Sec. IV-C, Algorithm 1): the receding-horizon informative planner.
 
-    planner = VistaPlanner(VistaPlannerConfig.load("configs/plan/vista.yaml"))
+    planner = VistaPlanner(VistaPlannerConfig())             # or to_config(VistaPlannerConfig, cfg.plan)
     plan = planner.plan(PlannerInput(state, voxel_map, robot, replan_index=i, time=t))
 
 One replan, each step a named library function (timed in `Plan.timings`): flatten (through
@@ -33,6 +33,7 @@ import time as _time
 import numpy as np
 import torch
 
+from vista.config import to_config
 from vista.plan.config import VistaPlannerConfig
 from vista.plan.paths import shortest_paths
 from vista.plan.sampling import feasible_headings, fit_gmm, full_poses, sample_trajectories, semantic_samples
@@ -58,7 +59,7 @@ class VistaPlanner:
     """VISTA-Plan behind the `vista.plan.Planner` protocol (stateless between replans).
 
     Args:
-        config: VistaPlannerConfig (None: the defaults, equal to configs/plan/vista.yaml).
+        config: VistaPlannerConfig (None: the defaults, those of configs/plan/vista.yaml).
     """
 
     def __init__(self, config: VistaPlannerConfig | None = None):
@@ -70,7 +71,7 @@ class VistaPlanner:
     @classmethod
     def from_config(cls, values) -> VistaPlanner:
         """From a mapping (e.g. the Hydra `plan` group as a dict)."""
-        return cls(VistaPlannerConfig.from_dict(values))
+        return cls(to_config(VistaPlannerConfig, values, "plan"))
 
     def reset(self) -> None:
         """Nothing to forget: every plan depends on its input alone."""

@@ -74,6 +74,7 @@ def make_robot(cfg, *, scene=None, start=None, height: float | None = None, mode
 
 
 def _mavlink(cfg: dict, scene, start: np.ndarray, height: float) -> RobotInterface:
+    from vista.config import to_config
     from vista.robot.px4 import BridgeConfig, OffboardBridge
 
     bridge_cfg = dict(cfg.get("bridge") or {})
@@ -82,7 +83,7 @@ def _mavlink(cfg: dict, scene, start: np.ndarray, height: float) -> RobotInterfa
     if bridge_cfg.get("geofence") is None and scene is not None:
         lower, upper = (np.asarray(b, dtype=np.float64) for b in scene.bounds)
         bridge_cfg["geofence"] = [(lower - 0.5).tolist(), (upper + 0.5).tolist()]
-    bridge = OffboardBridge(BridgeConfig.from_dict(bridge_cfg))
+    bridge = OffboardBridge(to_config(BridgeConfig, bridge_cfg, "robot.bridge"))
     try:
         if cfg.get("fake_vehicle", True):
             from vista.robot.fake_vehicle import FakeVehicle

@@ -57,7 +57,7 @@ import numpy as np
 import torch
 
 from vista.geometry import enu_to_ned, ned_to_enu, yaw_enu_to_ned
-from vista import checks
+from vista.config import to_config
 from vista.robot.interface import RobotInterface, RobotState, check_dt, wrap
 
 log = logging.getLogger(__name__)
@@ -155,11 +155,6 @@ class BridgeConfig:
         if not isinstance(self.url, str) or not self.url:
             raise ValueError(f"url: expected a pymavlink connection string, got {self.url!r}")
 
-    @classmethod
-    def from_dict(cls, values) -> "BridgeConfig":
-        values = checks.config_values(cls, values, "mavlink config")
-        return cls(**values)
-
     def inside(self, points: np.ndarray) -> np.ndarray:
         """[N] bool: ENU points [N, 3] inside the geofence (all True without one)."""
         points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
@@ -234,7 +229,7 @@ class OffboardBridge(RobotInterface):
         super().__init__()
         if isinstance(config, str):
             config = BridgeConfig(url=config)
-        self.config = config if isinstance(config, BridgeConfig) else BridgeConfig.from_dict(config)
+        self.config = to_config(BridgeConfig, config, "bridge")
         self.default_height = float(self.config.altitude)
         self._mavutil = mavutil()
         try:

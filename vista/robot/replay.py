@@ -41,6 +41,8 @@ import time
 import numpy as np
 import torch
 
+from vista.config import to_config
+
 log = logging.getLogger(__name__)
 
 
@@ -65,10 +67,11 @@ def _encoders(cfg: dict, label_table, has_labels: bool, device: str):
 def _mapper(cfg: dict, first_frame, label_table, device: str, seed: int):
     """(vista.online OnlineMapper of the replay, the reason the semantic field is off or None)."""
     from vista.online import MapConfig, OnlineMapper
+    from vista.semantic import SemanticConfig
     from vista.splat.streaming import StreamingConfig
 
-    options = dict(cfg["map"])
-    options.pop("update_every", None)
+    options = {k: v for k, v in cfg["map"].items() if k != "update_every"}      # replay's own key
+    semantic = {k: v for k, v in cfg["semantic"].items() if k != "enabled"}   # replay's own key
     image, text, semantic_off = _encoders(cfg, label_table, first_frame.labels is not None, device)
     if semantic_off:
         log.warning("replay: semantic field off: %s", semantic_off)
@@ -76,9 +79,10 @@ def _mapper(cfg: dict, first_frame, label_table, device: str, seed: int):
     if query and text is None:
         log.warning("replay: query %r ignored: %s", query, semantic_off)
         query = None
-    mapper = OnlineMapper(MapConfig.from_dict(options), StreamingConfig.from_dict(cfg["splat"]["streaming"]),
+    mapper = OnlineMapper(to_config(MapConfig, options, "map"),
+                          to_config(StreamingConfig, cfg["splat"]["streaming"], "splat.streaming"),
                           center=first_frame.c2w[:3, 3].double().numpy(), device=device, seed=seed,
-                          semantic=None if image is None else cfg["semantic"],
+                          semantic=None if image is None else to_config(SemanticConfig, semantic, "semantic"),
                           encoders=None if image is None else (image, text), query=str(query) if query else None)
     return mapper, semantic_off
 
@@ -100,7 +104,7 @@ def _plan(cfg: dict, mapper, semantic_off, frame, trajectory: np.ndarray, record
         raise ValueError(f"planner.enabled: no query relevance on the map ({semantic_off or 'no features'})")
     planner_cfg = dict(cfg["planner"])
     planner_cfg.pop("enabled")
-    config = VistaPlannerConfig.from_dict(planner_cfg)
+    config = to_config(VistaPlannerConfig, planner_cfg, "planner")
     pose = c2w_to_pose6(frame.c2w.double()).numpy()
     if not pose[2] > 0:
         raise ValueError(f"planner.enabled: the camera is at z = {pose[2]:.3f} m; the planner needs it above the floor (z = 0)")
@@ -138,7 +142,7 @@ def replay(cfg: dict, out_dir) -> dict:
         raise ValueError(f"rate: expected null (as fast as possible) or a positive playback factor, got {rate!r}")
     device = vista_device.resolve(cfg.get("device"))
     seed = int(cfg["seed"])
-    reader = BagReader(cfg["bag"], BagTopics.from_dict(cfg["topics"]), downscale=int(cfg["downscale"]))
+    reader = BagReader(cfg["bag"], to_config(BagTopics, cfg["topics"], "topics"), downscale=int(cfg["downscale"]))
     recorder = Recorder(out / "run.rrd", application_id="vista-replay") if cfg["rerun"] else None
     every = int(cfg["map"]["update_every"])
     mapper, semantic_off, bag_error, counts, trajectory = None, None, None, {}, []

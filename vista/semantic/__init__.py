@@ -19,12 +19,12 @@ from vista.semantic.encoders import (
     image_encoder,
     text_encoder,
 )
+from vista.semantic.config import SemanticConfig, field_trainer_from_config
 from vista.semantic.field import (
     FieldConfig,
     FieldTrainer,
     SemanticField,
     TrainerConfig,
-    field_trainer_from_config,
     make_field_trainer,
 )
 from vista.semantic.hashgrid import HashGridEncoding, HashGridLayout, encode_hashgrid, encode_hashgrid_torch
@@ -49,6 +49,7 @@ __all__ = [
     "MiniLMTextEncoder",
     "Query",
     "RelevanceConfig",
+    "SemanticConfig",
     "SemanticField",
     "TextEncoder",
     "TrainerConfig",

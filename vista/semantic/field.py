@@ -41,7 +41,7 @@ from __future__ import annotations
 
 import logging
 from collections import OrderedDict
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import torch
 import torch.nn.functional as F
@@ -51,6 +51,7 @@ import warp as wp
 from vista_kernels import semantic_targets as target_kernels
 from vista_kernels.camera import Pinhole
 from vista import device as vista_device
+from vista.config import to_config
 from vista.checks import as_tensor, check_positive, check_shape
 from vista.semantic.hashgrid import HashGridEncoding, HashGridLayout
 
@@ -82,10 +83,6 @@ class FieldConfig:
     hidden_layers: int = 2
     backend: str = "warp"
 
-    @classmethod
-    def from_dict(cls, values) -> FieldConfig:
-        return _from_dict(cls, values, "field config")
-
 
 @dataclass
 class TrainerConfig:
@@ -112,23 +109,6 @@ class TrainerConfig:
     feature_cache: int = 256
     embed_chunk: int = 1 << 18
 
-    @classmethod
-    def from_dict(cls, values) -> TrainerConfig:
-        return _from_dict(cls, values, "trainer config")
-
-
-def _from_dict(cls, values, name):
-    if values is None:
-        return cls()
-    if isinstance(values, cls):
-        return values
-    values = dict(values)
-    known = set(asdict(cls()))
-    unknown = set(values) - known
-    if unknown:
-        raise ValueError(f"{name}: unknown keys {sorted(unknown)}; expected some of {sorted(known)}")
-    return cls(**values)
-
 
 class SemanticField(torch.nn.Module):
     """f: R^3 -> R^l over an axis-aligned box.
@@ -136,7 +116,7 @@ class SemanticField(torch.nn.Module):
     Args:
         lower, upper: [3] world bounds (metres), upper > lower.
         out_dim: l, the embedding width (the encoder's `dim`).
-        config: FieldConfig or a mapping of its fields.
+        config: FieldConfig, a mapping of its fields (vista.config.to_config) or None.
         device: default vista.device.default().
         seed: seeds the table and MLP initialisation.
     """
@@ -152,7 +132,7 @@ class SemanticField(torch.nn.Module):
     ):
         super().__init__()
         self.device = vista_device.resolve(device)
-        self.config = FieldConfig.from_dict(config)
+        self.config = to_config(FieldConfig, config, "semantic.field")
         if not isinstance(out_dim, int) or isinstance(out_dim, bool) or out_dim < 1:
             raise ValueError(f"out_dim: expected a positive int, got {out_dim!r}")
         lower = as_tensor(lower, "lower", (3,), device=self.device)
@@ -375,7 +355,7 @@ class FieldTrainer:
     Args:
         field: the SemanticField; its out_dim must equal encoder.dim.
         encoder: the ImageEncoder whose features are distilled (e.g. "label-text", "clip").
-        config: TrainerConfig or a mapping of its fields.
+        config: TrainerConfig, a mapping of its fields (vista.config.to_config) or None.
         device: default: the field's device.
         seed: seeds the pixel sampling.
     """
@@ -397,7 +377,7 @@ class FieldTrainer:
                 f"encoder gives {encoder.dim}-d features, the field outputs {field.out_dim}-d; build the field with "
                 f"out_dim={encoder.dim}"
             )
-        self.config = TrainerConfig.from_dict(config)
+        self.config = to_config(TrainerConfig, config, "semantic.trainer")
         cfg = self.config
         for name in ("rays_per_frame", "iterations", "feature_cache", "embed_chunk"):
             check_positive(getattr(cfg, name), name)
@@ -527,19 +507,3 @@ def make_field_trainer(
     """A FieldTrainer for a new SemanticField over [lower, upper] sized to `encoder.dim`."""
     field = SemanticField(lower, upper, int(encoder.dim), field_config, device=device, seed=seed)
     return FieldTrainer(field, encoder, trainer_config, device=field.device, seed=seed)
-
-
-def field_trainer_from_config(
-    config, lower, upper, encoder, *, device: str | None = None, seed: int = 0
-) -> FieldTrainer:
-    """A FieldTrainer from a configs/semantic/default.yaml mapping (`field`, `trainer`,
-    `bounds_margin`) over the scene bounds [lower, upper] grown by the margin."""
-    options = dict(config)
-    margin = float(options.get("bounds_margin", 0.0))
-    if not margin >= 0.0:
-        raise ValueError(f"bounds_margin: expected a non-negative number of metres, got {margin!r}")
-    lower = torch.as_tensor(lower, dtype=torch.float32) - margin
-    upper = torch.as_tensor(upper, dtype=torch.float32) + margin
-    return make_field_trainer(
-        lower, upper, encoder, options.get("field"), options.get("trainer"), device=device, seed=seed
-    )

@@ -149,18 +149,6 @@ class RelevanceConfig:
         if isinstance(self.negatives, str) or not self.negatives or not all(isinstance(n, str) and n.strip() for n in self.negatives):
             raise ValueError(f"relevance.negatives: expected non-empty phrases, got {list(self.negatives)!r}")
 
-    @classmethod
-    def from_dict(cls, values) -> RelevanceConfig:
-        """From a mapping (None: the defaults); ValueError naming an unknown key."""
-        values = dict(values or {})
-        known = {"mode", "temperature", "negatives"}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise ValueError(f"relevance: unknown key(s) {unknown}; expected some of {sorted(known)}")
-        if isinstance(values.get("negatives"), (list, tuple)):
-            values["negatives"] = tuple(values["negatives"])
-        return cls(**values)
-
 
 def voxel_relevance(
     voxel_map,

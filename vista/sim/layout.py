@@ -113,23 +113,6 @@ class SceneLayout:
     def to_dict(self) -> dict:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
 
-    @classmethod
-    def from_dict(cls, data: dict, where: str = "layout") -> SceneLayout:
-        if not isinstance(data, dict):
-            raise ValueError(f"{where}: expected a mapping, got {type(data).__name__}")
-        known = {f.name: f for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - set(known))
-        if unknown:
-            raise ValueError(f"{where}: unknown layout parameter(s) {unknown}; expected some of {sorted(known)}")
-        values = {}
-        for key, value in data.items():
-            if isinstance(getattr(cls, key, None), tuple) or known[key].type.startswith("tuple"):
-                if not isinstance(value, (list, tuple)):
-                    raise ValueError(f"{where}.{key}: expected a list of two numbers, got {value!r}")
-                value = tuple(value)
-            values[key] = value
-        return cls(**values)
-
 
 PRESETS: dict[str, dict] = {
     # Two rooms, small enough for a 30-frame CPU capture in a few seconds.

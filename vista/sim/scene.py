@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
+from vista.config import to_config
 from vista.sim.generation import generate_layout, target_points
 from vista.labels import DEFAULT_LABELS, LabelTable
 from vista.sim.layout import DIFFICULTIES, DISTANCE_CLASSES, PRESETS, Door, SceneLayout, Target
@@ -173,7 +174,7 @@ class Scene:
         seed = data["seed"]
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
             raise ValueError(f"scene JSON: 'seed' must be a non-negative int, got {seed!r}")
-        layout = SceneLayout.from_dict(data["layout"], "scene JSON: layout")
+        layout = to_config(SceneLayout, data["layout"], "scene JSON: layout")
         scene = generate(str(data["name"]), seed, layout)
         expected = data.get("mesh_sha256")
         if expected is not None and expected != scene.mesh_hash():
@@ -236,7 +237,7 @@ def make_scene(name: str = "default", seed: int = 0, **layout) -> Scene:
         raise ValueError(f"seed: expected a non-negative int, got {seed!r}")
     params = dict(PRESETS[name])
     params.update(layout)
-    return generate(name, int(seed), SceneLayout.from_dict(params, f"make_scene({name!r})"))
+    return generate(name, int(seed), to_config(SceneLayout, params, f"make_scene({name!r})"))
 
 
 def generate(name: str, seed: int, layout: SceneLayout) -> Scene:

@@ -51,7 +51,6 @@ from dataclasses import dataclass, field
 import torch
 
 from vista.checks import as_tensor, check_positive
-from vista import checks
 from vista.geometry import quat_to_rotmat
 from vista.splat.model import GaussianModel
 
@@ -85,12 +84,6 @@ class StrategyConfig:
     reset_opacity: float = 0.01
     near: float = 0.01  # metres: Gaussians closer to the camera are not visible
     max_gaussians: int | None = None  # cap on the model size after densification (None: no cap)
-
-    @classmethod
-    def from_dict(cls, values: dict | None) -> "StrategyConfig":
-        """Build from a (Hydra) mapping, rejecting unknown keys by name."""
-        values = checks.config_values(cls, values, "strategy config")
-        return cls(**values)
 
     def __post_init__(self) -> None:
         if self.refine_every < 1:

@@ -49,14 +49,14 @@ from vista.data.streaming import StreamingDataset
 from vista.splat.model import GaussianModel, backproject_depth, rgb_to_sh
 from vista.splat.snapshot import FeatureFieldTrainer, MapSnapshot
 from vista.splat.strategy import StrategyConfig
-from vista import checks
+from vista.config import to_config
 from vista.splat.trainer import TrainConfig, Trainer, scene_extent_of
 
 __all__ = ["StreamingConfig", "StreamingTrainer", "PollResult", "online_train_config"]
 
 
 def online_train_config() -> TrainConfig:
-    """Training settings scaled for online use (also in configs/splat/default.yaml `streaming`):
+    """Training settings scaled for online use (`StreamingConfig.train`'s default):
     no learning-rate decay of the means, refinement forever every 100 steps from step 100,
     no opacity reset (it would blank the live map), size pruning from step 500."""
     return TrainConfig(
@@ -84,14 +84,6 @@ class StreamingConfig:
     max_gaussians: int | None = None  # no new frame Gaussians beyond this model size
     train_when_idle: bool = True  # background thread: keep training between frames
     train: TrainConfig = field(default_factory=online_train_config)
-
-    @classmethod
-    def from_dict(cls, values: dict | None) -> "StreamingConfig":
-        """Build from a (Hydra) mapping; `train` may be a nested mapping. Unknown keys raise."""
-        values = checks.config_values(cls, values, "streaming config")
-        if "train" in values and not isinstance(values["train"], TrainConfig):
-            values["train"] = TrainConfig.from_dict(dict(values["train"]))
-        return cls(**values)
 
     def __post_init__(self) -> None:
         for name in ("iterations_per_frame", "min_frames"):
@@ -136,7 +128,7 @@ class StreamingTrainer:
         if not isinstance(dataset, StreamingDataset):
             raise ValueError(f"dataset: expected a StreamingDataset, got {type(dataset).__name__}")
         self.dataset = dataset
-        self.config = config if isinstance(config, StreamingConfig) else StreamingConfig.from_dict(config)
+        self.config = to_config(StreamingConfig, config, "streaming")
         self.device = vista_device.resolve(device)
         self.seed = int(seed)
         self.field_trainer = field_trainer

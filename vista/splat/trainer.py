@@ -39,7 +39,7 @@ from vista import device as vista_device
 from vista.data.frame import PosedFrame, check_same_size
 from vista.metrics.image import dssim_loss, psnr, ssim
 from vista.splat.model import GaussianModel, make_optimizer
-from vista import checks
+from vista.config import to_config
 from vista.splat.strategy import RefineStats, Strategy, StrategyConfig
 
 __all__ = ["TrainConfig", "Trainer", "scene_extent_of", "TrainView"]
@@ -73,19 +73,6 @@ class TrainConfig:
     scene_box: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
     optimize: tuple[str, ...] | None = None  # parameter groups to train (None: all)
     strategy: StrategyConfig = field(default_factory=StrategyConfig)
-
-    @classmethod
-    def from_dict(cls, values: dict | None) -> "TrainConfig":
-        """Build from a (Hydra) mapping; `strategy` may be a nested mapping. Unknown keys raise."""
-        values = checks.config_values(cls, values, "train config")
-        if "strategy" in values and not isinstance(values["strategy"], StrategyConfig):
-            values["strategy"] = StrategyConfig.from_dict(dict(values["strategy"]))
-        for key in ("background", "optimize"):
-            if values.get(key) is not None:
-                values[key] = tuple(values[key])
-        if values.get("scene_box") is not None:
-            values["scene_box"] = tuple(tuple(float(v) for v in corner) for corner in values["scene_box"])
-        return cls(**values)
 
     def __post_init__(self) -> None:
         if self.init not in ("auto", "depth", "random"):
@@ -214,7 +201,7 @@ class Trainer:
             device: "cpu" / "cuda:0" (default vista.device.default()); the model moves there.
             seed: seeds frame order, random background, random init and split sampling.
         """
-        self.config = config if isinstance(config, TrainConfig) else TrainConfig.from_dict(config)
+        self.config = to_config(TrainConfig, config, "train")
         self.device = vista_device.resolve(device)
         frames = list(frames)
         if not frames:

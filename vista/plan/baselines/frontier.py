@@ -17,7 +17,7 @@ import numpy as np
 
 from vista.checks import require_ints, require_non_negative
 from vista.plan.baselines.base import BaselinePlanner, HorizonConfig, Lap, ViewConfig, check_input, map_and_paths, single_plan
-from vista.plan.config import FrontierConfig, MapConfig, from_dict
+from vista.plan.config import FrontierConfig, MapConfig
 from vista.plan.paths import ShortestPaths
 from vista.plan.topdown import frontiers
 from vista.plan.types import Frontiers, Plan, PlannerInput
@@ -43,9 +43,6 @@ class FrontierPlannerConfig:
         require_ints(self, 0, "seed")
         require_non_negative(self, "min_goal_distance", "visited_radius")
 
-    @classmethod
-    def from_dict(cls, values):
-        return from_dict(cls, values, "frontier")
 
 
 def nearest_frontier_goal(paths: ShortestPaths, front: Frontiers, *, min_goal_distance: float = 0.0,

@@ -15,7 +15,7 @@ import numpy as np
 
 from vista.checks import require_ints, require_non_negative, require_positive
 from vista.plan.baselines.base import BaselinePlanner, HorizonConfig, Lap, ViewConfig, check_input, map_and_paths, single_plan
-from vista.plan.config import MapConfig, from_dict
+from vista.plan.config import MapConfig
 from vista.plan.types import Plan, PlannerInput
 
 __all__ = ["RandomPlanner", "RandomPlannerConfig"]
@@ -39,9 +39,6 @@ class RandomPlannerConfig:
         require_positive(self, "goal_tolerance")
         require_non_negative(self, "min_goal_distance")
 
-    @classmethod
-    def from_dict(cls, values):
-        return from_dict(cls, values, "random")
 
 
 class RandomPlanner(BaselinePlanner):

@@ -31,7 +31,7 @@ import torch
 from vista.checks import require_ints, require_non_negative
 from vista.geometry import invert_rigid, pose6_to_c2w
 from vista.plan.baselines.base import BaselinePlanner, HorizonConfig, Lap, ViewConfig, check_input, map_and_paths
-from vista.plan.config import FrontierConfig, GMMConfig, MapConfig, from_dict
+from vista.plan.config import FrontierConfig, GMMConfig, MapConfig
 from vista.plan.sampling import feasible_headings, fit_gmm, full_poses, sample_trajectories
 from vista.plan.topdown import frontiers
 from vista.plan.types import Candidates, Plan, PlannerInput
@@ -66,9 +66,6 @@ class RTGuideConfig:
         require_ints(self, 1, "count", "max_gaussians", "camera_chunk")
         require_non_negative(self, "k", "lam", "still", "min_look_distance")
 
-    @classmethod
-    def from_dict(cls, values):
-        return from_dict(cls, values, "rtguide")
 
 
 def visible_counts(voxel_map, poses: np.ndarray, points: torch.Tensor, weights: torch.Tensor, view: ViewConfig,

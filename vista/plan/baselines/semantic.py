@@ -18,7 +18,7 @@ import torch
 
 from vista.checks import require_ints
 from vista.plan.baselines.base import BaselinePlanner, HorizonConfig, Lap, ViewConfig, check_input, map_and_paths, single_plan
-from vista.plan.config import MapConfig, from_dict
+from vista.plan.config import MapConfig
 from vista.plan.paths import ShortestPaths
 from vista.plan.types import Plan, PlannerInput
 
@@ -36,9 +36,6 @@ class SemanticPlannerConfig:
     def __post_init__(self) -> None:
         require_ints(self, 0, "seed")
 
-    @classmethod
-    def from_dict(cls, values):
-        return from_dict(cls, values, "semantic")
 
 
 def most_relevant_goal(voxel_map, paths: ShortestPaths) -> np.ndarray | None:

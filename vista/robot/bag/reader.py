@@ -21,6 +21,7 @@ from vista.data.frame import PosedFrame
 from vista.data.undistort import undistort_image
 from vista.robot.bag.decode import camera_from_info, decode_color, decode_depth, decode_labels
 from vista.robot.bag.tf import FLU_FROM_OPENCV, StampedSamples, TransformTree, transform_matrix
+from vista.config import to_config
 from vista.robot.bag.topics import (
     COMPRESSED_TYPE, IMAGE_TYPE, INFO_TYPE, LABELS_METADATA, ODOM_TYPE, POSE_TYPE, TF_TYPE, BagError, BagReadError,
     BagReport, BagTopics, log,
@@ -63,7 +64,7 @@ class BagReader:
         self.path = pathlib.Path(path)
         if not self.path.is_file():
             raise FileNotFoundError(f"bag: {str(self.path)!r} does not exist")
-        self.topics = topics if isinstance(topics, BagTopics) else BagTopics.from_dict(topics)
+        self.topics = to_config(BagTopics, topics, "topics")
         if isinstance(downscale, bool) or not isinstance(downscale, int) or downscale < 1:
             raise ValueError(f"downscale: expected a positive integer, got {downscale!r}")
         self.downscale = downscale

@@ -1,6 +1,6 @@
 """Bag topics and message types, the read report, and the errors (see vista.robot.bag).
 
-    topics = BagTopics(labels="/camera/labels/image_raw", tolerance=0.02)  # or BagTopics.from_dict(cfg)
+    topics = BagTopics(labels="/camera/labels/image_raw", tolerance=0.02)  # or to_config(BagTopics, cfg.topics)
 """
 
 from __future__ import annotations
@@ -9,7 +9,6 @@ import logging
 import math
 from dataclasses import asdict, dataclass, field
 
-from vista import checks
 from vista.data.frame import PosedFrame
 
 __all__ = ["BagError", "BagReadError", "BagReport", "BagTopics"]
@@ -87,11 +86,6 @@ class BagTopics:
         for name in ("image", "camera_info"):
             if not isinstance(getattr(self, name), str) or not getattr(self, name):
                 raise ValueError(f"{name}: expected a topic name, got {getattr(self, name)!r}")
-
-    @classmethod
-    def from_dict(cls, values) -> "BagTopics":
-        values = checks.config_values(cls, values, "bag topics")
-        return cls(**values)
 
 
 @dataclass

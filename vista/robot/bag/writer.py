@@ -18,6 +18,7 @@ import torch
 from vista.data.frame import PosedFrame
 from vista.robot import ros2_msgs
 from vista.robot.bag.tf import FLU_FROM_OPENCV, quaternion_xyzw
+from vista.config import to_config
 from vista.robot.bag.topics import DEPTH_ENCODINGS, IMAGE_TYPE, INFO_TYPE, LABELS_METADATA, ODOM_TYPE, TF_TYPE, BagTopics, log
 
 __all__ = ["BagWriter", "base_pose_below", "pose6_matrix", "write_bag"]
@@ -86,7 +87,7 @@ class BagWriter:
         from mcap.writer import CompressionType
         from mcap_ros2.writer import Writer
 
-        self.topics = topics if isinstance(topics, BagTopics) else BagTopics.from_dict(topics)
+        self.topics = to_config(BagTopics, topics, "topics")
         if depth_encoding not in DEPTH_ENCODINGS:
             raise ValueError(f"depth_encoding: expected one of {list(DEPTH_ENCODINGS)}, got {depth_encoding!r}")
         kinds = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
