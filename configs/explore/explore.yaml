@@ -15,6 +15,13 @@ defaults:
   - map: default          # configs/map: the VoxelMap rebuilt at every replan (vista.online.MapConfig)
   - encoder: label-text-fine   # label-text (MiniLM, offline) with 4 px patches | label-text | clip (local weights)
   - robot: sim            # configs/robot: sim (simulated time) | mavlink (PX4 offboard, fake vehicle) | spot
+  - /schema/sim@sim       # the episode's groups start from their dataclasses' defaults (vista.explore.config,
+  - /schema/init@init     # vista.plan.config.DetectConfig, MapConfig); below: what this study changes
+  - /schema/camera@camera
+  - /schema/detect@detect
+  - /schema/success@success
+  - /schema/trace@trace
+  - /schema/plan_map@planning.map
   - _self_
 
 seed: 0                   # training noise, the field, the planners' draws
@@ -37,45 +44,26 @@ query:
   target: ${scene.layout.target}   # the class whose instances count as success (the planner never sees it)
   text: find the ${query.target}   # what the planner is told; paraphrases work by embedding similarity
 
-sim:                      # simulated time (vista.explore.config.SimConfig)
-  dt: 0.1                 # s, loop step
+sim:                      # simulated time (vista.explore.config.SimConfig: dt 0.1 s, camera_rate 2 Hz, replan_period 1 s)
   budget: 30.0            # s, the battery limit where budget_factor is null (or no goal is reachable)
   budget_factor: 8.0      # budget = initialisation turn + 8 x (shortest path / speed limit), every method alike:
                           # the paper's slowest successes travelled ~7 x the shortest path (docs/explore.md)
-  camera_rate: 2.0        # Hz, RGB-D frames into the StreamingDataset
   train_steps_per_second: 15.0  # splat + field steps per simulated second
-  replan_period: 1.0      # s, map rebuild + detection + plan
 
-init:                     # the paper's initialisation: turn on the spot at the yaw-rate limit
-  turn: 6.283185307179586 # rad (a full circle)
-  chunk: 0.5              # s per heading set point
+# init (InitConfig: the paper's initialisation, a full turn at the yaw-rate limit, 0.5 s per set point),
+# camera (CameraConfig: the robot's 64 x 48 RGB-D camera, 70 degrees), success (SuccessConfig: radius 1 m)
+# and trace (TraceConfig: min_pixels 4) keep their dataclasses' defaults.
 
-camera:                   # the robot's RGB-D camera (rendered RGB, depth and labels)
-  width: 64
-  height: 48
-  fov_deg: 70.0
-
-detect:                   # the stopping rule every method shares (vista.plan.detect_targets / confirmed)
+detect:                   # the stopping rule every method shares (vista.plan.DetectConfig; detect_targets / confirmed)
   threshold: 0.65         # relevance a voxel must exceed to join a detection
   confirm_relevance: 0.8  # mean relevance of a confirmed detection (docs/explore.md: why 0.8)
-  min_voxels: 4
   min_view_bins: 2        # seen from 2 of 12 azimuth sectors (30 degrees each; docs/explore.md: why not 3)
-  view_sectors: 12
 
 detect_band: [0.1, 2.3]   # m: voxels with centres in this height range form detections (not the floor's layers)
 
-success:
-  radius: 1.0             # m, a confirmed detection within this of an instance's footprint succeeds
-
-trace:                    # the perception trace in results.json (vista.explore.trace)
-  min_pixels: 4           # a frame shows the target from this many pixels of its class's label
-
 planning:                 # what every method shares: the map it plans on, its horizon and camera
   margin: 0.1             # m added to the robot radius when planners inflate obstacles (docs/explore.md)
-  map:
-    z_band: [0.2, 1.2]    # m, the robot's height band (floor and ceiling left out)
-    optimistic: false     # true: paths may cross unobserved cells
-    blind_spot: true      # unobserved voxels in the cone under the camera count as free
+  # map: vista.plan.config.MapConfig's defaults (z_band [0.2, 1.2] m, optimistic false, blind_spot true)
   waypoints: 8
   period: ${sim.replan_period}   # s between waypoints
   camera:                 # scoring / visibility camera of the planners

@@ -1,4 +1,9 @@
 # Nearest frontier (Yamauchi 1997; vista.plan.baselines.FrontierPlanner), heading along the velocity.
+# Every parameter and its default is a field of FrontierPlannerConfig (frontiers.min_cluster_size,
+# min_goal_distance, visited_radius); the study shares the map, horizon and camera.
+defaults:
+  - /schema/frontier@frontier
+  - _self_
 frontier:
   _target_: vista.explore.methods.frontier
   seed: ${seed}
@@ -7,7 +12,3 @@ frontier:
     waypoints: ${planning.waypoints}
     period: ${planning.period}
   view: ${planning.camera}
-  frontiers:
-    min_cluster_size: 3
-  min_goal_distance: 0.5  # m of path: nearer frontiers are skipped
-  visited_radius: 0.3     # m: frontiers whose goal the robot already visited are skipped
