@@ -9,6 +9,7 @@ import pytest
 import torch
 
 from tests import explore_helpers as H
+from vista.config import to_config
 from vista.plan import (FREE, OCCUPIED, UNOBSERVED, Planner, PlannerInput, TopDownMap, frontiers, segments_clear,
                         shortest_paths)
 from vista.plan.baselines import (
@@ -260,4 +261,4 @@ def test_baselines_bad_input(scene_map):
     with pytest.raises(ValueError, match="k"):
         RTGuideConfig(k=-1.0)
     with pytest.raises(ValueError, match="unknown key"):
-        RandomPlannerConfig.from_dict({"goal_tolerence": 0.3})
+        to_config(RandomPlannerConfig, {"goal_tolerence": 0.3})

@@ -12,6 +12,7 @@ import pytest
 import torch
 
 from tests import explore_helpers as H
+from vista.config import to_config
 from vista.explore import Episode, EpisodeConfig, SearchTruth, read_episodes, validate_episode
 from vista.explore.study import _plain, run
 from vista.explore.truth import footprint_distance
@@ -105,7 +106,7 @@ def test_robot_over_mavlink_drives_an_episode():
 
 
 def _vista(seed: int = 0) -> VistaPlanner:
-    return VistaPlanner(VistaPlannerConfig.from_dict({"seed": seed, "trajectories": {"count": 16, "waypoints": 4},
+    return VistaPlanner(to_config(VistaPlannerConfig, {"seed": seed, "trajectories": {"count": 16, "waypoints": 4},
                                                       "score": {"width": 16, "height": 12}}))
 
 

@@ -14,6 +14,7 @@ import pytest
 import torch
 
 from tests import explore_helpers as H
+from vista.config import to_config
 from vista.data.frame import PosedFrame
 from vista.explore import Episode, EpisodeConfig, episode_mapper, validate_episode
 from vista.explore.study import _plain
@@ -108,25 +109,18 @@ def _on_the_ladder(vmap) -> np.ndarray:
     return near & (centres[:, 2] - s / 2 <= top)
 
 
-def test_map_yaml_is_the_dataclass_defaults_and_the_replay_and_episode_read_it():
-    from omegaconf import OmegaConf
-
-    from hydra import compose, initialize_config_dir
-
+def test_the_replay_and_episode_read_the_one_map_config():
     from vista.explore.study import compose as compose_explore
+    from vista.study.configs import compose
 
-    root = pathlib.Path(__file__).resolve().parents[1] / "configs"
-    assert MapConfig.from_dict(OmegaConf.to_container(OmegaConf.load(root / "map" / "default.yaml"))) == MapConfig()
-    semantic = OmegaConf.to_container(OmegaConf.load(root / "semantic" / "default.yaml"))
-    assert RelevanceConfig.from_dict(semantic["relevance"]) == RelevanceConfig()
+    assert EpisodeConfig.from_dict(compose_explore()).semantic.relevance == RelevanceConfig()
     assert EpisodeConfig.from_dict(_plain(compose_explore())).map == MapConfig()
     assert EpisodeConfig.from_dict(_plain(compose_explore(["+preset=paper"]))).map == MapConfig(
         extent=(12.8, 12.8, 2.4), max_cameras=100)
     assert EpisodeConfig.from_dict(_plain(H.tiny_config())).map == MapConfig(voxel_size=0.2, extent=(8.0, 8.0, 2.4),
                                                                               max_cameras=16)
-    with initialize_config_dir(config_dir=str(root), version_base=None):
-        replay = _plain(compose(config_name="replay")["map"])
-    assert replay.pop("update_every") == 10 and MapConfig.from_dict(replay) == MapConfig(max_cameras=20)
+    replay = _plain(compose("replay", hydra_config=False)["map"])
+    assert replay.pop("update_every") == 10 and to_config(MapConfig, replay) == MapConfig(max_cameras=20)
     assert EpisodeConfig().perception == "learned" and compose_explore().perception == "learned"
     # The rungs never share a run directory (nor its results.json); "learned" keeps the old layout.
     dirs = {p: str(compose_explore([f"perception={p}"], hydra_config=True).hydra.run.dir)
@@ -230,7 +224,7 @@ def test_episode_runs_every_rung_and_its_detections_are_the_target(tiny, percept
 
 
 def test_bad_input_raises_clear_errors(tiny, frames):
-    stream = StreamingConfig.from_dict(tiny.streaming)
+    stream = to_config(StreamingConfig, tiny.streaming)
     with pytest.raises(ValueError, match="config: expected a vista.online MapConfig"):
         OnlineMapper({"voxel_size": 0.1}, stream, center=(0, 0), device="cpu", seed=0)
     with pytest.raises(ValueError, match="streaming: expected"):
@@ -271,14 +265,14 @@ def test_bad_input_raises_clear_errors(tiny, frames):
                        ({"pixel_stride": 0}, "pixel_stride"), ({"far": -1.0}, "far"),
                        ({"train_pixel_stride": 2}, "map: unknown key")):
         with pytest.raises(ValueError, match=match):
-            MapConfig.from_dict(bad)
+            to_config(MapConfig, bad, "map")
     with pytest.raises(ValueError, match="perception: expected one of"):
         EpisodeConfig.from_dict({"perception": "oracle"})
     with pytest.raises(ValueError, match="relevance.mode"):
-        RelevanceConfig.from_dict({"mode": "softmax"})
-    with pytest.raises(ValueError, match="relevance.temperature: expected a positive number"):
-        RelevanceConfig.from_dict({"temperature": "hot"})
+        to_config(RelevanceConfig, {"mode": "softmax"}, "relevance")
+    with pytest.raises(ValueError, match="relevance.temperature: expected a number"):
+        to_config(RelevanceConfig, {"temperature": "hot"}, "relevance")
     with pytest.raises(ValueError, match="relevance.negatives"):
-        RelevanceConfig.from_dict({"negatives": "object"})
+        to_config(RelevanceConfig, {"negatives": "object"}, "relevance")
     with pytest.raises(ValueError, match="relevance: unknown key"):
-        RelevanceConfig.from_dict({"negative": ["object"]})
+        to_config(RelevanceConfig, {"negative": ["object"]}, "relevance")

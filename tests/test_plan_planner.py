@@ -9,6 +9,7 @@ import pytest
 
 from tests.helpers import all_devices
 from tests.plan_helpers import ROBOT, U, hand_built_map, room, supersampled_clear, vista_plan
+from vista.config import to_config
 from vista.plan import Planner, PlannerInput, VistaPlanner, VistaPlannerConfig
 
 
@@ -76,11 +77,17 @@ def test_protocol_and_config_file():
     planner = VistaPlanner()
     assert isinstance(planner, Planner) and planner.name == "vista"
     planner.reset()
-    assert VistaPlannerConfig.load("configs/plan/vista.yaml") == VistaPlannerConfig()
+    from omegaconf import OmegaConf
+
+    from vista.study.configs import compose
+
+    planner_cfg = OmegaConf.to_container(compose("replay", hydra_config=False).planner)
+    del planner_cfg["enabled"]  # configs/plan/vista.yaml + replay's own `enabled`
+    assert to_config(VistaPlannerConfig, planner_cfg, "planner") == VistaPlannerConfig()
     with pytest.raises(ValueError, match=r"plan\.trajectories: unknown key"):
-        VistaPlannerConfig.from_dict({"trajectories": {"horizon": 3}})
+        to_config(VistaPlannerConfig, {"trajectories": {"horizon": 3}}, "plan")
     with pytest.raises(ValueError, match=r"plan\.score\.beta"):
-        VistaPlannerConfig.from_dict({"score": {"beta": 1.5}})
+        to_config(VistaPlannerConfig, {"score": {"beta": 1.5}}, "plan")
 
 
 @all_devices

@@ -11,6 +11,7 @@ import pytest
 import torch
 from PIL import Image
 
+from vista.config import to_config
 from vista.data import StreamingDataset
 from vista.data.nerfstudio import normalize_label_table
 from vista.data.undistort import Distortion, undistort_image
@@ -365,4 +366,4 @@ def test_writer_rejects_bad_input(tmp_path, capture):
         with pytest.raises(TypeError, match="PosedFrame"):
             writer.write_frame("frame")
     with pytest.raises(ValueError, match="unknown keys"):
-        BagTopics.from_dict({"imgae": "/x"})
+        to_config(BagTopics, {"imgae": "/x"})

@@ -11,6 +11,8 @@ import time
 import numpy as np
 import pytest
 import torch
+
+from vista.config import to_config
 from hydra import compose, initialize_config_dir
 from scipy.spatial import cKDTree
 
@@ -156,8 +158,8 @@ def test_replay_is_the_online_mapper_over_the_bags_frames(capture, tmp_path):
     plain = OmegaConf.to_container(cfg, resolve=True)
     options = dict(plain["map"])
     assert options.pop("update_every") == 10  # 6 frames: one update, at the end
-    frames, _ = read_bag(bag, BagTopics.from_dict(plain["topics"]))
-    mapper = OnlineMapper(MapConfig.from_dict(options), StreamingConfig.from_dict(plain["splat"]["streaming"]),
+    frames, _ = read_bag(bag, to_config(BagTopics, plain["topics"]))
+    mapper = OnlineMapper(to_config(MapConfig, options), to_config(StreamingConfig, plain["splat"]["streaming"]),
                           center=frames[0].c2w[:3, 3].double().numpy(), device="cpu", seed=0)
     for frame in frames:
         mapper.add_frame(frame)

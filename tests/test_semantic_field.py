@@ -9,6 +9,7 @@ import torch
 import torch.nn.functional as F
 
 from tests.helpers import all_devices
+from vista.config import to_config
 from vista.data.frame import PosedFrame
 from vista.semantic.encoders import LabelTextEncoder, TextEncoder
 from vista.semantic.field import (
@@ -255,15 +256,16 @@ def test_voxel_relevance_goes_to_the_voxel_map():
 
 
 def test_yaml_config_is_the_dataclass_defaults_and_builds_a_trainer():
-    import pathlib
-
     from omegaconf import OmegaConf
 
     from vista.semantic.config import field_trainer_from_config
+    from vista.study.configs import compose
 
-    config = OmegaConf.load(pathlib.Path(__file__).resolve().parents[1] / "configs" / "semantic" / "default.yaml")
-    assert FieldConfig.from_dict(config.field) == FieldConfig()
-    assert TrainerConfig.from_dict(config.trainer) == TrainerConfig()
+    config = OmegaConf.create(OmegaConf.to_container(compose("replay", hydra_config=False).semantic))
+    del config["enabled"]  # replay's own key
+    assert to_config(FieldConfig, config.field) == FieldConfig()
+    assert to_config(TrainerConfig, config.trainer) == TrainerConfig()
+    assert config.bounds_margin == 0.5
     assert list(config.relevance.negatives) == ["object", "things", "stuff", "texture"]
     assert config.relevance.temperature == 10.0
     small = OmegaConf.merge(config, {"field": {"levels": 4, "log2_table_size": 10, "max_resolution": 32}})

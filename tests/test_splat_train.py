@@ -10,6 +10,7 @@ import pytest
 import torch
 
 from tests.helpers import all_devices
+from vista.config import to_config
 from vista.data.frame import PosedFrame
 from vista.geometry import look_at
 from vista.metrics.image import psnr, ssim
@@ -252,26 +253,20 @@ def test_random_background_and_sh_schedule():
 
 
 def test_hydra_config_builds_the_dataclasses():
-    """configs/splat/default.yaml is the dataclass defaults written out (one source of truth),
-    and the experiment configs' `train` blocks are valid TrainConfig mappings."""
-    import pathlib
-
-    from omegaconf import OmegaConf
+    """configs/splat/default.yaml composes to the dataclasses' defaults (their one source), and the
+    NBV study's `splat.train` changes only what nbv.yaml names."""
+    import dataclasses
 
     from vista.splat.streaming import StreamingConfig
+    from vista.study.configs import compose
 
-    configs = pathlib.Path(__file__).resolve().parents[1] / "configs"
-    cfg = OmegaConf.to_container(OmegaConf.load(configs / "splat" / "default.yaml"), resolve=True)
-    assert TrainConfig.from_dict(cfg["train"]) == TrainConfig()
-    assert StreamingConfig.from_dict(cfg["streaming"]) == StreamingConfig()
-    # Experiments put `splat: default` in their defaults and override `splat.train` on top.
-    nbv = configs / "nbv.yaml"
-    if nbv.exists():
-        override = OmegaConf.load(nbv).get("splat")
-        if override is not None:
-            merged = OmegaConf.to_container(OmegaConf.merge(OmegaConf.create(cfg), override), resolve=False)
-            assert isinstance(TrainConfig.from_dict(merged["train"]), TrainConfig)
-            assert isinstance(StreamingConfig.from_dict(merged["streaming"]), StreamingConfig)
+    splat = compose("replay", ["bag=x.mcap"], hydra_config=False).splat
+    assert to_config(TrainConfig, splat.train) == TrainConfig()
+    assert to_config(StreamingConfig, splat.streaming) == StreamingConfig()
+    nbv = to_config(TrainConfig, compose("nbv", hydra_config=False).splat.train)
+    assert nbv == dataclasses.replace(TrainConfig(), sh_degree=1, sh_degree_interval=100, init_max_points=3000,
+                                      init_random_count=3000,
+                                      strategy=dataclasses.replace(TrainConfig().strategy, refine_start=10000))
 
 
 def test_bad_inputs_are_named():
@@ -279,7 +274,7 @@ def test_bad_inputs_are_named():
     with pytest.raises(ValueError, match="frames"):
         Trainer(None, [], TrainConfig(), device="cpu")
     with pytest.raises(ValueError, match="unknown keys"):
-        TrainConfig.from_dict({"lr_mean": 1.0})
+        to_config(TrainConfig, {"lr_mean": 1.0})
     with pytest.raises(ValueError, match="init"):
         TrainConfig(init="sfm")
     with pytest.raises(ValueError, match="optimize"):

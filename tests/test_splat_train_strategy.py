@@ -10,6 +10,7 @@ import pytest
 import torch
 
 from tests.helpers import all_devices
+from vista.config import to_config
 from vista.geometry import look_at
 from vista.splat.inputs import SplatInputs
 from vista.splat.model import GaussianModel, make_optimizer
@@ -229,7 +230,7 @@ def test_bad_config_and_state_are_named():
     with pytest.raises(ValueError, match="refine_every"):
         StrategyConfig(refine_every=0)
     with pytest.raises(ValueError, match="unknown keys"):
-        StrategyConfig.from_dict({"grad_thresh": 1.0})
+        to_config(StrategyConfig, {"grad_thresh": 1.0})
     with pytest.raises(ValueError, match="scene_extent"):
         Strategy(scene_extent=0.0)
     model, viewmat, K, _ = _scene()

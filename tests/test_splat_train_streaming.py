@@ -11,6 +11,7 @@ import pytest
 import torch
 
 from tests.helpers import all_devices
+from vista.config import to_config
 from vista.data.frame import PosedFrame
 from vista.data.streaming import StreamingDataset
 from vista.geometry import look_at
@@ -241,7 +242,7 @@ def test_bad_streams_are_named():
     with pytest.raises(ValueError, match="recent_fraction"):
         StreamingConfig(recent_fraction=1.5)
     with pytest.raises(ValueError, match="unknown keys"):
-        StreamingConfig.from_dict({"iterations": 3})
+        to_config(StreamingConfig, {"iterations": 3})
     assert math.isfinite(trainer.trainer.extent)
 
 

@@ -38,9 +38,9 @@ def to_config(cls, values=None, where: str | None = None):
     return _build(cls, _plain(values), cls.__name__ if where is None else where, None)
 
 
-def defaults_of(cls) -> dict:
-    """The defaults of dataclass `cls` as plain data (tuples as lists, nested configs as dicts):
-    the node Hydra composes a group's YAML on."""
+def defaults_of(cls, exclude: tuple[str, ...] = ()) -> dict:
+    """The defaults of dataclass `cls` as plain data (tuples as lists, nested configs as dicts),
+    without the top-level fields in `exclude`: the node Hydra composes a group's YAML on."""
     def plain(value):
         if dataclasses.is_dataclass(value):
             return {f.name: plain(getattr(value, f.name)) for f in dataclasses.fields(value) if f.init}
@@ -50,7 +50,7 @@ def defaults_of(cls) -> dict:
             return {k: plain(v) for k, v in value.items()}
         return value
 
-    return plain(cls())
+    return {k: v for k, v in plain(cls()).items() if k not in exclude}
 
 
 def _plain(values):
@@ -78,7 +78,7 @@ def _build(cls, values, where: str, base):
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
     unknown = sorted(str(k) for k in values if k not in fields)
     if unknown:
-        raise ConfigError(f"unknown key(s) {', '.join(_join(where, k) for k in unknown)}: "
+        raise ConfigError(f"{where + ': ' if where else ''}unknown keys {', '.join(_join(where, k) for k in unknown)}; "
                           f"{cls.__name__} has {sorted(fields)}")
     hints = _hints(cls)
     kwargs = {} if base is None else {name: getattr(base, name) for name in fields}

@@ -54,7 +54,9 @@ def register_schemas() -> None:
 
     store = ConfigStore.instance()
     for name, cls in schemas().items():
-        store.store(group="schema", name=name, node=defaults_of(cls))
+        # A baseline's `name` is its key under `method` (the study's MethodContext gives it).
+        exclude = ("name",) if name in ("rtguide", "semantic_planner", "frontier", "random_planner") else ()
+        store.store(group="schema", name=name, node=defaults_of(cls, exclude))
 
 
 @functools.cache
