@@ -17,9 +17,7 @@ import pathlib
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-
-def config_dir() -> pathlib.Path:
-    return pathlib.Path(__file__).resolve().parents[1] / "configs"
+from vista.study.configs import VERSION_BASE, config_dir  # config_dir() also registers the schemas
 
 
 def run(cfg: DictConfig, out_dir) -> dict:
@@ -33,7 +31,7 @@ def run(cfg: DictConfig, out_dir) -> dict:
     return replay(plain, out)
 
 
-@hydra.main(config_path="../configs", config_name="replay", version_base="1.3")
+@hydra.main(config_path=str(config_dir()), config_name="replay", version_base=VERSION_BASE)
 def main(cfg: DictConfig) -> None:
     from hydra.core.hydra_config import HydraConfig
 
