@@ -17,7 +17,7 @@ import pathlib
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-from vista.study.configs import VERSION_BASE, config_dir
+from vista.study.configs import VERSION_BASE, config_dir  # config_dir() also registers the schemas
 
 
 def run(cfg: DictConfig, out_dir) -> dict:
@@ -31,7 +31,7 @@ def run(cfg: DictConfig, out_dir) -> dict:
     return replay(plain, out)
 
 
-@hydra.main(version_base=VERSION_BASE, config_path=str(config_dir()), config_name="replay")
+@hydra.main(config_path=str(config_dir()), config_name="replay", version_base=VERSION_BASE)
 def main(cfg: DictConfig) -> None:
     from hydra.core.hydra_config import HydraConfig
 

@@ -14,6 +14,7 @@ import torch
 from scipy.spatial import cKDTree
 
 from experiments import replay as replay_experiment
+from vista.config import to_config
 
 CHEAP = ["device=cpu", "map.extent=[9.6,6.4,3.2]", "map.voxel_size=0.2", "map.pixel_stride=2",
          "splat.streaming.iterations_per_frame=8", "splat.streaming.train.sh_degree=0", "splat.streaming.add_stride=3"]
@@ -156,8 +157,8 @@ def test_replay_is_the_online_mapper_over_the_bags_frames(capture, tmp_path):
     plain = OmegaConf.to_container(cfg, resolve=True)
     options = dict(plain["map"])
     assert options.pop("update_every") == 10  # 6 frames: one update, at the end
-    frames, _ = read_bag(bag, BagTopics.from_dict(plain["topics"]))
-    mapper = OnlineMapper(MapConfig.from_dict(options), StreamingConfig.from_dict(plain["splat"]["streaming"]),
+    frames, _ = read_bag(bag, to_config(BagTopics, plain["topics"]))
+    mapper = OnlineMapper(to_config(MapConfig, options), to_config(StreamingConfig, plain["splat"]["streaming"]),
                           center=frames[0].c2w[:3, 3].double().numpy(), device="cpu", seed=0)
     for frame in frames:
         mapper.add_frame(frame)
