@@ -45,8 +45,8 @@ _EXPORTS = {
 }
 
 # The sub-packages, reachable as attributes (`vista.sim.capture_frames`) without an import.
-SUBPACKAGES = ("sim", "data", "cameras", "splat", "semantic", "map", "score", "online", "plan", "explore", "robot", "viz",
-               "metrics", "study", "geometry", "device", "labels")
+SUBPACKAGES = ("config", "sim", "data", "cameras", "splat", "semantic", "map", "score", "online", "plan", "explore",
+               "robot", "viz", "metrics", "study", "geometry", "device", "labels")
 
 __all__ = [
     "make_scene",
