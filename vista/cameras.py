@@ -12,8 +12,11 @@ Frames: OpenCV camera axes (x right, y down, z forward), c2w maps camera to worl
 pixels for a width x height image, pixel (i, j) sampled at its centre (j + 0.5, i + 0.5).
 The constructor checks shapes, finiteness, positive focal lengths and sizes (one host read of K;
 c2w is checked where it lies, which on a GPU is one sync); `check_rigid` checks that every
-rotation is orthonormal, for the consumers whose kernels assume it (the VoxelMap's traversal).
-Indexing (`cams[3]`, `cams[2:5]`, `cams[index_tensor]`) keeps the batch dimension.
+rotation is orthonormal, for the consumers whose kernels assume it (the VoxelMap's traversal;
+the splat renderer checks its one camera's rotation on the host copy it reads anyway).
+Indexing (`cams[3]`, `cams[2:5]`, `cams[index_tensor]`) keeps the batch dimension; indexing and
+`to` pass checked values on without checking them again, so they cost no host sync (a training
+loop builds its cameras once, on the host, and moves or slices them per step).
 """
 
 from __future__ import annotations
@@ -69,13 +72,22 @@ class Cameras:
         object.__setattr__(self, "width", _size(self.width, "width"))
         object.__setattr__(self, "height", _size(self.height, "height"))
 
+    @classmethod
+    def _checked(cls, K: torch.Tensor, c2w: torch.Tensor, width: int, height: int) -> "Cameras":
+        """Cameras of values that already passed the constructor's checks (indexing, `to`): no
+        check, so no host sync. K [3, 3] and c2w [B, 4, 4] float32 tensors."""
+        cams = object.__new__(cls)
+        for name, value in (("K", K), ("c2w", c2w.contiguous()), ("width", width), ("height", height)):
+            object.__setattr__(cams, name, value)
+        return cams
+
     def __len__(self) -> int:
         return int(self.c2w.shape[0])
 
     def __getitem__(self, index) -> "Cameras":
         """The cameras at `index` (an int, slice, list or index tensor), as a batch."""
         c2w = self.c2w[index]
-        return Cameras(self.K, c2w[None] if c2w.ndim == 2 else c2w, self.width, self.height)
+        return Cameras._checked(self.K, c2w[None] if c2w.ndim == 2 else c2w, self.width, self.height)
 
     @property
     def size(self) -> tuple[int, int]:
@@ -91,11 +103,11 @@ class Cameras:
         """[B, 4, 4] world-to-camera (the splat renderer's view matrices)."""
         from vista.geometry import invert_rigid
 
-        return invert_rigid(self.c2w)
+        return invert_rigid(self.c2w, check=False)  # c2w was checked: no host sync
 
     def to(self, device) -> "Cameras":
         """The same cameras with K and c2w on `device`."""
-        return Cameras(self.K.to(device), self.c2w.to(device), self.width, self.height)
+        return Cameras._checked(self.K.to(device), self.c2w.to(device), self.width, self.height)
 
     def with_poses(self, c2w) -> "Cameras":
         """Cameras of the same model (K, size) at the poses c2w [B', 4, 4]."""

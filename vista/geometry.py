@@ -50,9 +50,13 @@ def opengl_to_opencv(c2w) -> torch.Tensor:
 opencv_to_opengl = opengl_to_opencv
 
 
-def invert_rigid(m) -> torch.Tensor:
-    """Inverse of rigid transforms [..., 4, 4] (rotation transposed, translation rotated back)."""
-    m = _float(m, "transform", (4, 4))
+def invert_rigid(m, *, check: bool = True) -> torch.Tensor:
+    """Inverse of rigid transforms [..., 4, 4] (rotation transposed, translation rotated back).
+
+    check=False: `m` is a float tensor that was already checked (a Cameras' c2w), so no host sync.
+    """
+    if check:
+        m = _float(m, "transform", (4, 4))
     rotation_t = m[..., :3, :3].transpose(-1, -2)
     out = torch.zeros_like(m)
     out[..., :3, :3] = rotation_t

@@ -53,8 +53,15 @@ class PosedFrame:
         return int(self.rgb.shape[1])
 
     @property
+    def camera(self) -> "Cameras":
+        """The frame's camera as a Cameras of one camera, on the host (what the splat renders)."""
+        from vista.cameras import Cameras
+
+        return Cameras(self.K, self.c2w, self.width, self.height)
+
+    @property
     def w2c(self) -> torch.Tensor:
-        """World-to-camera [4, 4] (the splat renderer's viewmat)."""
+        """World-to-camera [4, 4] (the rigid inverse of c2w)."""
         from vista.geometry import invert_rigid
 
         return invert_rigid(self.c2w)

@@ -545,8 +545,7 @@ class VoxelMap:
         if features is not None and self._feature_dim is not None and features.shape[1] != self._feature_dim:
             self._feature_dim = None  # a new feature space
         self.integrate_points(means, colors, features)
-        self.integrate_cameras(Cameras(snapshot.K, snapshot.c2w, snapshot.width, snapshot.height),
-                               pixel_stride=pixel_stride, far=far)
+        self.integrate_cameras(snapshot.cameras, pixel_stride=pixel_stride, far=far)
         return self
 
     @classmethod

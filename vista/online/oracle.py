@@ -20,6 +20,7 @@ from __future__ import annotations
 import torch
 
 from vista import device as vista_device
+from vista.cameras import Cameras
 from vista.checks import as_tensor
 from vista.data.frame import PosedFrame
 from vista.splat.model import backproject_depth
@@ -44,7 +45,7 @@ class CapturedSurfaces:
         self._points: list[torch.Tensor] = []
         self._labels: list[torch.Tensor] = []
         self._colors: list[torch.Tensor] = []
-        self._c2w: list[torch.Tensor] = []
+        self._c2w: list[torch.Tensor] = []  # [4, 4] each, on the host (the snapshot's cameras are checked there)
         self._K: torch.Tensor | None = None
         self._size: tuple[int, int] | None = None
         self._cat: tuple[torch.Tensor, ...] | None = None
@@ -67,7 +68,7 @@ class CapturedSurfaces:
         self._points.append(points.to(self.device))
         self._labels.append(frame.labels.reshape(-1)[index].long().to(self.device))
         self._colors.append(frame.rgb.reshape(-1, 3)[index].to(self.device))
-        self._c2w.append(frame.c2w.to(self.device))
+        self._c2w.append(frame.c2w)
         self._cat = None
         return int(points.shape[0])
 
@@ -76,7 +77,7 @@ class CapturedSurfaces:
             raise ValueError("surfaces: no frame captured yet (add a frame first)")
         if self._cat is None:
             self._cat = (torch.cat(self._points), torch.cat(self._labels), torch.cat(self._colors),
-                         torch.stack(self._c2w))
+                         torch.stack(self._c2w).to(self.device))
         return self._cat
 
     @property
@@ -98,10 +99,10 @@ class CapturedSurfaces:
     def snapshot(self) -> MapSnapshot:
         """The truth as a MapSnapshot: every captured point (opacity 1, the frame's colour, no
         features) and every frame's camera, so `VoxelMap.rebuild` makes the map of what was seen."""
-        points, _, colors, c2w = self._concatenated()
-        width, height = self._size
+        points, _, colors, _ = self._concatenated()
+        cameras = Cameras(self._K, torch.stack(self._c2w), *self._size).to(self.device)  # no sync
         return MapSnapshot(means=points, colors=colors, opacities=torch.ones(points.shape[0], device=self.device),
-                           features=None, K=self._K.to(self.device), c2w=c2w, width=width, height=height)
+                           features=None, cameras=cameras)
 
 
 def label_relevance(voxel_map, points, labels, target_label: int) -> torch.Tensor:

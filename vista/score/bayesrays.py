@@ -45,7 +45,6 @@ from dataclasses import dataclass
 import torch
 
 from vista.cameras import Cameras
-from vista.geometry import invert_rigid
 from vista.score.base import Scorer, ScoringState
 from vista.score.fisherrf import default_fisher, model_inputs
 
@@ -106,9 +105,11 @@ class DeformationGrid:
         return points + (self.weights[..., None] * offsets[self.corners]).sum(dim=1)
 
 
-def _view_colors(inputs: dict, viewmat: torch.Tensor) -> torch.Tensor:
+def _view_colors(inputs: dict, camera: Cameras) -> torch.Tensor:
+    from vista.splat.inputs import view_matrix
     from vista.splat.sh import sh_to_color
 
+    viewmat = view_matrix(camera)
     rot, trans = viewmat[:3, :3], viewmat[:3, 3]
     dirs = inputs["means"] - (-(rot.T @ trans))
     dirs = dirs / dirs.norm(dim=-1, keepdim=True).clamp_min(1e-12)
@@ -147,40 +148,39 @@ class BayesRaysScorer(Scorer):
         per_gaussian = torch.zeros(inputs["means"].shape[0], device=inputs["means"].device)
         hessian = torch.zeros(grid.vertex_count, device=inputs["means"].device)
         for index in range(len(train)):  # one camera per rasterizer call
-            viewmat = invert_rigid(train.c2w[index].to(inputs["means"].device))
+            camera = train[index].to(inputs["means"].device)
             if self.exact:
-                hessian += self._exact_view_hessian(inputs, grid, viewmat, train.K, train.width, train.height)
+                hessian += self._exact_view_hessian(inputs, grid, camera)
             else:
-                per_gaussian += self._mean_fisher(inputs, viewmat, train.K, train.width, train.height)
+                per_gaussian += self._mean_fisher(inputs, camera)
         if not self.exact:
             hessian.index_add_(0, grid.corners.reshape(-1), (grid.weights.square() * per_gaussian[:, None]).reshape(-1))
         rays = len(train) * train.width * train.height
         return hessian, grid, rays
 
-    def _mean_fisher(self, inputs: dict, viewmat, K, width, height) -> torch.Tensor:
+    def _mean_fisher(self, inputs: dict, camera: Cameras) -> torch.Tensor:
         """[N] sum over pixels, channels and components of (dI / d mu_i)^2 for one camera."""
-        colors = _view_colors(inputs, viewmat)
+        colors = _view_colors(inputs, camera)
         device = colors.device
         total = torch.zeros(colors.shape[0], device=device)
         for channel in range(3):
             mask = torch.zeros(3, device=device)
             mask[channel] = 1.0
             diag = self.fisher(
-                inputs["means"], inputs["quats"], inputs["scales"], inputs["opacities"], colors * mask,
-                viewmat, K.to(device), int(width), int(height), background=torch.zeros(3, device=device),
+                inputs["means"], inputs["quats"], inputs["scales"], inputs["opacities"], colors * mask, camera,
+                background=torch.zeros(3, device=device),
             )
             total += diag["means"].sum(dim=1)
         return total
 
-    def _exact_view_hessian(self, inputs: dict, grid: DeformationGrid, viewmat, K, width, height) -> torch.Tensor:
+    def _exact_view_hessian(self, inputs: dict, grid: DeformationGrid, camera: Cameras) -> torch.Tensor:
         from vista.splat.reference import rasterize_reference
 
-        colors = _view_colors(inputs, viewmat)
+        colors = _view_colors(inputs, camera)
         offsets = torch.zeros(grid.vertex_count, 3, device=colors.device, requires_grad=True)
         means = grid.displace(inputs["means"], offsets)
         image = rasterize_reference(
-            means, inputs["quats"], inputs["scales"], inputs["opacities"], colors, viewmat, K.to(colors.device),
-            int(width), int(height),
+            means, inputs["quats"], inputs["scales"], inputs["opacities"], colors, camera,
         ).rgb.reshape(-1)
         eye = torch.eye(image.numel(), device=image.device)
         (grads,) = torch.autograd.grad(image, offsets, grad_outputs=eye, is_grads_batched=True)
@@ -202,11 +202,9 @@ class BayesRaysScorer(Scorer):
         inputs = model_inputs(model)
         out = []
         for b in range(len(candidates)):
-            viewmat = invert_rigid(candidates.c2w[b].to(log_sigma.device))
             render = rasterize(
                 inputs["means"], inputs["quats"], inputs["scales"], inputs["opacities"], inputs["colors"],
-                viewmat, candidates.K.to(log_sigma.device), candidates.width, candidates.height,
-                sh_degree=inputs["sh_degree"], features=log_sigma[:, None],
+                candidates[b].to(log_sigma.device), sh_degree=inputs["sh_degree"], features=log_sigma[:, None],
             )
             ray = render.features[..., 0] + (1.0 - render.alpha) * LOG_FLOOR
             out.append((ray.clamp(LOG_FLOOR, LOG_CEIL) - LOG_FLOOR) / (LOG_CEIL - LOG_FLOOR))

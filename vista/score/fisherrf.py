@@ -30,7 +30,6 @@ import torch
 
 from vista.cameras import Cameras
 from vista.checks import check_positive
-from vista.geometry import invert_rigid
 from vista.score.base import Scorer, ScoringState
 
 PARAMETERS = ("means", "sh_dc", "sh_rest", "log_scales", "opacity_logits", "quats")
@@ -88,13 +87,11 @@ class FisherRFScorer(Scorer):
         self.cache_bytes = int(cache_bytes)
         self.fisher = fisher or default_fisher()
 
-    def view_fisher(self, inputs: dict, c2w: torch.Tensor, K: torch.Tensor, width: int, height: int) -> torch.Tensor:
-        """Flattened Fisher diagonal [P] of one camera (c2w [4, 4] OpenCV) over `self.params`."""
-        viewmat = invert_rigid(c2w.to(inputs["means"].device))
+    def view_fisher(self, inputs: dict, camera: Cameras) -> torch.Tensor:
+        """Flattened Fisher diagonal [P] of one camera (a Cameras of length 1) over `self.params`."""
         diag = self.fisher(
             inputs["means"], inputs["quats"], inputs["scales"], inputs["opacities"], inputs["colors"],
-            viewmat, K.to(inputs["means"].device), int(width), int(height),
-            sh_degree=inputs["sh_degree"], wrt="training",
+            camera.to(inputs["means"].device), sh_degree=inputs["sh_degree"], wrt="training",
         )
         parts = {
             "means": diag["means"],
@@ -112,7 +109,7 @@ class FisherRFScorer(Scorer):
         total = None
         train = state.train
         for index in range(len(train)):  # one render per training view: views, not pixels
-            h = self.view_fisher(inputs, train.c2w[index], train.K, train.width, train.height)
+            h = self.view_fisher(inputs, train[index])
             total = h if total is None else total + h
         if total is None:  # no training view yet: no information anywhere
             total = torch.zeros(self.parameter_count(inputs), device=inputs["means"].device)
@@ -125,7 +122,7 @@ class FisherRFScorer(Scorer):
         return n * sum(sizes[name] for name in self.params)
 
     def _candidate_fisher(self, inputs: dict, candidates: Cameras, b: int) -> torch.Tensor:
-        return self.view_fisher(inputs, candidates.c2w[b], candidates.K, candidates.width, candidates.height)
+        return self.view_fisher(inputs, candidates[b])
 
     def _candidate_fishers(self, inputs: dict, candidates: Cameras) -> torch.Tensor:
         # The rasterizer renders one camera per call, so candidates are a loop over views; each

@@ -122,8 +122,7 @@ class VistaScorer(Scorer):
         if snapshot is not None:
             keep = torch.as_tensor(snapshot.opacities) >= self.min_opacity
             features = None if snapshot.features is None else snapshot.features[keep]
-            return (snapshot.means[keep], snapshot.means, snapshot.colors[keep], features, snapshot.K, snapshot.c2w,
-                    (int(snapshot.width), int(snapshot.height)))
+            return snapshot.means[keep], snapshot.means, snapshot.colors[keep], features, snapshot.cameras
         means = getattr(state.model, "means", None)
         if means is None:
             raise ValueError("state: expected state.model.means or a MapSnapshot in state.extras['snapshot']")
@@ -133,12 +132,11 @@ class VistaScorer(Scorer):
             opacities = opacities()
         if self.min_opacity > 0 and opacities is not None:
             means = means[opacities.detach().to(means.device) >= self.min_opacity]
-        train = state.train
-        return means, every, None, None, train.K, train.c2w, (int(train.width), int(train.height))
+        return means, every, None, None, state.train
 
     def voxel_map(self, state: ScoringState) -> VoxelMap:
         """The VoxelMap of `state` (built, updated with new training cameras, or rebuilt; cached)."""
-        means, every, colors, features, K, c2w, size = self._sources(state)
+        means, every, colors, features, cameras = self._sources(state)
         device = self.device
         source_device = str(means.device) if isinstance(means, torch.Tensor) else "cpu"
         means = as_tensor(means, "means", (None, 3), device=source_device)
@@ -152,16 +150,16 @@ class VistaScorer(Scorer):
         boxed = means if means.shape[0] else every
         b64 = boxed.double()
         fingerprint = (int(means.shape[0]), int(boxed.shape[0]), float(b64.sum()), float((b64 * b64).sum()))
-        K = as_tensor(K, "K", (3, 3))
-        c2w = as_tensor(c2w, "c2w", (None, 4, 4))
+        cameras = cameras.to("cpu")  # the cache compares the cameras on the host
+        K, c2w, size = cameras.K, cameras.c2w, cameras.size
         cached: _Cached | None = state.extras.get(_CACHE_KEY)
         config = self._config()
         if (cached is not None and cached.config == config and cached.fingerprint == fingerprint and cached.size == size
                 and torch.equal(cached.K, K) and c2w.shape[0] >= cached.cameras.shape[0]
                 and torch.equal(c2w[: cached.cameras.shape[0]], cached.cameras)):
-            new = c2w[cached.cameras.shape[0]:]
-            if new.shape[0]:
-                cached.vmap.integrate_cameras(Cameras(K, new, *size), pixel_stride=self.train_pixel_stride)
+            done = cached.cameras.shape[0]
+            if c2w.shape[0] > done:
+                cached.vmap.integrate_cameras(cameras[done:], pixel_stride=self.train_pixel_stride)
                 cached.cameras = c2w.clone()
             return cached.vmap
         if self.bounds is not None:
@@ -181,7 +179,7 @@ class VistaScorer(Scorer):
             from vista.semantic.relevance import voxel_relevance
 
             voxel_relevance(vmap, self.query, mode="cosine")
-        vmap.integrate_cameras(Cameras(K, c2w, *size), pixel_stride=self.train_pixel_stride)
+        vmap.integrate_cameras(cameras, pixel_stride=self.train_pixel_stride)
         state.extras[_CACHE_KEY] = _Cached(vmap, fingerprint, c2w.clone(), K.clone(), size, config)
         return vmap
 

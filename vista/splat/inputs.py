@@ -1,12 +1,14 @@
 """The rasterizer's inputs and outputs: validation and conversion, shared by the Warp renderer
 (vista/splat/renderer.py) and its torch twin (vista/splat/reference.py).
 
-    inp = prepare_inputs(means, quats, scales, opacities, colors, viewmat, K, width, height)  # SplatInputs
-    RenderOutput(rgb, depth, alpha, features, means2d, radii)                                  # what both return
+    inp = prepare_inputs(means, quats, scales, opacities, colors, cams[i])  # SplatInputs (one camera)
+    RenderOutput(rgb, depth, alpha, features, means2d, radii)                 # what both return
 
 `prepare_inputs` converts every argument to a float32 contiguous tensor on one device and checks
-shapes, values (vista/splat/value_checks.py: NaN / inf, ranges) and the image size, raising a
-ValueError that names the argument.
+shapes and values (vista/splat/value_checks.py: NaN / inf, ranges), raising a ValueError that
+names the argument. The camera is a `vista.cameras.Cameras` of one camera (its constructor
+checked K, c2w and the size); the kernels' view matrix is its rigid inverse, computed where c2w
+lies, and its rotation is checked orthonormal on the host copy the kernels read.
 """
 
 from __future__ import annotations
@@ -19,10 +21,12 @@ import torch
 
 from vista import checks
 from vista import device as vista_device
+from vista.cameras import Cameras
+from vista.geometry import invert_rigid
 from vista.splat.sh import num_sh_bases
 from vista.splat.value_checks import NUM_FLAGS, check_report, value_report_torch
 
-__all__ = ["RenderOutput", "SplatInputs", "prepare_inputs"]
+__all__ = ["RenderOutput", "SplatInputs", "one_camera", "prepare_inputs", "view_matrix"]
 
 
 @dataclass
@@ -52,7 +56,8 @@ class RenderOutput:
 class SplatInputs:
     """Validated rasterizer inputs: float32 contiguous tensors on one device.
 
-    colors is [N, 3] when sh_degree is None, else SH coefficients [N, K, 3].
+    colors is [N, 3] when sh_degree is None, else SH coefficients [N, K, 3]. viewmat [4, 4]
+    (world-to-camera), K [3, 3], width and height are those of the one camera given.
     """
 
     means: torch.Tensor
@@ -99,15 +104,26 @@ def _host_matrix(value, name: str, size: int) -> np.ndarray | None:
     return array
 
 
-def _positive_int(value, name: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) and not (
-        hasattr(value, "__index__") and not isinstance(value, float)
-    ):
-        raise ValueError(f"{name}: expected a positive integer, got {value!r}")
-    value = int(value)
-    if value <= 0:
-        raise ValueError(f"{name}: expected a positive integer, got {value!r}")
-    return value
+def one_camera(cameras, name: str = "cameras") -> Cameras:
+    """`cameras` when it is a Cameras holding exactly one camera; ValueError naming it otherwise."""
+    if not isinstance(cameras, Cameras):
+        raise ValueError(f"{name}: expected a vista.cameras.Cameras of one camera, got {type(cameras).__name__}")
+    if len(cameras) != 1:
+        raise ValueError(f"{name}: expected one camera (index the batch: cams[i]), got {len(cameras)}")
+    return cameras
+
+
+def view_matrix(camera: Cameras) -> torch.Tensor:
+    """[4, 4] world-to-camera of a one-camera Cameras: the rigid inverse of its c2w, computed
+    where c2w lies (no host sync)."""
+    return invert_rigid(camera.c2w[0], check=False)
+
+
+def _check_rigid(viewmat_host: np.ndarray, tolerance: float = 1e-3) -> None:
+    """Cameras.check_rigid's rule on the host copy of the view matrix (R^T R = I iff R R^T = I)."""
+    rotation = viewmat_host[:3, :3]
+    if np.abs(rotation.T @ rotation - np.eye(3)).max() > tolerance:
+        raise ValueError("cameras: c2w: rotation parts must be orthonormal (rigid camera-to-world poses)")
 
 
 def prepare_inputs(
@@ -116,10 +132,7 @@ def prepare_inputs(
     scales,
     opacities,
     colors,
-    viewmat,
-    K,
-    width,
-    height,
+    cameras: Cameras,
     *,
     sh_degree=None,
     features=None,
@@ -134,14 +147,16 @@ def prepare_inputs(
 
     The device is `device` when given, else the device of `means` when it is a tensor, else
     vista.device.default(). Tensors that require grad keep their autograd graph. All value
-    checks (NaN / inf, ranges) and the host copy of viewmat and K share one device-to-host
+    checks (NaN / inf, ranges) and the host copy of the camera share one device-to-host
     transfer (none with `deferred_report`, below).
+
+    cameras: one camera (a Cameras of length 1, e.g. `cams[i]`); viewmat = its rigid inverse.
 
     value_report: the function that computes the report of the value checks (layout and rules:
         `value_report_torch`); the Warp renderer passes its one-kernel version, the default is
         the torch one.
-    deferred_report: optional; when given and viewmat and K are on the host (numpy or CPU
-        tensors), the camera is checked on the host and stays there
+    deferred_report: optional; when given and the camera is on the host (CPU tensors), it is
+        checked on the host and stays there
         (`SplatInputs.viewmat` / `K` are CPU tensors then), and the other value checks are
         queued on the GPU by `deferred_report(means, quats, scales, opacities, colors, features,
         background)`, which returns the report as a device tensor without reading it: the
@@ -149,9 +164,12 @@ def prepare_inputs(
         whole call costs one sync. Errors are the same, raised by that later check.
 
     Raises:
-        ValueError naming the argument: wrong shape, NaN / inf, non-positive scales, opacities
-        outside [0, 1], zero quaternions, inconsistent SH degree, bad image size or clip planes.
+        ValueError naming the argument: not one camera, non-rigid c2w, wrong shape, NaN / inf,
+        non-positive scales, opacities outside [0, 1], zero quaternions, inconsistent SH degree,
+        bad clip planes.
     """
+    cameras = one_camera(cameras)
+    viewmat, K, width, height = view_matrix(cameras), cameras.K, cameras.width, cameras.height
     if device is None:
         device = str(means.device) if isinstance(means, torch.Tensor) else vista_device.default()
     else:
@@ -172,8 +190,6 @@ def prepare_inputs(
     camera_device = "cpu" if viewmat_host is not None else device
     viewmat = checks.as_tensor(viewmat, "viewmat", (4, 4), device=camera_device, finite=False)
     K = checks.as_tensor(K, "K", (3, 3), device=camera_device, finite=False)
-    width = _positive_int(width, "width")
-    height = _positive_int(height, "height")
     if not (math.isfinite(near) and near > 0):
         raise ValueError(f"near: expected a positive finite number, got {near!r}")
     if not (far > near):
@@ -214,8 +230,7 @@ def prepare_inputs(
             check_report(report)
             viewmat_host = report[NUM_FLAGS:NUM_FLAGS + 16].reshape(4, 4)
             K_host = report[NUM_FLAGS + 16:].reshape(3, 3)
-    if K_host[0, 0] <= 0 or K_host[1, 1] <= 0:
-        raise ValueError("K: expected positive focal lengths K[0, 0] and K[1, 1]")
+    _check_rigid(viewmat_host)
     return SplatInputs(
         means, quats, scales, opacities, colors, viewmat, K, width, height, sh_degree, features,
         background, float(near), float(far), device, viewmat_host, K_host, pending,

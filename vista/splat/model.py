@@ -38,6 +38,7 @@ import numpy as np
 import torch
 
 from vista import device as vista_device
+from vista.cameras import Cameras
 from vista.checks import as_tensor
 from vista.splat.initialize import (
     backproject_depth, box_points, check_sh_degree, depth_points, knn_rms_distance, point_parameters,
@@ -306,10 +307,7 @@ class GaussianModel:
 
     def render(
         self,
-        viewmat,
-        K,
-        width: int,
-        height: int,
+        camera: Cameras,
         background=None,
         *,
         sh_degree: int | None = None,
@@ -318,7 +316,8 @@ class GaussianModel:
         """Render the model from one camera.
 
         Args:
-            viewmat: [4, 4] world-to-camera (OpenCV). K: [3, 3]. width, height: pixels.
+            camera: a vista.cameras.Cameras of one camera (`cams[i]`), passed to the rasterizer
+                where it lies: a host (CPU) camera costs no extra host sync on a GPU.
             background: [3] RGB behind the Gaussians, or None (black).
             sh_degree: SH degree to evaluate (<= the model's; Inria's progressive schedule),
                 default the model's.
@@ -334,24 +333,20 @@ class GaussianModel:
             raise ValueError(f"sh_degree: expected 0..{self.sh_degree}, got {sh_degree}")
         if with_features and self.features is None:
             raise ValueError("with_features: the model has no features")
-        viewmat = as_tensor(viewmat, "viewmat", (4, 4), device=self.device)
-        K = as_tensor(K, "K", (3, 3), device=self.device)
         if background is not None:
             background = as_tensor(background, "background", (3,), device=self.device)
-        return self.render_checked(viewmat, K, int(width), int(height), background, degree, with_features)
+        return self.render_checked(camera, background, degree, with_features)
 
     def render_checked(
         self,
-        viewmat: torch.Tensor,
-        K: torch.Tensor,
-        width: int,
-        height: int,
+        camera: Cameras,
         background: torch.Tensor | None,
         sh_degree: int,
         with_features: bool = False,
     ):
-        """`render` for inputs already validated (float32 tensors on the model's device, finite,
-        sh_degree in range): no host synchronisation of its own, for training loops."""
+        """`render` for inputs already validated (background a finite float32 tensor on the
+        model's device or None, sh_degree in range): no host synchronisation of its own, for
+        training loops (which pass a host camera, so the rasterizer adds none either)."""
         bands = (sh_degree + 1) ** 2
         return self.rasterizer(
             self.means,
@@ -359,10 +354,7 @@ class GaussianModel:
             self.scales(),
             self.opacities(),
             self.sh[:, :bands, :],
-            viewmat,
-            K,
-            width,
-            height,
+            camera,
             sh_degree=sh_degree,
             features=self.features if with_features else None,
             background=background,

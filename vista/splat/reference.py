@@ -10,7 +10,8 @@ The rules (identical in the kernels; constants as in gsplat and Inria's 3DGS ras
 
 Projection (per Gaussian)
 - quats are (w, x, y, z), normalised inside; Sigma = R diag(s)^2 R^T.
-- Camera point t = viewmat[:3, :3] @ mean + viewmat[:3, 3] (OpenCV: x right, y down, z forward).
+- viewmat = the camera's world-to-camera (the rigid inverse of its c2w, vista.splat.inputs).
+  Camera point t = viewmat[:3, :3] @ mean + viewmat[:3, 3] (OpenCV: x right, y down, z forward).
   Culled when t.z < near or t.z > far.
 - mean2d = (fx t.x / t.z + cx, fy t.y / t.z + cy).
 - EWA: cov2d = J W Sigma W^T J^T + 0.3 I with J = [[fx/z, 0, -fx u/z], [0, fy/z, -fy v/z]],
@@ -145,10 +146,7 @@ def rasterize_reference(
     scales,
     opacities,
     colors,
-    viewmat,
-    K,
-    width,
-    height,
+    cameras,
     *,
     sh_degree=None,
     features=None,
@@ -165,9 +163,7 @@ def rasterize_reference(
         scales: [N, 3] standard deviations along the local axes (metres, positive).
         opacities: [N] in [0, 1].
         colors: [N, 3] RGB, or SH coefficients [N, K, 3] (see sh_degree).
-        viewmat: [4, 4] world-to-camera (OpenCV).
-        K: [3, 3] pinhole intrinsics.
-        width, height: image size in pixels.
+        cameras: one camera, a vista.cameras.Cameras of length 1 (K, rigid OpenCV c2w, size).
         sh_degree: SH degree 0..3 used when colors is [N, K, 3] (default: from K).
         features: [N, F] optional per-Gaussian features, composited like colour.
         background: [3] colour behind the Gaussians (default black).
@@ -178,7 +174,7 @@ def rasterize_reference(
         means2d [N, 2], radii [N]). Differentiable w.r.t. every floating input.
     """
     inp = prepare_inputs(
-        means, quats, scales, opacities, colors, viewmat, K, width, height, sh_degree=sh_degree,
+        means, quats, scales, opacities, colors, cameras, sh_degree=sh_degree,
         features=features, background=background, near=near, far=far, device=device,
     )
     return _render_dense(inp)
@@ -238,10 +234,7 @@ def fisher_diagonal_reference(
     scales,
     opacities,
     colors,
-    viewmat,
-    K,
-    width,
-    height,
+    cameras,
     *,
     sh_degree=None,
     features=None,
@@ -265,7 +258,7 @@ def fisher_diagonal_reference(
     if wrt not in ("inputs", "training"):
         raise ValueError(f"wrt: expected 'inputs' or 'training', got {wrt!r}")
     inp = prepare_inputs(
-        means, quats, scales, opacities, colors, viewmat, K, width, height, sh_degree=sh_degree,
+        means, quats, scales, opacities, colors, cameras, sh_degree=sh_degree,
         features=None, background=background, near=near, far=far, device=device,
     )
     leaves = {

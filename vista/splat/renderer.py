@@ -1,7 +1,7 @@
 """Differentiable Gaussian splatting renderer on Warp kernels (torch API).
 
 `rasterize` renders colour, accumulated depth, alpha and any number of feature channels of one
-camera; it is differentiable w.r.t. means, quats, scales, opacities, colours / SH coefficients,
+camera (a `vista.cameras.Cameras` of length 1: `cams[i]`); it is differentiable w.r.t. means, quats, scales, opacities, colours / SH coefficients,
 features and background through three thin torch.autograd.Functions over the kernels:
 
     _ProjectGaussians  (means, quats, scales)          -> means2d, conics, depths   vista_kernels/splat_project.py
@@ -20,8 +20,8 @@ one camera, in one pass (vista_kernels/splat_fisher.py).
 
 Both take `settings=RasterSettings(...)` to choose between kernel variants with the same
 results up to float rounding (default `RasterSettings()`). The device is that of `means` (or
-`device=`); the kernels run on torch's current stream. Pass viewmat and K from the host (numpy or
-CPU tensors, as the trainer does): a call then costs one host sync on a GPU (a camera on the GPU
+`device=`); the kernels run on torch's current stream. Pass the camera on the host (a CPU
+Cameras, as the trainer does): a call then costs one host sync on a GPU (a camera on the GPU
 costs a second). `RenderOutput.means2d` is the projection's differentiable output:
 `retain_grad()` it before backward to read the screen-space gradient used by Inria
 densification. Design notes: docs/decisions.md (vista/splat/renderer.py).
@@ -394,10 +394,7 @@ def rasterize(
     scales,
     opacities,
     colors,
-    viewmat,
-    K,
-    width,
-    height,
+    cameras,
     *,
     sh_degree=None,
     features=None,
@@ -415,9 +412,8 @@ def rasterize(
         scales: [N, 3] standard deviations along the local axes (metres, positive; not logs).
         opacities: [N] in [0, 1] (not logits).
         colors: [N, 3] RGB, or SH coefficients [N, K, 3] (K = 1, 4, 9 or 16 or sh_degree given).
-        viewmat: [4, 4] world-to-camera (OpenCV: x right, y down, z forward).
-        K: [3, 3] pinhole intrinsics.
-        width, height: image size in pixels (any size; tiles at the border are partial).
+        cameras: one camera, a vista.cameras.Cameras of length 1 (K, rigid OpenCV c2w, image size
+            in pixels: any size, tiles at the border are partial).
         sh_degree: SH degree 0..3 when colors is [N, K, 3] (default: sqrt(K) - 1).
         features: [N, F] per-Gaussian features (any F >= 1), composited with the colour weights.
         background: [3] colour behind the Gaussians (default black).
@@ -429,11 +425,12 @@ def rasterize(
         features [H, W, F] or None, means2d [N, 2], radii [N] int32. Differentiable w.r.t.
         means, quats, scales, opacities, colors, features and background.
     Raises:
-        ValueError naming the argument for wrong shapes, NaN / inf, invalid ranges.
+        ValueError naming the argument for wrong shapes, NaN / inf, invalid ranges, not one
+        camera or a non-rigid pose.
     """
     settings = _settings(settings)
     inp = prepare_inputs(
-        means, quats, scales, opacities, colors, viewmat, K, width, height, sh_degree=sh_degree,
+        means, quats, scales, opacities, colors, cameras, sh_degree=sh_degree,
         features=features, background=background, near=near, far=far, device=device, settings=settings,
     )
     return _render(inp, settings)
@@ -485,10 +482,7 @@ def fisher_diagonal(
     scales,
     opacities,
     colors,
-    viewmat,
-    K,
-    width,
-    height,
+    cameras,
     *,
     sh_degree=None,
     features=None,
@@ -516,7 +510,7 @@ def fisher_diagonal(
         raise ValueError(f"wrt: expected 'inputs' or 'training', got {wrt!r}")
     settings = _settings(settings)
     inp = prepare_inputs(
-        means, quats, scales, opacities, colors, viewmat, K, width, height, sh_degree=sh_degree,
+        means, quats, scales, opacities, colors, cameras, sh_degree=sh_degree,
         features=None, background=background, near=near, far=far, device=device, settings=settings,
     )
     device = vista_device.resolve(inp.device)

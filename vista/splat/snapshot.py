@@ -7,6 +7,7 @@ from typing import Protocol
 
 import torch
 
+from vista.cameras import Cameras
 from vista.checks import check_shape
 
 
@@ -19,19 +20,15 @@ class MapSnapshot:
         colors: [M, 3] RGB in [0, 1] (SH DC term turned into colour).
         opacities: [M] in (0, 1).
         features: [M, l] per-point semantic embeddings (semantic field at the means) or None.
-        K: [3, 3] intrinsics shared by the training cameras.
-        c2w: [B, 4, 4] OpenCV camera-to-world of up to N training cameras (the paper's subset).
-        width, height: training image size in pixels.
+        cameras: up to N training cameras (the paper's subset): their shared K, OpenCV c2w
+            [B, 4, 4] and training image size, as one Cameras.
     """
 
     means: torch.Tensor
     colors: torch.Tensor
     opacities: torch.Tensor
     features: torch.Tensor | None
-    K: torch.Tensor
-    c2w: torch.Tensor
-    width: int
-    height: int
+    cameras: Cameras
 
     def __post_init__(self) -> None:
         count = self.means.shape[0]
@@ -40,8 +37,8 @@ class MapSnapshot:
         check_shape(self.opacities, "opacities", (count,))
         if self.features is not None:
             check_shape(self.features, "features", (count, None))
-        check_shape(self.K, "K", (3, 3))
-        check_shape(self.c2w, "c2w", (None, 4, 4))
+        if not isinstance(self.cameras, Cameras):
+            raise ValueError(f"cameras: expected a vista.cameras.Cameras, got {type(self.cameras).__name__}")
 
 
 class FeatureFieldTrainer(Protocol):

@@ -5,8 +5,8 @@ Use:
     strategy = Strategy(StrategyConfig(), scene_extent=extent, seed=0)
     state = strategy.initial_state(model)
     for step in ...:
-        output = model.render(viewmat, K, width, height)
-        strategy.step_pre_backward(model, state, step, output, viewmat, K, width, height)
+        output = model.render(camera)                          # camera: a Cameras of one camera
+        strategy.step_pre_backward(model, state, step, output, camera)
         loss(output).backward()
         stats = strategy.step_post_backward(model, optimizer, state, step)   # may grow / prune
         optimizer.step(); optimizer.zero_grad(set_to_none=True)
@@ -50,9 +50,11 @@ from dataclasses import dataclass, field
 
 import torch
 
-from vista.checks import as_tensor, check_positive
+from vista.cameras import Cameras
+from vista.checks import check_positive
 from vista import checks
 from vista.geometry import quat_to_rotmat
+from vista.splat.inputs import one_camera, view_matrix
 from vista.splat.model import GaussianModel
 
 __all__ = [
@@ -115,7 +117,7 @@ class StrategyState:
         max_radii: [N] largest screen radius seen (pixels).
         visible: [N] bool, visibility in the current step's view (set by step_pre_backward).
         means2d: [N, 2] the current render's projected means (gradient retained), or None.
-        view: (viewmat [4, 4], K [3, 3], width, height) of the current step, or None.
+        view: the current step's camera (a Cameras of one camera, where the caller keeps it), or None.
     """
 
     grad_sum: torch.Tensor
@@ -123,7 +125,7 @@ class StrategyState:
     max_radii: torch.Tensor
     visible: torch.Tensor | None = None
     means2d: torch.Tensor | None = None
-    view: tuple | None = None
+    view: Cameras | None = None
 
     def grow(self, count: int) -> None:
         """Append zero statistics for `count` Gaussians added to the end of the model."""
@@ -157,32 +159,26 @@ class RefineStats:
     extra: dict = field(default_factory=dict)
 
 
-def _as_matrix(value, name: str, size: int, device: str) -> torch.Tensor:
-    """A [size, size] float32 tensor on `device`; tensors already in that form pass unchecked
-    (no host sync in the training loop), anything else goes through as_tensor's checks."""
-    if isinstance(value, torch.Tensor) and value.shape == (size, size) and value.dtype == torch.float32:
-        if str(value.device) == str(torch.device(device)):
-            return value
-    return as_tensor(value, name, (size, size), device=device)
+def _view_matrices(camera: Cameras, device: str) -> tuple[torch.Tensor, torch.Tensor]:
+    """(viewmat [4, 4], K [3, 3]) of a one-camera Cameras on `device`; the view matrix is
+    computed where the camera lies (a host camera: on the host) and then moved."""
+    return view_matrix(camera).to(device), camera.K.to(device)
 
 
 def _camera_points(means: torch.Tensor, viewmat: torch.Tensor) -> torch.Tensor:
     return means @ viewmat[:3, :3].T + viewmat[:3, 3]
 
 
-def screen_radii(
-    model: GaussianModel,
-    viewmat: torch.Tensor,
-    K: torch.Tensor,
-    width: int,
-    height: int,
-    near: float = 0.01,
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """Screen radius (pixels) and visibility of every Gaussian, as the rasterizer defines them.
+def screen_radii(model: GaussianModel, camera: Cameras, near: float = 0.01) -> tuple[torch.Tensor, torch.Tensor]:
+    """Screen radius (pixels) and visibility of every Gaussian in one camera (a Cameras of
+    length 1), as the rasterizer defines them.
 
     Returns:
         (radii [N] float, 0 where invisible; visible [N] bool).
     """
+    camera = one_camera(camera, "camera")
+    viewmat, K = _view_matrices(camera, model.device)
+    width, height = camera.size
     with torch.no_grad():
         means = model.means.detach()
         cam = _camera_points(means, viewmat)
@@ -274,12 +270,10 @@ class Strategy:
         state: StrategyState,
         step: int,
         output,
-        viewmat,
-        K,
-        width: int,
-        height: int,
+        camera: Cameras,
     ) -> None:
-        """Record this step's view: call after rendering `output` and before backward.
+        """Record this step's view: call after rendering `output` from `camera` (a Cameras of one
+        camera; kept as given, so a host camera costs no transfer) and before backward.
 
         With a rasterizer output that carries `means2d` (in the autograd graph) and `radii`,
         the screen-space gradient is read from `means2d.grad` (Inria); otherwise, or when
@@ -296,10 +290,7 @@ class Strategy:
         state.view = None
         if not self._collecting(step):
             return
-        with torch.no_grad():
-            viewmat = _as_matrix(viewmat, "viewmat", 4, model.device)
-            K = _as_matrix(K, "K", 3, model.device)
-        state.view = (viewmat, K, int(width), int(height))
+        state.view = one_camera(camera, "camera")
         means2d = getattr(output, "means2d", None)
         radii = getattr(output, "radii", None)
         if means2d is not None and radii is not None:
@@ -310,7 +301,7 @@ class Strategy:
                 radii = radii.to(state.max_radii.dtype)
                 visible = radii > 0
         else:
-            radii, visible = screen_radii(model, viewmat, K, width, height, self.config.near)
+            radii, visible = screen_radii(model, camera, self.config.near)
         with torch.no_grad():
             state.max_radii = torch.maximum(state.max_radii, radii)
         state.visible = visible
@@ -326,7 +317,7 @@ class Strategy:
         if state.means2d is not None and state.means2d.grad is not None:
             grad = state.means2d.grad
         elif model.means.grad is not None:
-            viewmat, K, _, _ = state.view
+            viewmat, K = _view_matrices(state.view, model.device)
             means = model.means.detach()
             # Invisible rows may sit behind the camera: give them a harmless depth, mask after.
             rotation, translation = viewmat[:3, :3], viewmat[:3, 3]
@@ -355,7 +346,7 @@ class Strategy:
             return stats
         g_px = self.view_space_gradients(model, state)
         if g_px is not None:
-            _, _, width, height = state.view
+            width, height = state.view.size
             norms = torch.sqrt((g_px[:, 0] * 0.5 * width) ** 2 + (g_px[:, 1] * 0.5 * height) ** 2)
             state.grad_sum += norms
             state.count += state.visible.to(state.count.dtype)

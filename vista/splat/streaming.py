@@ -44,6 +44,7 @@ import numpy as np
 import torch
 
 from vista import device as vista_device
+from vista.cameras import Cameras
 from vista.data.frame import PosedFrame
 from vista.data.streaming import StreamingDataset
 from vista.splat.model import GaussianModel, backproject_depth, rgb_to_sh
@@ -180,7 +181,7 @@ class StreamingTrainer:
         valid = stride_mask & (depth > 0)
         if len(self.model) == 0:
             return valid
-        output = self.model.render(frame.w2c.to(self.device), frame.K.to(self.device), frame.width, frame.height)
+        output = self.model.render(frame.camera)
         alpha = output.alpha
         expected = output.depth / alpha.clamp(min=1e-6)
         silhouette = alpha < cfg.alpha_threshold
@@ -346,7 +347,6 @@ class StreamingTrainer:
                 features = torch.as_tensor(self.field_trainer.embed(means)).to(self.device)
             first = self.trainer.views[0]
             c2w, _ = self.dataset.sample_poses(max_cameras, seed)
-            return MapSnapshot(
-                means=means, colors=colors, opacities=opacities, features=features,
-                K=first.K.clone(), c2w=c2w.to(self.device), width=first.width, height=first.height,
-            )
+            cameras = Cameras(first.frame.K.clone(), c2w, first.width, first.height)  # checked on the host
+            return MapSnapshot(means=means, colors=colors, opacities=opacities, features=features,
+                               cameras=cameras.to(self.device))

@@ -36,6 +36,7 @@ import numpy as np
 import torch
 
 from vista import device as vista_device
+from vista.cameras import Cameras
 from vista.data.frame import PosedFrame, check_same_size
 from vista.metrics.image import dssim_loss, psnr, ssim
 from vista.splat.model import GaussianModel, make_optimizer
@@ -156,28 +157,22 @@ def look_at_box(frames: Sequence[PosedFrame]) -> tuple[list[float], list[float]]
 class TrainView:
     """A training frame moved to the trainer's device once.
 
-    rgb [H, W, 3], depth [H, W] or None, viewmat [4, 4] world-to-camera, K [3, 3] on the
-    device; viewmat_host / K_host the same on the CPU, which the rasterizer reads without a sync.
+    rgb [H, W, 3] and depth [H, W] (or None) on the device; camera: the frame's camera (a
+    Cameras of one camera) built once on the host, which the rasterizer reads without a sync.
     """
 
     rgb: torch.Tensor
     depth: torch.Tensor | None
-    viewmat: torch.Tensor
-    K: torch.Tensor
+    camera: Cameras
     frame: PosedFrame
-    viewmat_host: torch.Tensor | None = None
-    K_host: torch.Tensor | None = None
 
     @classmethod
     def of(cls, frame: PosedFrame, device: str) -> "TrainView":
         return cls(
             rgb=frame.rgb.to(device),
             depth=None if frame.depth is None else frame.depth.to(device),
-            viewmat=frame.w2c.to(device),
-            K=frame.K.to(device),
+            camera=frame.camera,
             frame=frame,
-            viewmat_host=frame.w2c.detach().to("cpu", torch.float32).contiguous(),
-            K_host=frame.K.detach().to("cpu", torch.float32).contiguous(),
         )
 
     @property
@@ -319,7 +314,7 @@ class Trainer:
         """Render `view` and return (loss, its terms as floats, the RenderOutput)."""
         cfg = self.config
         degree = self.active_sh_degree()
-        output = self.model.render_checked(view.viewmat_host, view.K_host, view.width, view.height, background, degree)
+        output = self.model.render_checked(view.camera, background, degree)
         l1 = (output.rgb - view.rgb).abs().mean()
         loss = (1.0 - cfg.ssim_weight) * l1
         terms = {"l1": l1}
@@ -384,9 +379,7 @@ class Trainer:
         step = self.step_count
         background = self._background()
         loss, terms, output = self.loss(view, background)
-        self.strategy.step_pre_backward(
-            self.model, self.strategy_state, step, output, view.viewmat, view.K, view.width, view.height
-        )
+        self.strategy.step_pre_backward(self.model, self.strategy_state, step, output, view.camera)
         loss.backward()
         stats = self.strategy.step_post_backward(self.model, self.optimizer, self.strategy_state, step)
         self.optimizer.step()
@@ -408,7 +401,7 @@ class Trainer:
     def render_frame(self, frame: PosedFrame):
         """Render the model at a frame's camera with the evaluation background (full SH degree)."""
         background = torch.tensor(self.config.background, dtype=torch.float32, device=self.device)
-        return self.model.render(frame.w2c, frame.K, frame.width, frame.height, background=background)
+        return self.model.render(frame.camera, background=background)
 
     @torch.no_grad()
     def evaluate(self, frames: Sequence[PosedFrame]) -> tuple[float, float]:

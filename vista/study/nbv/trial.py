@@ -143,7 +143,7 @@ def grow_from_depth(trainer, frame, cfg: DictConfig) -> int:
     K = frame.K.to(device)
     mask = torch.zeros_like(depth, dtype=torch.bool)
     mask[::stride, ::stride] = True
-    alpha = model.render(frame.w2c.to(device), K, frame.width, frame.height).alpha
+    alpha = model.render(frame.camera).alpha
     points, index = backproject_depth(depth, K, frame.c2w.to(device), mask & (alpha < float(cfg.protocol.grow_alpha)))
     count = int(points.shape[0])
     if count == 0:
