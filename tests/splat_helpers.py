@@ -5,6 +5,7 @@ from __future__ import annotations
 import torch
 
 from vista import device as vista_device
+from vista.cameras import Cameras
 from vista.splat import renderer
 from vista.splat.inputs import prepare_inputs
 from vista.splat.reference import rasterize_reference
@@ -15,7 +16,8 @@ OUTPUTS = ("rgb", "depth", "alpha", "features")
 
 
 def random_scene(n=200, width=64, height=48, sh_degree=None, n_features=5, seed=0, device="cpu"):
-    """Random Gaussians in front of a camera looking down +z, some partly off screen."""
+    """(tensors, cams): random Gaussians in front of one camera (a Cameras of length 1) looking
+    down +z, some partly off screen."""
     gen = torch.Generator().manual_seed(seed)
     means = torch.randn(n, 3, generator=gen) * torch.tensor([1.2, 0.9, 0.6]) + torch.tensor([0.0, 0.0, 4.0])
     quats = torch.randn(n, 4, generator=gen)
@@ -27,22 +29,21 @@ def random_scene(n=200, width=64, height=48, sh_degree=None, n_features=5, seed=
         colors = torch.randn(n, (sh_degree + 1) ** 2, 3, generator=gen) * 0.3
     features = torch.randn(n, n_features, generator=gen) if n_features is not None else None
     background = torch.rand(3, generator=gen)
-    viewmat = torch.eye(4)
-    viewmat[:3, 3] = torch.tensor([0.1, -0.2, 0.3])
+    c2w = torch.eye(4)
+    c2w[:3, 3] = torch.tensor([-0.1, 0.2, -0.3])  # world-to-camera: a shift by (0.1, -0.2, 0.3)
     focal = 0.9 * width
     K = torch.tensor([[focal, 0.0, width / 2], [0.0, focal, height / 2], [0.0, 0.0, 1.0]])
     tensors = dict(means=means, quats=quats, scales=scales, opacities=opacities, colors=colors,
                    features=features, background=background)
     tensors = {k: None if v is None else v.to(device) for k, v in tensors.items()}
-    return tensors, viewmat.to(device), K.to(device), width, height
+    return tensors, Cameras(K.to(device), c2w.to(device), width, height)
 
 
-def render_both(tensors, viewmat, K, width, height, grad=False, settings=None, **kwargs):
+def render_both(tensors, cams, grad=False, settings=None, **kwargs):
     """(tensors, Warp render with `settings`, torch-twin render) of one scene."""
     if grad:
         tensors = {k: None if v is None else v.clone().requires_grad_(True) for k, v in tensors.items()}
-    args = (tensors["means"], tensors["quats"], tensors["scales"], tensors["opacities"], tensors["colors"],
-            viewmat, K, width, height)
+    args = (tensors["means"], tensors["quats"], tensors["scales"], tensors["opacities"], tensors["colors"], cams)
     kw = dict(features=tensors["features"], background=tensors["background"], **kwargs)
     return tensors, rasterize(*args, settings=settings, **kw), rasterize_reference(*args, **kw)
 
@@ -65,10 +66,11 @@ def relative_error(a, b):
 
 def raw_forward(scene, tiled):
     """Kernel outputs of one scene: rgb, depth, t_final, last and (if any) the padded features."""
-    tensors, viewmat, K, width, height = scene
+    tensors, cams = scene
+    width, height = cams.size
     inp = prepare_inputs(
-        tensors["means"], tensors["quats"], tensors["scales"], tensors["opacities"], tensors["colors"], viewmat, K,
-        width, height, features=tensors["features"], background=tensors["background"],
+        tensors["means"], tensors["quats"], tensors["scales"], tensors["opacities"], tensors["colors"], cams,
+        features=tensors["features"], background=tensors["background"],
     )
     device = vista_device.resolve(inp.device)
     cam = renderer._camera(inp)

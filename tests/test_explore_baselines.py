@@ -231,6 +231,7 @@ def test_visible_counts_closed_form():
 
 def test_rtguide_plan_scores_counts(scene_map):
     scene, vmap = scene_map
+    from vista.cameras import Cameras
     from vista.splat.snapshot import MapSnapshot
 
     planner = RTGuidePlanner(RTGuideConfig(count=16))
@@ -238,7 +239,7 @@ def test_rtguide_plan_scores_counts(scene_map):
     def snapshot(means):
         n = means.shape[0]
         return MapSnapshot(means=means, colors=torch.zeros(n, 3), opacities=torch.ones(n), features=None,
-                           K=torch.eye(3), c2w=torch.eye(4)[None], width=1, height=1)
+                           cameras=Cameras(torch.eye(3), torch.eye(4), 1, 1))
     first = planner.plan(_inputs(scene, vmap, snapshot=snapshot(centres)))
     assert first.gmm.case == "uniform" and np.all(first.candidates.scores == 0)
     moved = centres.clone()

@@ -106,7 +106,7 @@ def test_final_splats_are_written_as_ply_and_checkpoint_and_render_the_reported_
             torch.testing.assert_close(getattr(ply, name).detach(), getattr(checkpoint, name).detach(), rtol=0, atol=0)
         # The checkpoint is the evaluated splat: its test renders give the final PSNR.
         with torch.no_grad():
-            values = [float(psnr(checkpoint.render(f.w2c, f.K, f.width, f.height).rgb.clamp(0, 1), f.rgb)) for f in views.test]
+            values = [float(psnr(checkpoint.render(f.camera).rgb.clamp(0, 1), f.rgb)) for f in views.test]
         assert float(np.mean(values)) == pytest.approx(trial["evaluations"][-1]["psnr"], abs=1e-4)
 
 
@@ -308,7 +308,7 @@ def test_grow_from_depth_adds_gaussians_only_where_the_splat_is_transparent():
     frames = render_frames(scene, Cameras(K, candidate_poses(scene, 2, seed=0), 32, 24), device="cpu")
     trainer = Trainer(None, [frames[0]], {"init_stride": 4, "sh_degree": 0}, device="cpu", seed=0)
     before = len(trainer.model)
-    alpha = trainer.model.render(frames[1].w2c, K, 32, 24).alpha
+    alpha = trainer.model.render(frames[1].camera).alpha
     step = cfg.splat.train.init_stride
     stride = torch.zeros(24, 32, dtype=torch.bool)
     stride[::step, ::step] = True

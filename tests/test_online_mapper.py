@@ -216,7 +216,7 @@ def test_oracle_map_is_the_captured_depth_on_the_scenes_occupancy(runs, frames):
     vmap = update.voxel_map
     assert mapper.trainer is None and mapper.steps == 0 and mapper.gaussians == 0 and mapper.ready
     points = _captured(frames)
-    assert update.snapshot.means.shape[0] == points.shape[0] and update.snapshot.c2w.shape[0] == len(frames)
+    assert update.snapshot.means.shape[0] == points.shape[0] and len(update.snapshot.cameras) == len(frames)
     # Occupied = the voxels holding a captured point (brute force over every pixel of every frame).
     ijk = _voxels_of(vmap, points)
     inside = ((ijk >= 0) & (ijk < np.array(vmap.dims))).all(1)

@@ -8,7 +8,7 @@ import torch
 
 from tests.helpers import all_devices
 from vista.cameras import Cameras
-from vista.geometry import invert_rigid, look_at
+from vista.geometry import look_at
 from vista.score.base import ScoringState
 from vista.score.bayesrays import BayesRaysScorer, DeformationGrid
 from vista.score.fisherrf import FisherRFScorer, model_inputs
@@ -47,7 +47,7 @@ def _fisher_by_pixels(model, c2w) -> torch.Tensor:
     quats = model.quats.detach() / model.quats.detach().norm(dim=-1, keepdim=True)
     image = rasterize_reference(
         leaves["means"], quats, torch.exp(leaves["log_scales"]), torch.sigmoid(leaves["opacity_logits"]),
-        torch.cat([leaves["sh0"], leaves["shN"]], dim=1), invert_rigid(c2w), K, W, H, sh_degree=model.sh_degree,
+        torch.cat([leaves["sh0"], leaves["shN"]], dim=1), Cameras(K, c2w, W, H), sh_degree=model.sh_degree,
     ).rgb.sum(dim=-1)
     totals = {k: torch.zeros_like(v) for k, v in leaves.items()}
     for i in range(H):
@@ -97,7 +97,7 @@ def test_fisherrf_parameter_groups_and_errors():
     empty = ScoringState(model, Cameras(K, torch.zeros(0, 4, 4), W, H))
     h_train = full.train_fisher(empty)
     assert h_train.numel() == inputs_size and not bool(h_train.any())
-    h_view = full.view_fisher(model_inputs(model), cams.c2w[0], K, W, H)
+    h_view = full.view_fisher(model_inputs(model), cams[0])
     torch.testing.assert_close(full.score(empty, cams), (h_view / 1e-6).sum()[None], rtol=1e-5, atol=0)
     with pytest.raises(ValueError, match="params"):
         FisherRFScorer(params=("rotations",))
@@ -131,13 +131,13 @@ def _hessian_by_pixels(model, cams, grid) -> torch.Tensor:
     means = model.means.detach()
     quats = model.quats.detach() / model.quats.detach().norm(dim=-1, keepdim=True)
     for c2w in cams.c2w:
-        viewmat = invert_rigid(c2w)
         centre = c2w[:3, 3]
         dirs = torch.nn.functional.normalize(means - centre, dim=-1)
         colors = sh_to_color(model.sh_degree, model.sh.detach(), dirs)
         offsets = torch.zeros(grid.vertex_count, 3, requires_grad=True)
         image = rasterize_reference(
-            grid.displace(means, offsets), quats, model.scales().detach(), model.opacities().detach(), colors, viewmat, K, W, H,
+            grid.displace(means, offsets), quats, model.scales().detach(), model.opacities().detach(), colors,
+            Cameras(K, c2w, W, H),
         ).rgb
         for i in range(H):
             for j in range(W):
@@ -195,7 +195,7 @@ def test_bayesrays_score_is_the_mean_of_the_rendered_uncertainty(device):
     quats = model.normalized_quats().detach()
     for b in range(2):
         out = rasterize_reference(model.means.detach(), quats, model.scales().detach(), model.opacities().detach(), model.sh.detach(),
-                                  invert_rigid(cand.c2w[b].to(device)), K.to(device), W, H, sh_degree=model.sh_degree, features=log_sigma[:, None])
+                                  cand[b].to(device), sh_degree=model.sh_degree, features=log_sigma[:, None])
         ray = (out.features[..., 0] + (1 - out.alpha) * -3.0).clamp(-3, 6)
         torch.testing.assert_close(scores[b], ((ray + 3) / 9).mean(), rtol=1e-4, atol=1e-5)
     # The camera next to the training view is more certain than the one behind the scene.

@@ -154,10 +154,9 @@ def test_vista_scorer_from_snapshot_with_semantics(device):
     points = torch.as_tensor(_points())
     features = torch.as_tensor(rng.normal(size=(len(points), 4)), dtype=torch.float32)
     train = _ring(6, 6)
-    snap = MapSnapshot(points, torch.rand(len(points), 3), torch.ones(len(points)), features,
-                       torch.as_tensor(K, dtype=torch.float32), train, 16, 12)
-    state = ScoringState(model=None, train=Cameras(snap.K, train, 16, 12), extras={"snapshot": snap})
-    cands = Cameras(snap.K, torch.cat([train[:3], _ring(2, 7)]), 16, 12)
+    snap = MapSnapshot(points, torch.rand(len(points), 3), torch.ones(len(points)), features, Cameras(K, train, 16, 12))
+    state = ScoringState(model=None, train=snap.cameras, extras={"snapshot": snap})
+    cands = snap.cameras.with_poses(torch.cat([train[:3], _ring(2, 7)]))
     query = [0.0, 1.0, 0.0, 0.0]
     scorer = VistaScorer(None, 4.0, 2, resolution=32, semantic=True, c=3.0, query=query, device=device)
     score = scorer.score(state, cands)

@@ -6,6 +6,7 @@ import pytest
 import torch
 
 from tests.helpers import all_devices
+from vista.cameras import Cameras
 from vista.splat.reference import fisher_diagonal_reference
 from vista.splat.renderer import fisher_diagonal
 
@@ -21,9 +22,8 @@ def tiny_scene(sh_degree=None, n=20, seed=1, device="cpu"):
     else:
         colors = torch.randn(n, (sh_degree + 1) ** 2, 3, generator=gen) * 0.3
     K = torch.tensor([[12.0, 0.0, 6.0], [0.0, 12.0, 5.0], [0.0, 0.0, 1.0]])
-    viewmat = torch.eye(4)
-    args = [t.to(device) for t in (means, quats, scales, opacities, colors, viewmat, K)]
-    return args + [12, 10]
+    args = [t.to(device) for t in (means, quats, scales, opacities, colors)]
+    return args + [Cameras(K.to(device), torch.eye(4, device=device), 12, 10)]
 
 
 @all_devices

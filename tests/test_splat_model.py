@@ -9,6 +9,7 @@ import pytest
 import torch
 
 from tests.helpers import all_devices
+from vista.cameras import Cameras
 from vista.data.frame import PosedFrame
 from vista.geometry import look_at, project_points
 from vista.splat.model import SH_C0, GaussianModel, backproject_depth, knn_rms_distance, make_optimizer
@@ -124,9 +125,9 @@ def test_render_passes_activated_parameters(device):
         rng.normal(size=(count, 5)),
         device=device,
     )
-    viewmat = torch.linalg.inv(look_at([0.0, -3.0, 0.4], [0.0, 0.0, 0.0]))
     K = torch.tensor([[30.0, 0.0, 16.0], [0.0, 30.0, 12.0], [0.0, 0.0, 1.0]])
-    out = model.render(viewmat, K, 32, 24, background=[0.1, 0.2, 0.3], with_features=True)
+    camera = Cameras(K, look_at([0.0, -3.0, 0.4], [0.0, 0.0, 0.0]), 32, 24)
+    out = model.render(camera, background=[0.1, 0.2, 0.3], with_features=True)
     quats = model.quats.detach().cpu().double().numpy()
     ref = rasterize_reference(
         torch.as_tensor(model.means.detach().cpu()),
@@ -134,19 +135,19 @@ def test_render_passes_activated_parameters(device):
         torch.exp(model.log_scales.detach().cpu()),
         1.0 / (1.0 + torch.exp(-model.opacity_logits.detach().cpu())),
         torch.cat([model.sh0, model.shN], 1).detach().cpu(),
-        viewmat, K, 32, 24, sh_degree=1, background=torch.tensor([0.1, 0.2, 0.3]),
+        camera, sh_degree=1, background=torch.tensor([0.1, 0.2, 0.3]),
         features=model.features.detach().cpu(),
     )
     assert float(ref.alpha.max()) > 0.5  # the scene is in view
     np.testing.assert_allclose(out.features.detach().cpu().numpy(), ref.features.numpy(), atol=1e-4)
-    assert model.render(viewmat, K, 32, 24).features is None
+    assert model.render(camera).features is None
     np.testing.assert_allclose(out.rgb.detach().cpu().numpy(), ref.rgb.numpy(), atol=1e-4)
     np.testing.assert_allclose(out.depth.detach().cpu().numpy(), ref.depth.numpy(), atol=1e-4)
     # Lower SH degree: the higher bands are ignored.
-    low = model.render(viewmat, K, 32, 24, sh_degree=0)
+    low = model.render(camera, sh_degree=0)
     ref0 = rasterize_reference(
         model.means.detach().cpu(), model.normalized_quats().detach().cpu(), model.scales().detach().cpu(),
-        model.opacities().detach().cpu(), model.sh0.detach().cpu(), viewmat, K, 32, 24, sh_degree=0,
+        model.opacities().detach().cpu(), model.sh0.detach().cpu(), camera, sh_degree=0,
     )
     np.testing.assert_allclose(low.rgb.detach().cpu().numpy(), ref0.rgb.numpy(), atol=1e-4)
 
@@ -232,9 +233,9 @@ def test_bad_parameters_name_the_argument():
         GaussianModel.empty(sh_degree=4, device="cpu")
     model = GaussianModel.random_in_box([0, 0, 0], [1, 1, 1], 5, sh_degree=1, device="cpu")
     with pytest.raises(ValueError, match="sh_degree"):
-        model.render(torch.eye(4), torch.eye(3), 8, 8, sh_degree=2)
-    with pytest.raises(ValueError, match="viewmat"):
-        model.render(torch.eye(3), torch.eye(3), 8, 8)
+        model.render(Cameras(torch.eye(3), torch.eye(4), 8, 8), sh_degree=2)
+    with pytest.raises(ValueError, match="cameras: expected a vista.cameras.Cameras"):
+        model.render(torch.eye(4))
 
 
 def _random_model(count: int, sh_degree: int) -> GaussianModel:

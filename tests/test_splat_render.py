@@ -8,6 +8,7 @@ import torch
 
 from tests.helpers import all_devices
 from tests.splat_helpers import OUTPUTS, assert_outputs_close, random_scene, relative_error, render_both
+from vista.cameras import Cameras
 from vista.splat.inputs import prepare_inputs
 from vista.splat.reference import project_reference, rasterize_reference
 from vista.splat.renderer import RasterSettings, _camera, rasterize
@@ -59,7 +60,7 @@ def test_image_size_not_multiple_of_tile(device):
 
 @all_devices
 def test_culled_gaussians_behind_and_outside(device):
-    tensors, viewmat, K, w, h = random_scene(n=60, seed=4, device=device)
+    tensors, cams = random_scene(n=60, seed=4, device=device)
     extra = 6
     means = tensors["means"].clone()
     # two behind the camera, one between camera and near plane, three far outside the image
@@ -69,11 +70,11 @@ def test_culled_gaussians_behind_and_outside(device):
     tensors["means"] = means
     tensors["scales"] = tensors["scales"].clone()
     tensors["scales"][:extra] = 0.3
-    full, ours, ref = render_both(tensors, viewmat, K, w, h, grad=True)
+    full, ours, ref = render_both(tensors, cams, grad=True)
     assert_outputs_close(ours, ref)
     assert torch.all(ours.radii[:extra] == 0)
     kept = {k: (v[extra:] if v is not None and v.ndim and v.shape[0] == 60 else v) for k, v in tensors.items()}
-    _, without, _ = render_both(kept, viewmat, K, w, h)
+    _, without, _ = render_both(kept, cams)
     for name in OUTPUTS:
         assert float((getattr(ours, name) - getattr(without, name)).detach().abs().max()) < 1e-6
     grads = torch.autograd.grad(ours.rgb.sum(), [full["means"], full["opacities"]])
@@ -83,24 +84,26 @@ def test_culled_gaussians_behind_and_outside(device):
 
 @all_devices
 def test_huge_and_tiny_scales(device):
-    tensors, viewmat, K, w, h = random_scene(n=80, seed=5, device=device)
+    tensors, cams = random_scene(n=80, seed=5, device=device)
+    w = cams.width
     scales = tensors["scales"].clone()
     scales[:5] = 3.0  # covers the whole image, and beyond the frustum margin
     scales[5:15] = 1e-4  # sub-pixel: the 0.3 blur dominates
     tensors["scales"] = scales
     tensors["opacities"] = tensors["opacities"].clone()
     tensors["opacities"][:5] = 0.3
-    _, ours, ref = render_both(tensors, viewmat, K, w, h)
+    _, ours, ref = render_both(tensors, cams)
     assert_outputs_close(ours, ref)
     assert int(ours.radii[:5].min()) > w and int(ours.radii[5:15].max()) <= 2
 
 
 @all_devices
 def test_empty_model_returns_background(device):
-    tensors, viewmat, K, w, h = random_scene(n=0, n_features=4, device=device)
+    tensors, cams = random_scene(n=0, n_features=4, device=device)
+    w, h = cams.size
     background = torch.tensor([0.2, 0.5, 0.7], device=device, requires_grad=True)
     out = rasterize(tensors["means"], tensors["quats"], tensors["scales"], tensors["opacities"],
-                    tensors["colors"], viewmat, K, w, h, features=tensors["features"], background=background)
+                    tensors["colors"], cams, features=tensors["features"], background=background)
     assert torch.allclose(out.rgb, background.detach().expand(h, w, 3))
     assert float(out.alpha.abs().max()) == 0 and float(out.depth.abs().max()) == 0
     assert out.features.shape == (h, w, 4)
@@ -133,16 +136,16 @@ def test_depth_order_uses_full_float_depth(device):
     opacities = torch.tensor([0.99, 0.99], device=device)
     colors = torch.tensor([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], device=device)
     K = torch.tensor([[20.0, 0, 8], [0, 20.0, 8], [0, 0, 1]], device=device)
-    out = rasterize(means, quats, scales, opacities, colors, torch.eye(4, device=device), K, 16, 16)
+    out = rasterize(means, quats, scales, opacities, colors, Cameras(K, torch.eye(4, device=device), 16, 16))
     centre = out.rgb[8, 8]
     assert float(centre[1]) > 0.95 and float(centre[0]) < 0.05  # the nearer (green) one wins
 
 
 @all_devices
 def test_tile_binning_matches_brute_force(device):
-    tensors, viewmat, K, w, h = random_scene(n=150, width=40, height=36, seed=8, device=device)
+    tensors, cams = random_scene(n=150, width=40, height=36, seed=8, device=device)
     inp = prepare_inputs(tensors["means"], tensors["quats"], tensors["scales"], tensors["opacities"],
-                         tensors["colors"], viewmat, K, w, h)
+                         tensors["colors"], cams)
     means2d, _, depths, radii, _ = project_reference(inp)
     cam = _camera(inp)
     r = radii.float()
@@ -175,29 +178,33 @@ def test_tile_binning_matches_brute_force(device):
         ("colors", torch.ones(10, 5, 3), "colors"),
         ("features", torch.ones(9, 4), "features"),
         ("background", torch.ones(4), "background"),
-        ("viewmat", torch.eye(3), "viewmat"),
-        ("K", torch.full((3, 3), float("nan")), "K"),
-        ("width", 0, "width"),
+        ("cameras", torch.eye(4), "cameras: expected a vista.cameras.Cameras"),
+        ("cameras", "two", r"cameras: expected one camera \(index the batch"),
+        ("cameras", "scaled", "cameras: c2w: rotation parts must be orthonormal"),
     ],
 )
 @pytest.mark.parametrize("fn", [rasterize, rasterize_reference])
 def test_bad_input_names_the_argument(fn, field, value, message):
-    tensors, viewmat, K, w, h = random_scene(n=10, n_features=4)
-    args = dict(tensors, viewmat=viewmat, K=K, width=w, height=h)
-    if isinstance(value, str):
+    tensors, cams = random_scene(n=10, n_features=4)
+    args = dict(tensors, cameras=cams)
+    if isinstance(value, str) and value == "nan":
         value = args[field].clone()
         value[3, 1] = float("nan")
+    elif isinstance(value, str) and value == "two":
+        value = cams.with_poses(cams.c2w.expand(2, 4, 4))
+    elif isinstance(value, str):  # "scaled"
+        value = cams.with_poses(cams.c2w * torch.tensor([1.0, 1.0, 1.1, 1.0]))  # a scaled z axis
     args[field] = value
     with pytest.raises(ValueError, match=message):
-        fn(args["means"], args["quats"], args["scales"], args["opacities"], args["colors"], args["viewmat"],
-           args["K"], args["width"], args["height"], features=args["features"], background=args["background"])
+        fn(args["means"], args["quats"], args["scales"], args["opacities"], args["colors"], args["cameras"],
+           features=args["features"], background=args["background"])
 
 
 def test_sh_degree_inconsistent_with_coefficients():
-    tensors, viewmat, K, w, h = random_scene(n=10, sh_degree=1)
+    tensors, cams = random_scene(n=10, sh_degree=1)
     with pytest.raises(ValueError, match="colors"):
         rasterize(tensors["means"], tensors["quats"], tensors["scales"], tensors["opacities"], tensors["colors"],
-                  viewmat, K, w, h, sh_degree=2)
+                  cams, sh_degree=2)
 
 
 @all_devices
@@ -225,7 +232,7 @@ def test_backward_variants_match_reference(device, variant, monkeypatch):
 
 
 def rotated_camera(device, seed=11):
-    """A world-to-camera transform with a generic rotation, looking at the origin from ~4 m."""
+    """A world-to-camera transform [4, 4] with a generic rotation, looking at the origin from ~4 m."""
     gen = torch.Generator().manual_seed(seed)
     q, _ = torch.linalg.qr(torch.randn(3, 3, generator=gen))
     rot = q * torch.sign(torch.det(q))  # proper rotation
@@ -239,7 +246,7 @@ def rotated_camera(device, seed=11):
 def test_rotated_camera_and_frustum_clamp(device):
     """Generic camera rotation (exercises W in the EWA chain rule) and Gaussians beyond the
     1.3 tan(fov / 2) margin whose footprint still reaches the image (clamped Jacobian)."""
-    tensors, _, K, w, h = random_scene(n=150, sh_degree=2, seed=12, device=device)
+    tensors, cams = random_scene(n=150, sh_degree=2, seed=12, device=device)
     viewmat = rotated_camera(device)
     gen = torch.Generator().manual_seed(13)
     means = (torch.randn(150, 3, generator=gen) * 0.9).to(device)
@@ -252,7 +259,7 @@ def test_rotated_camera_and_frustum_clamp(device):
     tensors["scales"][:3] = torch.tensor([1.5, 0.8, 0.4], device=device)  # anisotropic: rotation matters
     tensors["opacities"] = tensors["opacities"].clone()
     tensors["opacities"][:3] = 0.6
-    tensors, ours, ref = render_both(tensors, viewmat, K, w, h, grad=True)
+    tensors, ours, ref = render_both(tensors, cams.with_poses(inv), grad=True)
     assert_outputs_close(ours, ref)
     assert torch.all(ours.radii[:3] > 0)
     gen = torch.Generator().manual_seed(14)
@@ -271,23 +278,25 @@ def test_rotated_camera_and_frustum_clamp(device):
 
 @all_devices
 def test_all_culled_and_numpy_inputs(device):
-    tensors, viewmat, K, w, h = random_scene(n=30, seed=15, device=device)
+    tensors, cams = random_scene(n=30, seed=15, device=device)
+    w, h = cams.size
     behind = tensors["means"].clone()
     behind[:, 2] = -behind[:, 2]  # every Gaussian behind the camera
     background = tensors["background"].clone().requires_grad_(True)
     opacities = tensors["opacities"].clone().requires_grad_(True)
-    out = rasterize(behind, tensors["quats"], tensors["scales"], opacities, tensors["colors"], viewmat, K, w, h,
+    out = rasterize(behind, tensors["quats"], tensors["scales"], opacities, tensors["colors"], cams,
                     background=background)
     assert torch.allclose(out.rgb, background.detach().expand(h, w, 3)) and int(out.radii.max()) == 0
     g_op, g_bg = torch.autograd.grad(out.rgb.sum(), [opacities, background])
     assert float(g_op.abs().max()) == 0 and torch.allclose(g_bg, torch.full_like(g_bg, h * w))
-    # numpy inputs give the same images as tensors (device from the keyword)
+    # numpy inputs (and a camera built from numpy) give the same images as tensors (device from the keyword)
     as_numpy = {k: v.cpu().numpy() for k, v in tensors.items() if v is not None}
+    host_cams = Cameras(cams.K.cpu().numpy(), cams.c2w.cpu().numpy(), w, h)
     out_np = rasterize(as_numpy["means"], as_numpy["quats"], as_numpy["scales"], as_numpy["opacities"],
-                       as_numpy["colors"], viewmat.cpu().numpy(), K.cpu().numpy(), w, h,
-                       features=as_numpy["features"], background=as_numpy["background"], device=device)
+                       as_numpy["colors"], host_cams, features=as_numpy["features"], background=as_numpy["background"],
+                       device=device)
     out_t = rasterize(tensors["means"], tensors["quats"], tensors["scales"], tensors["opacities"], tensors["colors"],
-                      viewmat, K, w, h, features=tensors["features"], background=tensors["background"])
+                      cams, features=tensors["features"], background=tensors["background"])
     assert out_np.rgb.device == out_t.rgb.device
     for name in OUTPUTS:
         assert torch.equal(getattr(out_np, name), getattr(out_t, name))
@@ -297,10 +306,10 @@ def test_all_culled_and_numpy_inputs(device):
 def test_sh_degree_below_stored_coefficients_and_far_plane(device):
     """Progressive SH training stores 16 coefficients and renders with a lower degree: the
     unused ones get zero gradient. Gaussians beyond `far` are culled like those before `near`."""
-    tensors, viewmat, K, w, h = random_scene(n=100, sh_degree=3, seed=16, device=device)
-    tensors, ours, ref = render_both(tensors, viewmat, K, w, h, grad=True, sh_degree=1, far=4.5)
+    tensors, cams = random_scene(n=100, sh_degree=3, seed=16, device=device)
+    tensors, ours, ref = render_both(tensors, cams, grad=True, sh_degree=1, far=4.5)
     assert_outputs_close(ours, ref)
-    depth_cam = tensors["means"].detach()[:, 2] + viewmat[2, 3]
+    depth_cam = tensors["means"].detach()[:, 2] + cams.w2c[0, 2, 3]
     assert torch.all(ours.radii[depth_cam > 4.5] == 0) and bool((ours.radii[depth_cam < 4.0] > 0).any())
     cot = torch.randn(ref.rgb.shape, generator=torch.Generator().manual_seed(2)).to(device)
     (ga,) = torch.autograd.grad((ours.rgb * cot).sum(), [tensors["colors"]])
@@ -311,15 +320,15 @@ def test_sh_degree_below_stored_coefficients_and_far_plane(device):
 
 def test_validation_accepts_large_finite_values():
     """The NaN check sums each tensor; a sum that overflows must not be reported as NaN."""
-    tensors, viewmat, K, w, h = random_scene(n=10, n_features=3)
+    tensors, cams = random_scene(n=10, n_features=3)
     features = torch.full((10, 3), 3e38)
     out = rasterize(tensors["means"], tensors["quats"], tensors["scales"], tensors["opacities"], tensors["colors"],
-                    viewmat, K, w, h, features=features)
-    assert out.features.shape == (h, w, 3)
+                    cams, features=features)
+    assert out.features.shape == (cams.height, cams.width, 3)
     features[2, 1] = float("inf")
     with pytest.raises(ValueError, match="features"):
         rasterize(tensors["means"], tensors["quats"], tensors["scales"], tensors["opacities"], tensors["colors"],
-                  viewmat, K, w, h, features=features)
+                  cams, features=features)
 
 
 @all_devices
@@ -329,7 +338,8 @@ def test_value_report_kernel_matches_torch(device, sh_degree, n_features):
     from vista.splat.value_checks import NUM_FLAGS, value_report_torch
     from vista.splat.value_checks import value_report_warp
 
-    tensors, viewmat, K, _, _ = random_scene(n=23, sh_degree=sh_degree, n_features=n_features, device=device)
+    tensors, cams = random_scene(n=23, sh_degree=sh_degree, n_features=n_features, device=device)
+    viewmat, K = cams.w2c[0], cams.K
     order = ("means", "quats", "scales", "opacities", "colors", "features", "background")
     clean = [tensors[name] for name in order] + [viewmat, K]
 
@@ -375,14 +385,14 @@ def test_deferred_value_checks_raise_the_same_errors(device, camera_on, call):
     (one sync on a GPU); the errors are those of the immediate checks, from both entry points."""
     from vista.splat.renderer import fisher_diagonal
 
-    tensors, viewmat, K, w, h = random_scene(n=12, n_features=None, device=device)
+    tensors, cams = random_scene(n=12, n_features=None, device=device)
     if camera_on == "host":
-        viewmat, K = viewmat.cpu().numpy(), K.cpu()
+        cams = cams.to("cpu")
     fn = rasterize if call == "rasterize" else fisher_diagonal
 
     def render(**changes):
         args = dict(tensors, **changes)
-        return fn(args["means"], args["quats"], args["scales"], args["opacities"], args["colors"], viewmat, K, w, h,
+        return fn(args["means"], args["quats"], args["scales"], args["opacities"], args["colors"], cams,
                   background=args["background"])
 
     render()  # clean inputs pass
@@ -404,7 +414,8 @@ def test_value_report_kernel_without_camera_matches_torch_flags(device):
     from vista.splat.value_checks import NUM_FLAGS, value_report_torch
     from vista.splat.value_checks import launch_value_checks
 
-    tensors, viewmat, K, _, _ = random_scene(n=9, n_features=3, device=device)
+    tensors, cams = random_scene(n=9, n_features=3, device=device)
+    viewmat, K = cams.w2c[0], cams.K
     order = ("means", "quats", "scales", "opacities", "colors", "features", "background")
     for slot in range(len(order)):
         inputs = [tensors[name].clone() for name in order]

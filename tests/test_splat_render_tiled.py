@@ -45,10 +45,10 @@ def assert_same_kernel_outputs(old, new):
 @pytest.mark.parametrize("n_features", [None, 0, 20, 40, 384])
 def test_tiled_kernels_match_pixel_kernels(device, cpu_lanes, n_features, monkeypatch):
     use_lanes(device, cpu_lanes, monkeypatch)
-    tensors, viewmat, K, width, height = random_scene(n=200, width=64 + 5, height=48 - 3, n_features=n_features,
+    tensors, cams = random_scene(n=200, width=64 + 5, height=48 - 3, n_features=n_features,
                                                       seed=4, device=device)
     tensors["opacities"] = torch.where(torch.arange(200, device=device) % 2 == 0, 0.97, tensors["opacities"])
-    scene = (tensors, viewmat, K, width, height)
+    scene = (tensors, cams)
     old, _ = raw_forward(scene, False)
     new, _ = raw_forward(scene, True)
     assert float(old["t_final"].min()) < 1e-3  # some pixels saturate: the stop rule is exercised
@@ -61,7 +61,7 @@ def test_tiled_kernels_long_lists_and_block_stop(device, cpu_lanes, monkeypatch)
     """Tile lists longer than one 256-Gaussian batch, and tiles whose pixels all saturate early
     (the block-wide stop), on an image of 3 x 3 partial tiles."""
     use_lanes(device, cpu_lanes, monkeypatch)
-    tensors, viewmat, K, width, height = random_scene(n=1500, width=37, height=35, n_features=16, seed=6,
+    tensors, cams = random_scene(n=1500, width=37, height=35, n_features=16, seed=6,
                                                       device=device)
     # An opaque wall of 7 x 7 wide Gaussians in front of the cloud saturates every pixel early.
     grid = torch.linspace(-1.5, 1.5, 7, device=device)
@@ -71,11 +71,12 @@ def test_tiled_kernels_long_lists_and_block_stop(device, cpu_lanes, monkeypatch)
              "colors": torch.rand(49, 3, device=device), "features": torch.randn(49, 16, device=device)}
     for name, value in extra.items():
         tensors[name] = torch.cat([tensors[name], value])
-    scene = (tensors, viewmat, K, width, height)
+    scene = (tensors, cams)
     old, bins = raw_forward(scene, False)
     new, _ = raw_forward(scene, True)
     ranges = bins.ranges.cpu().long()
     assert int((ranges[:, 1] - ranges[:, 0]).max()) > 2 * 256
+    width, height = cams.size
     rows, cols = torch.meshgrid(torch.arange(height), torch.arange(width), indexing="ij")
     pixel_tile = (rows // 16) * ((width + 15) // 16) + cols // 16
     block_last = torch.zeros(bins.n_tiles, dtype=torch.long).scatter_reduce(
@@ -126,10 +127,9 @@ def test_backward_after_tiled_forward_matches_reference(device, cpu_lanes, reduc
 @pytest.mark.parametrize("cpu_lanes", LANES)
 def test_fisher_same_with_either_forward(device, cpu_lanes, monkeypatch):
     use_lanes(device, cpu_lanes, monkeypatch)
-    tensors, viewmat, K, width, height = random_scene(n=150, width=45, height=33, sh_degree=1, n_features=None,
+    tensors, cams = random_scene(n=150, width=45, height=33, sh_degree=1, n_features=None,
                                                       seed=5, device=device)
-    args = (tensors["means"], tensors["quats"], tensors["scales"], tensors["opacities"], tensors["colors"], viewmat,
-            K, width, height)
+    args = (tensors["means"], tensors["quats"], tensors["scales"], tensors["opacities"], tensors["colors"], cams)
     results = {}
     for tiled in (False, True):
         results[tiled] = fisher_diagonal(*args, background=tensors["background"],

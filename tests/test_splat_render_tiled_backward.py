@@ -61,14 +61,14 @@ def both_backwards(scene, outputs, device, monkeypatch):
 def scene_with_culled(device, n_features=20):
     """Partial border tiles (37 x 35), SH colours, half the Gaussians nearly opaque (pixels
     saturate) and six culled ones (behind the camera, before the near plane, off screen)."""
-    tensors, viewmat, K, w, h = random_scene(n=260, width=37, height=35, sh_degree=2, n_features=n_features,
+    tensors, cams = random_scene(n=260, width=37, height=35, sh_degree=2, n_features=n_features,
                                              seed=11, device=device)
     tensors["opacities"] = torch.where(torch.arange(260, device=device) % 2 == 0, 0.97, tensors["opacities"])
     means = tensors["means"].clone()
     means[:6] = torch.tensor([[0.0, 0.0, -2.0], [0.5, 0.1, -0.4], [0.0, 0.0, -0.295], [40.0, 0.0, 4.0],
                               [0.0, -30.0, 3.0], [-25.0, 25.0, 2.0]], device=device)
     tensors["means"] = means
-    return tensors, viewmat, K, w, h
+    return tensors, cams
 
 
 @all_devices
@@ -94,8 +94,10 @@ def test_tiled_backward_long_lists_saturation_and_empty_tiles(device, monkeypatc
     """Tile lists walked over several 256-entry batches, pixels stopped early by an opaque wall
     over the left of the image, and empty tiles on the right (4 x 3 tiles, the last row and
     column partial)."""
-    tensors, viewmat, K, width, height = random_scene(n=3000, width=61, height=37, n_features=16, seed=6,
+    tensors, cams = random_scene(n=3000, width=61, height=37, n_features=16, seed=6,
                                                       device=device)
+    width, height = cams.size
+    viewmat, K = cams.w2c[0], cams.K
     cam = tensors["means"] @ viewmat[:3, :3].T + viewmat[:3, 3]
     keep = K[0, 0] * cam[:, 0] / cam[:, 2] + K[0, 2] < 30  # 3-sigma boxes stay left of column 48
     tensors = {k: (v[keep] if v is not None and v.ndim and v.shape[0] == 3000 else v) for k, v in tensors.items()}
@@ -112,7 +114,7 @@ def test_tiled_backward_long_lists_saturation_and_empty_tiles(device, monkeypatc
              "features": torch.randn(n_wall, 16, generator=torch.Generator().manual_seed(2)).to(device)}
     for name, value in extra.items():  # ... except behind the wall, where pixels saturate
         tensors[name] = torch.cat([tensors[name], value])
-    scene = (tensors, viewmat, K, width, height)
+    scene = (tensors, cams)
 
     out, bins = raw_forward(scene, False)
     ranges = bins.ranges.cpu().long()
@@ -146,10 +148,9 @@ def test_tiled_feature_backward_channel_groups(device, n_features, monkeypatch):
 @all_devices
 @pytest.mark.parametrize("sh_degree", [None, 1])
 def test_tiled_fisher_matches_pixel_fisher(device, sh_degree, monkeypatch):
-    tensors, viewmat, K, width, height = random_scene(n=180, width=45, height=33, sh_degree=sh_degree,
+    tensors, cams = random_scene(n=180, width=45, height=33, sh_degree=sh_degree,
                                                       n_features=None, seed=5, device=device)
-    args = (tensors["means"], tensors["quats"], tensors["scales"], tensors["opacities"], tensors["colors"], viewmat,
-            K, width, height)
+    args = (tensors["means"], tensors["quats"], tensors["scales"], tensors["opacities"], tensors["colors"], cams)
     results = {}
     for on in (False, True):
         settings = tiled_backward(device, monkeypatch, on=on)

@@ -10,6 +10,7 @@ import pytest
 import torch
 
 from tests.helpers import all_devices
+from vista.cameras import Cameras
 from vista.data.frame import PosedFrame
 from vista.geometry import look_at
 from vista.metrics.image import psnr, ssim
@@ -49,7 +50,7 @@ def _frames_of(model: GaussianModel, count: int = 8, width: int = 32, height: in
         angle = 2 * math.pi * i / count
         c2w = look_at([2.6 * math.cos(angle), 2.6 * math.sin(angle), 0.6 * math.cos(3 * angle)], [0.0, 0.0, 0.0])
         with torch.no_grad():
-            out = model.render(torch.linalg.inv(c2w), K, width, height)
+            out = model.render(Cameras(K, c2w, width, height))
         depth = torch.where(out.alpha > 0.5, out.depth / out.alpha.clamp(min=1e-6), torch.zeros_like(out.depth))
         frames.append(PosedFrame(rgb=out.rgb.clamp(0, 1), K=K, c2w=c2w, depth=depth, name=f"view{i}"))
     return frames

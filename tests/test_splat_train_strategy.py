@@ -10,6 +10,7 @@ import pytest
 import torch
 
 from tests.helpers import all_devices
+from vista.cameras import Cameras
 from vista.geometry import look_at
 from vista.splat.inputs import SplatInputs
 from vista.splat.model import GaussianModel, make_optimizer
@@ -183,10 +184,10 @@ class _NoScreenSpace:
 def _scene(seed: int = 2, count: int = 60, device: str = "cpu"):
     rng = np.random.default_rng(seed)
     model = GaussianModel.from_points(rng.uniform(-0.6, 0.6, (count, 3)), rng.uniform(0, 1, (count, 3)), scales=np.full(count, 0.03), opacity=0.7, sh_degree=0, device=device)
-    viewmat = torch.linalg.inv(look_at([0.0, -3.0, 0.5], [0.0, 0.0, 0.0])).to(device)
-    K = torch.tensor([[40.0, 0.0, 24.0], [0.0, 40.0, 16.0], [0.0, 0.0, 1.0]], device=device)
+    K = torch.tensor([[40.0, 0.0, 24.0], [0.0, 40.0, 16.0], [0.0, 0.0, 1.0]])
+    camera = Cameras(K, look_at([0.0, -3.0, 0.5], [0.0, 0.0, 0.0]), 48, 32)  # on the host, as the trainer keeps it
     target = torch.as_tensor(rng.uniform(0, 1, (32, 48, 3)), dtype=torch.float32, device=device)
-    return model, viewmat, K, target
+    return model, camera, target
 
 
 @all_devices
@@ -194,11 +195,11 @@ def test_statistics_from_means2d_and_fallback_agree(device):
     """Gradient statistics: with means2d (rasterizer) they are |grad| x (W/2, H/2) for the
     Gaussians with radius > 0; the fallback through the 3D gradient gives nearly the same
     values for small Gaussians (a different, independent path)."""
-    model, viewmat, K, target = _scene(device=device)
+    model, camera, target = _scene(device=device)
     strategy = Strategy(StrategyConfig(), scene_extent=1.0)
     state = strategy.initial_state(model)
-    out = model.render(viewmat, K, 48, 32)
-    strategy.step_pre_backward(model, state, 0, out, viewmat, K, 48, 32)
+    out = model.render(camera)
+    strategy.step_pre_backward(model, state, 0, out, camera)
     ((out.rgb - target) ** 2).mean().backward()
     grad2d = out.means2d.grad.clone()
     strategy.step_post_backward(model, None, state, 0)
@@ -211,9 +212,9 @@ def test_statistics_from_means2d_and_fallback_agree(device):
 
     model.means.grad = None
     fallback_state = strategy.initial_state(model)
-    out2 = model.render(viewmat, K, 48, 32)
+    out2 = model.render(camera)
     stripped = _NoScreenSpace(out2.rgb, out2.depth, out2.alpha, None)
-    strategy.step_pre_backward(model, fallback_state, 0, stripped, viewmat, K, 48, 32)
+    strategy.step_pre_backward(model, fallback_state, 0, stripped, camera)
     ((out2.rgb - target) ** 2).mean().backward()
     strategy.step_post_backward(model, None, fallback_state, 0)
     # Same radii rule as the rasterizer (float rounding may move a ceil by one pixel).
@@ -232,9 +233,11 @@ def test_bad_config_and_state_are_named():
         StrategyConfig.from_dict({"grad_thresh": 1.0})
     with pytest.raises(ValueError, match="scene_extent"):
         Strategy(scene_extent=0.0)
-    model, viewmat, K, _ = _scene()
+    model, camera, _ = _scene()
     strategy = Strategy()
     state = strategy.initial_state(model)
     state.resize(3)
     with pytest.raises(ValueError, match="state"):
-        strategy.step_pre_backward(model, state, 0, None, viewmat, K, 48, 32)
+        strategy.step_pre_backward(model, state, 0, None, camera)
+    with pytest.raises(ValueError, match="camera: expected one camera"):
+        strategy.step_pre_backward(model, strategy.initial_state(model), 0, None, camera.with_poses(camera.c2w.repeat(2, 1, 1)))

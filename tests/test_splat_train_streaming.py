@@ -11,6 +11,7 @@ import pytest
 import torch
 
 from tests.helpers import all_devices
+from vista.cameras import Cameras
 from vista.data.frame import PosedFrame
 from vista.data.streaming import StreamingDataset
 from vista.geometry import look_at
@@ -47,7 +48,7 @@ WORLD = _two_walls()
 def _frame(target, name: str, eye=(0.0, 0.0, 0.0)) -> PosedFrame:
     c2w = look_at(list(eye), list(target))
     with torch.no_grad():
-        out = WORLD.render(torch.linalg.inv(c2w), K, WIDTH, HEIGHT)
+        out = WORLD.render(Cameras(K, c2w, WIDTH, HEIGHT))
     depth = torch.where(out.alpha > 0.5, out.depth / out.alpha.clamp(min=1e-6), torch.zeros_like(out.depth))
     return PosedFrame(rgb=out.rgb.clamp(0, 1), K=K, c2w=c2w, depth=depth, name=name)
 
@@ -149,7 +150,7 @@ def test_field_trainer_is_stepped_and_snapshot_is_complete():
     # The depth handed over is the expected depth (accumulated / alpha) where alpha > 0.5, else 0.
     last_frames, last_depths, _ = field.calls[-1]
     with torch.no_grad():
-        out = trainer.model.render(last_frames[0].w2c, K, WIDTH, HEIGHT)
+        out = trainer.model.render(last_frames[0].camera)
     assert bool((last_depths[0][out.alpha <= 0.5] == 0).all())
     covered = out.alpha > 0.5
     assert int(covered.sum()) > 100
@@ -163,9 +164,9 @@ def test_field_trainer_is_stepped_and_snapshot_is_complete():
     assert torch.equal(snap.colors, trainer.model.colors())
     assert torch.equal(snap.features, field.embed(snap.means))
     expected_c2w, _ = dataset.sample_poses(1, 3)
-    assert torch.equal(snap.c2w, expected_c2w) and (snap.width, snap.height) == (WIDTH, HEIGHT)
-    assert torch.equal(snap.K, K)
-    assert trainer.snapshot(max_cameras=5).c2w.shape == (2, 4, 4)
+    assert torch.equal(snap.cameras.c2w, expected_c2w) and snap.cameras.size == (WIDTH, HEIGHT)
+    assert torch.equal(snap.cameras.K, K)
+    assert trainer.snapshot(max_cameras=5).cameras.c2w.shape == (2, 4, 4)
     assert StreamingTrainer(dataset, _config(), device="cpu").poll().new_frames == 2
     no_field = StreamingTrainer(StreamingDataset([FACING_Y]), _config(), device="cpu")
     no_field.poll()
@@ -204,7 +205,7 @@ def test_background_thread_consumes_frames_appended_while_training():
     first_new = trainer.history.index(1)
     assert first_new >= 6  # frame 1 arrived while the thread was already training on frame 0
     snap = trainer.snapshot(max_cameras=2)
-    assert snap.c2w.shape == (2, 4, 4) and snap.means.shape[0] == len(trainer.model)
+    assert snap.cameras.c2w.shape == (2, 4, 4) and snap.means.shape[0] == len(trainer.model)
 
 
 def test_streaming_is_deterministic_per_seed():
@@ -282,4 +283,4 @@ def test_streams_a_simulated_rgbd_capture():
     assert np.mean(mapped) > np.mean(empty) + 8.0 and min(mapped) > 18.0
     assert set(trainer.history) == set(range(6))
     snap = trainer.snapshot(max_cameras=4, seed=0)
-    assert snap.means.shape[0] == sizes[-1] and snap.c2w.shape == (4, 4, 4)
+    assert snap.means.shape[0] == sizes[-1] and snap.cameras.c2w.shape == (4, 4, 4)
