@@ -34,6 +34,7 @@ import warp as wp
 
 from benchmarks.common import parser, report, table, time_median
 from vista import device as vista_device
+from vista.cameras import Cameras
 from vista.splat import inputs, renderer, tiles
 from vista.splat.renderer import RasterSettings, fisher_diagonal, rasterize
 
@@ -65,15 +66,15 @@ def random_scene(n: int, width: int, height: int, n_features: int | None, seed: 
     features = None if not n_features else torch.randn(n, n_features, generator=gen)
     K = torch.tensor([[focal, 0.0, width / 2], [0.0, focal, height / 2], [0.0, 0.0, 1.0]])
     tensors = [means, quats, scales, opacities, colors]
-    return [t.to(device) for t in tensors], torch.eye(4).to(device), K.to(device), features
+    return [t.to(device) for t in tensors], Cameras(K, torch.eye(4), width, height).to(device), features
 
 
 def make_calls(n, width, height, n_features, device, seed=0):
     """forward(settings=None), forward_backward(settings=None), fisher(settings=None) closures."""
-    (means, quats, scales, opacities, colors), viewmat, K, features = random_scene(
+    (means, quats, scales, opacities, colors), cams, features = random_scene(
         n, width, height, n_features, seed, device
     )
-    viewmat, K = viewmat.cpu(), K.cpu()  # the camera from the host, as the trainer passes it: one sync per call
+    cams = cams.to("cpu")  # the camera from the host, as the trainer passes it: one sync per call
     if features is not None:
         features = features.to(device)
     params = [means, quats, scales, opacities, colors] + ([features] if features is not None else [])
@@ -81,8 +82,7 @@ def make_calls(n, width, height, n_features, device, seed=0):
 
     def forward(settings=None):
         with torch.no_grad():
-            return rasterize(means, quats, scales, opacities, colors, viewmat, K, width, height, features=features,
-                             settings=settings)
+            return rasterize(means, quats, scales, opacities, colors, cams, features=features, settings=settings)
 
     gen = torch.Generator().manual_seed(seed + 1)
     cot_rgb = torch.randn(height, width, 3, generator=gen).to(device)
@@ -90,14 +90,14 @@ def make_calls(n, width, height, n_features, device, seed=0):
 
     def forward_backward(settings=None):
         feats = leaves[5] if features is not None else None
-        out = rasterize(*leaves[:5], viewmat, K, width, height, features=feats, settings=settings)
+        out = rasterize(*leaves[:5], cams, features=feats, settings=settings)
         loss = (out.rgb * cot_rgb).sum() + out.depth.sum()
         if feats is not None:
             loss = loss + (out.features * cot_feat).sum()
         return torch.autograd.grad(loss, leaves)
 
     def fisher(settings=None):
-        return fisher_diagonal(means, quats, scales, opacities, colors, viewmat, K, width, height, settings=settings)
+        return fisher_diagonal(means, quats, scales, opacities, colors, cams, settings=settings)
 
     return forward, forward_backward, fisher
 
@@ -166,19 +166,17 @@ def run_compare(args) -> None:
     if has_cuda and saved is not None and saved.exists():
         results["cpu"] = torch.load(saved)
     for device in [d for d in ("cpu", "cuda:0") if d not in results and (d == "cpu" or has_cuda)]:
-        (means, quats, scales, opacities, colors), viewmat, K, features = random_scene(
-            n, width, height, n_features, 3, device
-        )
+        (means, quats, scales, opacities, colors), cams, features = random_scene(n, width, height, n_features, 3, device)
         sh = torch.randn(n, 16, 3, generator=torch.Generator().manual_seed(4)).to(device) * 0.3
         leaves = [t.clone().requires_grad_(True) for t in (means, quats, scales, opacities, sh, features.to(device))]
-        out = rasterize(*leaves[:5], viewmat, K, width, height, features=leaves[5])
+        out = rasterize(*leaves[:5], cams, features=leaves[5])
         gen = torch.Generator().manual_seed(5)
         loss = sum(
             (o * torch.randn(o.shape, generator=gen).to(device)).sum()
             for o in (out.rgb, out.depth, out.alpha, out.features)
         )
         grads = torch.autograd.grad(loss, leaves)
-        fisher = fisher_diagonal(means, quats, scales, opacities, sh, viewmat, K, width, height)
+        fisher = fisher_diagonal(means, quats, scales, opacities, sh, cams)
         results[device] = {
             "rgb": out.rgb, "depth": out.depth, "alpha": out.alpha, "features": out.features,
             **{f"grad {k}": g for k, g in zip(GRAD_NAMES, grads)},
@@ -187,7 +185,7 @@ def run_compare(args) -> None:
         if device == "cuda:0":  # the tiled backward too, compared below with the CPU's (per-pixel) gradients
             tiled_backward = DEFAULT.tiled_backward
             settings = dataclasses.replace(DEFAULT, tiled_backward=not tiled_backward)
-            out = rasterize(*leaves[:5], viewmat, K, width, height, features=leaves[5], settings=settings)
+            out = rasterize(*leaves[:5], cams, features=leaves[5], settings=settings)
             gen = torch.Generator().manual_seed(5)
             loss = sum(
                 (o * torch.randn(o.shape, generator=gen).to(device)).sum()
@@ -195,7 +193,7 @@ def run_compare(args) -> None:
             )
             other = "pixel" if tiled_backward else "tiled"
             grads = torch.autograd.grad(loss, leaves)
-            fisher = fisher_diagonal(means, quats, scales, opacities, sh, viewmat, K, width, height, settings=settings)
+            fisher = fisher_diagonal(means, quats, scales, opacities, sh, cams, settings=settings)
             results[device].update({f"grad {k} ({other} bwd)": g for k, g in zip(GRAD_NAMES, grads)})
             results[device].update({f"fisher {k} ({other} bwd)": v for k, v in fisher.items()})
     if not has_cuda:
@@ -300,9 +298,10 @@ def _gsplat_calls(gsplat, n, width, height, n_features, device, packed, seed=0):
     RGB: colours + accumulated depth ("RGB+D", gsplat's sum_i w_i z_i, as our depth). Features:
     the F channels + depth (F + 1 channels; ours composites RGB, depth, alpha and F channels).
     """
-    (means, quats, scales, opacities, colors), viewmat, K, features = random_scene(
+    (means, quats, scales, opacities, colors), cams, features = random_scene(
         n, width, height, n_features, seed, device
     )
+    viewmat, K = cams.w2c[0], cams.K  # gsplat takes loose matrices on the device
     values = colors if features is None else features.to(device)
     leaves = [t.clone().requires_grad_(True) for t in (means, quats, scales, opacities, values)]
     cot = _cotangents(width, height, n_features, device, seed)
@@ -332,7 +331,8 @@ def _gswarp_calls(gswarp, n, width, height, device, seed=0):
     64-channel row. The identity OpenCV camera becomes the Inria matrices: viewmatrix = W2C^T,
     projmatrix = (P W2C)^T with the OpenGL-style P of the field of view (principal point centred).
     """
-    (means, quats, scales, opacities, colors), viewmat, K, _ = random_scene(n, width, height, None, seed, device)
+    (means, quats, scales, opacities, colors), cams, _ = random_scene(n, width, height, None, seed, device)
+    viewmat, K = cams.w2c[0], cams.K  # the Inria API's matrices are built from these below
     quats = torch.nn.functional.normalize(quats, dim=-1)  # the Inria kernels take unit quaternions as given
     znear, zfar = 0.01, 100.0
     tan_x, tan_y = width / (2 * float(K[0, 0])), height / (2 * float(K[1, 1]))
@@ -376,11 +376,11 @@ def _cotangents(width, height, n_features, device, seed):
 
 def _ours_vs_calls(n, width, height, n_features, device, seed=0, settings=None):
     """Our rasterize on the same inputs and loss as _gsplat_calls (features composited beside RGB)."""
-    (means, quats, scales, opacities, colors), viewmat, K, features = random_scene(
+    (means, quats, scales, opacities, colors), cams, features = random_scene(
         n, width, height, n_features, seed, device
     )
     features = None if features is None else features.to(device)
-    viewmat, K = viewmat.cpu(), K.cpu()  # host camera (the trainer's call); gsplat takes them on the device
+    cams = cams.to("cpu")  # host camera (the trainer's call); gsplat takes its matrices on the device
     params = [means, quats, scales, opacities, colors if features is None else features]
     leaves = [p.clone().requires_grad_(True) for p in params]
     rgb_leaf = None if features is None else colors.clone().requires_grad_(True)
@@ -388,9 +388,9 @@ def _ours_vs_calls(n, width, height, n_features, device, seed=0, settings=None):
 
     def render(tensors, rgb):
         if features is None:
-            out = rasterize(*tensors, viewmat, K, width, height, settings=settings)
+            out = rasterize(*tensors, cams, settings=settings)
             return out.rgb, out.depth
-        out = rasterize(*tensors[:4], rgb, viewmat, K, width, height, features=tensors[4], settings=settings)
+        out = rasterize(*tensors[:4], rgb, cams, features=tensors[4], settings=settings)
         return out.features, out.depth
 
     def forward():

@@ -32,6 +32,7 @@ import warp as wp
 
 from benchmarks.common import parser, report, table, time_median
 from vista import device as vista_device
+from vista.cameras import Cameras
 from vista.data.frame import PosedFrame
 from vista.splat.model import GaussianModel
 from vista.splat.strategy import StrategyConfig
@@ -61,7 +62,7 @@ def make_trainer(n: int, width: int, height: int, device: str, seed: int = 0) ->
     with torch.no_grad():
         target_model = model.to(device)
         target_model.sh0.add_(0.2 * torch.randn(n, 1, 3, generator=torch.Generator().manual_seed(seed + 1)).to(device))
-        out = target_model.render(torch.eye(4), K, width, height)
+        out = target_model.render(Cameras(K, torch.eye(4), width, height))
         depth = torch.where(out.alpha > 0.5, out.depth / out.alpha.clamp(min=1e-6), torch.zeros_like(out.depth))
     frame = PosedFrame(rgb=out.rgb.clamp(0, 1).cpu(), K=K, c2w=torch.eye(4), depth=depth.cpu(), name="target")
     config = TrainConfig(
@@ -116,7 +117,7 @@ def main() -> None:
     for n in sizes:
         trainer = make_trainer(n, width, height, device)
         view = trainer.views[0]
-        visible = int((trainer.model.render(view.viewmat, view.K, width, height).radii > 0).sum())
+        visible = int((trainer.model.render(view.camera).radii > 0).sum())
 
         def forward_backward():
             loss, _, _ = trainer.loss(view, trainer._background())
@@ -126,7 +127,7 @@ def main() -> None:
         cotangent = torch.randn(height, width, 3, generator=torch.Generator().manual_seed(3)).to(device)
 
         def rasterizer_only():
-            out = trainer.model.render(view.viewmat, view.K, width, height)
+            out = trainer.model.render(view.camera)  # the host camera the trainer passes (built once, above)
             ((out.rgb * cotangent).sum() + out.depth.sum()).backward()
             trainer.optimizer.zero_grad(set_to_none=True)
 
