@@ -52,7 +52,6 @@ import torch
 
 from vista.cameras import Cameras
 from vista.checks import check_positive
-from vista import checks
 from vista.geometry import quat_to_rotmat
 from vista.splat.inputs import one_camera, view_matrix
 from vista.splat.model import GaussianModel
@@ -87,12 +86,6 @@ class StrategyConfig:
     reset_opacity: float = 0.01
     near: float = 0.01  # metres: Gaussians closer to the camera are not visible
     max_gaussians: int | None = None  # cap on the model size after densification (None: no cap)
-
-    @classmethod
-    def from_dict(cls, values: dict | None) -> "StrategyConfig":
-        """Build from a (Hydra) mapping, rejecting unknown keys by name."""
-        values = checks.config_values(cls, values, "strategy config")
-        return cls(**values)
 
     def __post_init__(self) -> None:
         if self.refine_every < 1:
