@@ -18,7 +18,8 @@ from vista.plan.baselines import RTGuideConfig
 from vista.plan.config import VistaPlannerConfig
 from vista.splat.streaming import StreamingConfig
 from vista.splat.trainer import TrainConfig
-from vista.study.configs import compose, config_dir, group_options, register_schemas, schemas
+from vista.study.configs import compose, config_dir, group_options, register_schemas, schema_nodes, schemas
+from vista.study.explore import episode_config
 
 CONFIGS = pathlib.Path(__file__).resolve().parents[1] / "configs"
 
@@ -53,7 +54,7 @@ def test_nested_keys_are_named_by_their_full_path():
     with pytest.raises(ConfigError, match=r"^splat\.streaming\.train\.strategy\.refine_every: expected an int"):
         to_config(StreamingConfig, {"train": {"strategy": {"refine_every": "often"}}}, "splat.streaming")
     with pytest.raises(ConfigError, match=r"^sim: unknown keys sim\.budjet;"):  # the episode's groups sit at the root
-        EpisodeConfig.from_dict({"sim": {"budjet": 5.0}})
+        episode_config({"sim": {"budjet": 5.0}})
 
 
 def test_conversion_types_and_defaults():
@@ -99,7 +100,7 @@ def _typed_explore(cfg):
     from vista.plan.baselines import FrontierPlannerConfig, RandomPlannerConfig, SemanticPlannerConfig
     from vista.study.methods import method_configs
 
-    episode = EpisodeConfig.from_dict(cfg)
+    episode = episode_config(cfg)
     types = {"vista": VistaPlannerConfig, "rtguide": RTGuideConfig, "semantic": SemanticPlannerConfig,
              "frontier": FrontierPlannerConfig, "random": RandomPlannerConfig}
     methods = {}
@@ -143,6 +144,74 @@ def test_every_nbv_preset_composes_to_typed_configs(preset):
     assert train.sh_degree == sh and train.lr_means == TrainConfig().lr_means
 
 
+@pytest.mark.parametrize("values, message", [
+    ({"name": "sim", "stpe": 0.1}, r"^robot: unknown keys robot\.stpe; SimRobotConfig has \['gain', 'step'"),
+    ({"name": "sim", "step": 0.0}, r"^robot\.step: expected a positive number of seconds, got 0\.0$"),
+    ({"name": "sim", "gain": "2"}, r"^robot\.gain: expected a number, got '2' \(str\)$"),
+    ({"name": "mavlink", "bridge": {"rate_hz": "fast"}}, r"^robot\.bridge\.rate_hz: expected a number, got 'fast'"),
+    ({"name": "mavlink", "bridge": {"altitude": "high"}}, r"^robot\.bridge\.altitude: expected a number or null"),
+    ({"name": "mavlink", "vehicle": {"max_sped": 1.0}}, r"^robot\.vehicle: unknown keys robot\.vehicle\.max_sped;"),
+    ({"name": "mavlink", "arm": "yes"}, r"^robot\.arm: expected true or false, got 'yes' \(str\)$"),
+    ({"name": "spot", "client": "ros"}, r"^robot\.client: expected one of \['simulated', 'bosdyn'\], got 'ros'"),
+    ({"name": "spot", "simulated": {"step": -1.0}}, r"^robot\.simulated\.step: expected a positive number, got -1\.0$"),
+    ({"name": "spot", "end_slack": None}, r"^robot\.end_slack: expected a number, got null$"),
+    ({"name": "boat"}, r"^robot\.name: expected one of \['sim', 'mavlink', 'spot'\], got 'boat'$"),
+])
+def test_bad_robot_values_name_the_key(values, message):
+    from vista.robot import make_robot
+
+    with pytest.raises(ConfigError, match=message):  # before any robot starts (no scene needed)
+        make_robot(values, start=(0.0, 0.0, 0.0))
+
+
+@pytest.mark.parametrize("name", ["sim", "mavlink", "spot"])
+def test_robot_options_compose_to_their_schemas(name):
+    """configs/robot/<name>.yaml is `name` plus its schema's fields; the YAML changes only what it
+    writes (mavlink: the fake vehicle on loopback, the caller's altitude)."""
+    from vista.robot.factory import ROBOT_CONFIGS
+    from vista.robot.px4 import OffboardBridge
+    from vista.study.explore import compose as compose_explore
+
+    robot = OmegaConf.to_container(compose_explore([f"robot={name}"]).robot, resolve=True)
+    assert robot.pop("name") == name
+    typed = to_config(ROBOT_CONFIGS[name], robot, "robot")
+    assert defaults_of(ROBOT_CONFIGS[name]).keys() == robot.keys()
+    changed = {key for key, value in robot.items() if value != defaults_of(ROBOT_CONFIGS[name])[key]}
+    if name == "mavlink":
+        assert changed == {"arm", "bridge", "vehicle"} and typed.arm is typed.fake_vehicle is True  # arm: ${.fake_vehicle}
+        assert {k: v for k, v in robot["bridge"].items() if v != defaults_of(type(typed.bridge))[k]} \
+            == {"url": "udpin:127.0.0.1:0", "altitude": None, "lookahead": 0.5}
+        # null altitude is the caller's height: make_robot fills it in; the bridge itself needs metres
+        with pytest.raises(ValueError, match=r"^bridge\.altitude: expected metres; null"):
+            OffboardBridge(typed.bridge)
+    else:
+        assert changed == set() and typed == ROBOT_CONFIGS[name]()
+
+
+def test_the_episode_values_have_one_source():
+    """perception, text_cache, detect_band and planning.margin come from EpisodeConfig's defaults
+    (schema/episode) at the explore config's keys; episode_config picks them back."""
+    from vista.study.configs import EPISODE_KEYS, EPISODE_OWN
+    from vista.study.explore import compose as compose_explore
+
+    cfg = compose_explore()
+    defaults = EpisodeConfig()
+    assert (cfg.perception, cfg.text_cache, list(cfg.detect_band), cfg.planning.margin) == \
+        (defaults.perception, defaults.text_cache, list(defaults.detect_band), defaults.planning_margin)
+    assert set(EPISODE_OWN) <= {f.name for f in dataclasses.fields(EpisodeConfig)} and set(EPISODE_KEYS) <= set(EPISODE_OWN) | {"streaming"}
+    episode = episode_config(compose_explore(["planning.margin=0.3", "detect_band=[0.2,2.0]", "perception=oracle_map"]))
+    assert (episode.planning_margin, episode.detect_band, episode.perception) == (0.3, (0.2, 2.0), "oracle_map")
+    assert episode_config({}) == EpisodeConfig() and episode_config({"planning": {"margin": 1}}).planning_margin == 1.0
+    with pytest.raises(ConfigError, match=r"^planning_margin: expected a number, got 'wide' \(str\)$"):
+        episode_config({"planning": {"margin": "wide"}})
+    with pytest.raises(ConfigError, match=r"^splat: expected a mapping, got 3$"):
+        episode_config({"splat": 3})
+    with pytest.raises(ConfigError, match=r"^config: expected a mapping"):
+        episode_config([1, 2])
+    with pytest.raises(ConfigError, match=r"^detect_band: expected 2 values"):
+        episode_config({"detect_band": [0.1]})
+
+
 def _leaves(node, path=""):
     if isinstance(node, dict):
         for key, value in node.items():
@@ -171,7 +240,7 @@ def test_no_yaml_restates_a_default_of_the_schema_it_starts_from():
                 continue
             name, _, package = entry[len("/schema/"):].partition("@")
             found += 1
-            defaults = defaults_of(schemas()[name])
+            defaults = schema_nodes()[name]
             body = raw if package == "_here_" else _lookup(raw, package)
             if body is KeyError:
                 continue
@@ -182,4 +251,4 @@ def test_no_yaml_restates_a_default_of_the_schema_it_starts_from():
                 assert default is KeyError or not (value == default or (isinstance(value, float) and isinstance(
                     default, float) and math.isclose(value, default))), \
                     f"{path.relative_to(CONFIGS)}: {package}.{key} = {value!r} is {name}'s default"
-    assert found >= 15 and config_dir() == CONFIGS
+    assert found >= 23 and config_dir() == CONFIGS

@@ -13,7 +13,7 @@ import torch
 
 from tests import explore_helpers as H
 from vista.config import to_config
-from vista.explore import Episode, EpisodeConfig, EpisodeObserver, SearchTruth
+from vista.explore import Episode, EpisodeObserver, SearchTruth
 from vista.study.explore import episode_config, read_episodes, run, validate_episode
 from vista.explore.truth import footprint_distance
 from vista.plan import DetectConfig, VistaPlanner, VistaPlannerConfig
@@ -288,19 +288,19 @@ def test_budget_rule_is_the_turn_plus_k_shortest_path_times(tiny, encoders):
     assert record["end_time"] == pytest.approx(expected, abs=0.1 + 1e-9)
     for factor in (0.0, -1.0, float("inf"), True):
         with pytest.raises(ValueError, match="budget_factor"):
-            EpisodeConfig.from_dict({"sim": {"budget_factor": factor}})
+            episode_config({"sim": {"budget_factor": factor}})
 
 
 def test_bad_input(tiny, encoders):
     scene = H.scene()
     with pytest.raises(ValueError, match="budget"):
-        EpisodeConfig.from_dict({"sim": {"budget": 0.0}})
+        episode_config({"sim": {"budget": 0.0}})
     with pytest.raises(ValueError, match="budget"):
-        EpisodeConfig.from_dict({"sim": {"budget": -5.0}})
+        episode_config({"sim": {"budget": -5.0}})
     with pytest.raises(ValueError, match="sim: unknown key"):
-        EpisodeConfig.from_dict({"sim": {"budjet": 5.0}})
+        episode_config({"sim": {"budjet": 5.0}})
     with pytest.raises(ValueError, match="iterations_per_frame"):
-        EpisodeConfig.from_dict({"splat": {"streaming": {"iterations_per_frame": 20}}})
+        episode_config({"splat": {"streaming": {"iterations_per_frame": 20}}})
     with pytest.raises(ValueError, match="method"):
         Episode(scene, "find the ladder", object(), tiny)
     with pytest.raises(ValueError, match="query"):

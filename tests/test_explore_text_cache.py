@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from tests import explore_helpers as H
-from vista.explore import Episode, EpisodeConfig
+from vista.explore import Episode
 from vista.explore.mapping import episode_encoders
 from vista.study.explore import episode_config
 from vista.explore.text_cache import DEFAULT_PATH, CachedTextEncoder, build_cache, default_texts
@@ -49,7 +49,7 @@ def test_bad_cache_files(tmp_path):
     with pytest.raises(ValueError, match="not a text-embedding cache"):
         CachedTextEncoder(tmp_path / "bad.json")
     with pytest.raises(ValueError, match="text_cache"):
-        EpisodeConfig.from_dict({"text_cache": ""})
+        episode_config({"text_cache": ""})
 
 
 def test_episode_runs_from_the_cache_without_the_text_model(monkeypatch):

@@ -115,7 +115,7 @@ def test_the_replay_and_episode_read_the_one_map_config():
     from vista.study.configs import compose
     from vista.study.explore import compose as compose_explore
 
-    assert EpisodeConfig.from_dict(compose_explore()).semantic.relevance == RelevanceConfig()
+    assert episode_config(compose_explore()).semantic.relevance == RelevanceConfig()
     assert episode_config(compose_explore()).map == MapConfig()
     assert episode_config(compose_explore(["+preset=paper"])).map == MapConfig(extent=(12.8, 12.8, 2.4),
                                                                                max_cameras=100)
@@ -299,7 +299,7 @@ def test_bad_input_raises_clear_errors(tiny, frames):
         with pytest.raises(ValueError, match=match):
             to_config(MapConfig, bad, "map")
     with pytest.raises(ValueError, match="perception: expected one of"):
-        EpisodeConfig.from_dict({"perception": "oracle"})
+        episode_config({"perception": "oracle"})
     with pytest.raises(ValueError, match="relevance.mode"):
         to_config(RelevanceConfig, {"mode": "softmax"}, "relevance")
     with pytest.raises(ValueError, match="relevance.temperature: expected a number"):

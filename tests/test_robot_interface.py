@@ -5,18 +5,14 @@ with the fake vehicle on loopback) driven by the same episode-style loop."""
 from __future__ import annotations
 
 import math
-import pathlib
 
 import numpy as np
 import pytest
 import torch
-from omegaconf import OmegaConf
 
 from vista.robot import SimulatedRobot, SimulatedSpotClient, SpotAdapter, check_waypoints, make_robot
-from vista.robot.spot import leg_times, yaw_roll_pitch
+from vista.robot.spot import SpotConfig, leg_times, yaw_roll_pitch
 from vista.sim.robot import PathFollower
-
-CONFIGS = pathlib.Path(__file__).resolve().parents[1] / "configs" / "robot"
 
 
 @pytest.fixture(scope="module")
@@ -53,7 +49,7 @@ def test_simulated_robot_matches_path_follower_and_counts_collisions(scene):
     goal = start.numpy()[:2] + np.array([1.2, 0.4])
     path = scene.occupancy().shortest_path(start.numpy()[:2], goal)
     waypoints = np.concatenate([path, np.zeros((len(path), 1))], 1)
-    robot = SimulatedRobot(model, start, scene, step=0.05)
+    robot = SimulatedRobot(model, start, scene, {"step": 0.05})
     states = _episode(robot, waypoints, dt=0.25, budget=60.0)
     reference = PathFollower(model, waypoints[:, [0, 1, 2]]).run(start, dt=0.05, scene=scene)
     assert states[-1].done and reference.reached
@@ -61,7 +57,7 @@ def test_simulated_robot_matches_path_follower_and_counts_collisions(scene):
     assert states[-1].time == pytest.approx(math.ceil((len(reference.states) - 1) * 0.05 / 0.25) * 0.25)
     assert states[-1].hold_reason == "goal_reached" and states[-1].collisions == 0
     # Into a wall: refused steps are counted, the robot never enters the obstacle.
-    wall = SimulatedRobot(model, start, scene, step=0.05)
+    wall = SimulatedRobot(model, start, scene, {"step": 0.05})
     grid = scene.occupancy()
     blocked = grid.cell_centres()[grid.clearance < -0.1]  # inside an obstacle
     target = blocked[np.argmin(np.linalg.norm(blocked - start.numpy()[:2], axis=1))]
@@ -80,7 +76,7 @@ def test_simulated_robot_matches_path_follower_and_counts_collisions(scene):
 
 def test_spot_adapter_against_the_simulated_client():
     client = SimulatedSpotClient(start=(0.0, 0.0, 0.0))
-    spot = SpotAdapter(client, max_speed=0.5, max_yaw_rate=0.8)
+    spot = SpotAdapter(client, SpotConfig(max_speed=0.5, max_yaw_rate=0.8))
     waypoints = np.array([[1.0, 0.0, 0.0], [1.0, 1.0, math.pi / 2]])
     states = _episode(spot, waypoints, dt=0.1, budget=20.0)
     assert states[-1].done and np.linalg.norm(states[-1].planar[:2] - [1.0, 1.0]) <= 0.1
@@ -102,7 +98,9 @@ def test_make_robot_runs_the_same_closed_loop(scene, name):
     """One loop for every robot: a shortest path on the occupancy grid, sent as (x, y, yaw)
     waypoints; the state read back reaches the goal. robot=mavlink flies the fake PX4 vehicle
     over MAVLink on loopback (wall clock, so a faster vehicle keeps the test short)."""
-    cfg = OmegaConf.load(CONFIGS / f"{name}.yaml")
+    from vista.study.explore import compose
+
+    cfg = compose([f"robot={name}"]).robot  # configs/robot/<name>.yaml on its schema
     if name == "mavlink":
         cfg.vehicle.max_speed = 1.5
         cfg.bridge.prestream = 0.2
@@ -168,7 +166,7 @@ def test_bosdyn_client_builds_sdk_commands_against_a_simulated_robot():
             return self.commands if name == "robot-command" else self.states
 
     robot = Robot()
-    spot = SpotAdapter(BosdynSpotClient(robot), max_speed=0.5, max_yaw_rate=0.8)
+    spot = SpotAdapter(BosdynSpotClient(robot), SpotConfig(max_speed=0.5, max_yaw_rate=0.8))
     state = spot.state()
     np.testing.assert_allclose(state.position[:2], [1.0, 2.0])
     assert state.yaw == pytest.approx(0.5)

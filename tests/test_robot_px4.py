@@ -43,7 +43,7 @@ def link():
     """(bridge, vehicle): connected, in OFFBOARD and armed, the vehicle on the ground at (0.5, 0.5)."""
     bridge = OffboardBridge(BridgeConfig(url="udpin:127.0.0.1:0", geofence=FENCE, altitude=1.0, prestream=0.2,
                                          lookahead=0.6, connect_timeout=5.0))
-    vehicle = FakeVehicle(f"udpout:127.0.0.1:{bridge.local_port}", start=(0.5, 0.5, 0.0), yaw=0.3, max_speed=1.5).start()
+    vehicle = FakeVehicle(f"udpout:127.0.0.1:{bridge.local_port}", start=(0.5, 0.5, 0.0), yaw=0.3, config={"max_speed": 1.5}).start()
     try:
         bridge.connect()
         yield bridge, vehicle

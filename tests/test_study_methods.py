@@ -1,8 +1,7 @@
-"""Methods as Hydra _target_s: a new method is one module plus one YAML; the YAMLs restate the library."""
+"""Methods as Hydra _target_s: a new method is one module plus one YAML; the YAMLs start from their schemas."""
 
 from __future__ import annotations
 
-import inspect
 import textwrap
 
 import numpy as np
@@ -61,37 +60,60 @@ def test_a_new_method_is_one_module_and_one_yaml(tmp_path, monkeypatch):
     assert toy["evaluations"][0] == data["trials"][0]["evaluations"][0]  # the shared initial phase
 
 
-def test_method_yamls_restate_the_library_defaults():
-    # Sizes are the CPU default's (presets change them); every other value is the library's.
-    sizes = {"vista": {"resolution"}, "bayesrays": {"lod"}}
-    assert group_options("method") == ["bayesrays", "fisherrf", "random", "uniform", "vista", "vista-batch"]
+def test_method_yamls_start_from_their_schemas():
+    """Each method's parameters are its dataclass's fields (schema/nbv_<name>); a field that is a
+    scorer's keyword defaults to the scorer's own default, and the YAMLs change only sizes."""
+    from vista.config import defaults_of
     from vista.score.bayesrays import BayesRaysScorer
     from vista.score.fisherrf import FisherRFScorer
     from vista.score.simple import UniformScorer
     from vista.score.vista_gain import VistaScorer
 
-    library = {"vista": VistaScorer, "fisherrf": FisherRFScorer, "bayesrays": BayesRaysScorer, "uniform": UniformScorer}
-    for name in group_options("method"):
-        if name == "vista-batch":  # a variant of vista: test_vista_batch_is_vista_with_the_batch_aware_gain
-            continue
-        node = OmegaConf.load(config_dir() / "method" / f"{name}.yaml")[name]
-        factory = getattr(nbv_methods, name)
-        assert node._target_ == f"vista.study.nbv.methods.{name}"
-        own = inspect.signature(factory).parameters
-        wrapped = inspect.signature(library[name]).parameters if name in library else {}
-        for key, value in node.items():
-            if key == "_target_" or key in sizes.get(name, ()):
-                continue
-            source = own if key in own else wrapped
-            assert key in source, (name, key)
-            default = source[key].default
-            default = list(default) if isinstance(default, tuple) else default
-            assert OmegaConf.to_object(node)[key] == default, (name, key, value, default)
-    assert nbv_methods.vista(nbv_methods.NBVContext("vista", 0, "cpu")).tie_break is not None  # random ties by default
+    assert group_options("method") == ["bayesrays", "fisherrf", "random", "uniform", "vista", "vista-batch"]
+    schemas = {"vista": nbv_methods.VistaMethod, "fisherrf": nbv_methods.FisherRFMethod,
+               "bayesrays": nbv_methods.BayesRaysMethod, "uniform": nbv_methods.UniformMethod}
+    sizes = {"vista": {"resolution": 32}, "bayesrays": {"lod": 5}, "fisherrf": {}, "uniform": {}}
+    cfg = compose("nbv", ["method=[vista,fisherrf,bayesrays,uniform,random]"], hydra_config=False)
+    composed = OmegaConf.to_container(cfg.method, resolve=True)
+    for name, schema in schemas.items():
+        assert composed[name] == {"_target_": f"vista.study.nbv.methods.{name}", **defaults_of(schema), **sizes[name]}
+    assert composed["random"] == {"_target_": "vista.study.nbv.methods.random"}
+    # The schema's defaults are the scorers' (built with no parameters, each target gives the library's scorer).
+    context = nbv_methods.NBVContext("m", 0, "cpu")
+    vista, library = nbv_methods.vista(context), VistaScorer()
+    assert (vista.resolution, vista.min_opacity, vista.batch_aware) == (library.resolution, library.min_opacity, False)
+    assert vista.tie_break is not None  # random ties by default
+    assert nbv_methods.fisherrf(context).params == FisherRFScorer().params
+    assert nbv_methods.fisherrf(context).damping == FisherRFScorer().damping
+    assert nbv_methods.bayesrays(context).lod == BayesRaysScorer().lod
+    assert nbv_methods.uniform(context).angle_weight == UniformScorer().angle_weight
+
+
+@pytest.mark.parametrize("target, params, message", [
+    ("vista", {"resolution": "big"}, r"^method\.m\.resolution: expected an int, got 'big' \(str\)$"),
+    ("vista", {"tie_break": "first"}, r"^method\.m\.tie_break: expected one of \['random', 'index'\], got 'first'"),
+    ("vista", {"padding": 0.1}, r"^method\.m: unknown keys method\.m\.padding; VistaMethod has"),
+    ("fisherrf", {"params": "means"}, r"^method\.m\.params: expected a list"),
+    ("fisherrf", {"damping": None}, r"^method\.m\.damping: expected a number, got null$"),
+    ("bayesrays", {"lod": 5.0}, r"^method\.m\.lod: expected an int, got 5\.0 \(float\)$"),
+    ("uniform", {"angle": 1.0}, r"^method\.m: unknown keys method\.m\.angle; UniformMethod has"),
+])
+def test_bad_method_parameters_name_the_key(target, params, message):
+    from vista.config import ConfigError
+
+    with pytest.raises(ConfigError, match=message):
+        getattr(nbv_methods, target)(nbv_methods.NBVContext("m", 0, "cpu"), **params)
+    # Through the study's builder the message survives Hydra's instantiation error.
+    from vista.study.methods import build_method
+
+    with pytest.raises(ValueError, match=r"method\.m"):
+        build_method("m", OmegaConf.create({"_target_": f"vista.study.nbv.methods.{target}", **params}),
+                     nbv_methods.NBVContext("m", 0, "cpu"))
 
 
 def test_vista_batch_is_vista_with_the_batch_aware_gain():
-    vista = OmegaConf.to_container(OmegaConf.load(config_dir() / "method" / "vista.yaml")["vista"])
+    # Alone its fallbacks (the values after the comma) are vista's composed values.
+    vista = OmegaConf.to_container(compose("nbv", ["method=[vista]"], hydra_config=False).method.vista, resolve=True)
     alone = compose("nbv", ["method=[vista-batch]"], hydra_config=False).method
     assert OmegaConf.to_container(alone, resolve=True) == {"vista-batch": dict(vista, batch_aware=True)}
     # Beside vista it follows vista's values (and a preset's size of them): one grid for both rules.

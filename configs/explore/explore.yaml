@@ -15,6 +15,7 @@ defaults:
   - map: default          # configs/map: the VoxelMap rebuilt at every replan (vista.online.MapConfig)
   - encoder: label-text-fine   # label-text (MiniLM, offline) with 4 px patches | label-text | clip (local weights)
   - robot: sim            # configs/robot: sim (simulated time) | mavlink (PX4 offboard, fake vehicle) | spot
+  - /schema/episode@_here_  # EpisodeConfig's own values: perception, text_cache, detect_band, planning.margin
   - /schema/sim@sim       # the episode's groups start from their dataclasses' defaults (vista.explore.config,
   - /schema/init@init     # vista.plan.config.DetectConfig, MapConfig); below: what this study changes
   - /schema/camera@camera
@@ -27,10 +28,13 @@ defaults:
 seed: 0                   # training noise, the field, the planners' draws
 scene_seed: ${seed}       # scene generation: every seed is a new scene by default
 device: null              # null: vista.device.default() (cuda:0 when Warp sees a GPU)
-text_cache: null          # path of cached text embeddings (vista/explore/minilm_texts.json): no text model needed
-perception: learned       # the perception ladder, every method alike: learned | oracle_semantics (the learned
-                          # splat, the simulator's labels as relevance) | oracle_map (the simulator's depth and
-                          # labels of the captured frames, no splat); docs/explore.md
+# From schema/episode (vista.explore.EpisodeConfig's defaults; vista.study.configs.EPISODE_KEYS):
+#   perception: learned   the perception ladder, every method alike: learned | oracle_semantics (the learned
+#                         splat, the simulator's labels as relevance) | oracle_map (the simulator's depth and
+#                         labels of the captured frames, no splat); docs/explore.md
+#   text_cache: null      path of cached text embeddings (vista/explore/minilm_texts.json): no text model needed
+#   detect_band: [0.1, 2.3]   m: voxels with centres in this height range form detections (not the floor's layers)
+#   planning.margin: 0.1  m added to the robot radius when planners inflate obstacles (docs/explore.md)
 
 scene:                    # on top of configs/scene/<name>.yaml (vista.sim.SceneLayout fields)
   layout:
@@ -60,11 +64,9 @@ detect:                   # the stopping rule every method shares (vista.plan.De
   min_view_bins: 2        # seen from 2 of 12 azimuth sectors (30 degrees each; docs/explore.md: why not 3)
   confirm_observed: 0.8   # and the camera itself saw the query there (vista.online.observations; docs/explore.md: why)
 
-detect_band: [0.1, 2.3]   # m: voxels with centres in this height range form detections (not the floor's layers)
-
 planning:                 # what every method shares: the map it plans on, its horizon and camera
-  margin: 0.1             # m added to the robot radius when planners inflate obstacles (docs/explore.md)
-  # map: vista.plan.config.MapConfig's defaults (z_band [0.2, 1.2] m, optimistic false, blind_spot true)
+  # margin: schema/episode's (above); map: vista.plan.config.MapConfig's defaults (z_band [0.2, 1.2] m,
+  # optimistic false, blind_spot true)
   waypoints: 8
   period: ${sim.replan_period}   # s between waypoints
   camera:                 # scoring / visibility camera of the planners

@@ -4,14 +4,16 @@ configs/map), `detect`, `success`, `trace`, `planning.margin`, `perception`, `sp
 (vista.splat.StreamingConfig), `semantic` (vista.semantic.SemanticConfig)) plus the `encoder`
 mapping, which the encoder registry validates (its options depend on its `name`). The robot is
 the study's (configs/robot, vista.robot.make_robot). explore.yaml starts every group from these
-defaults (vista.study.configs.register_schemas) and holds the study's changes.
+defaults (vista.study.configs.register_schemas; `schema/episode` holds the fields that are no
+group of their own) and holds the study's changes.
 
-    cfg = EpisodeConfig.from_dict(hydra_cfg)     # the composed explore config (a node or a mapping)
-    cfg = EpisodeConfig()                         # the library defaults
+    cfg = to_config(EpisodeConfig, {"sim": {"budget": 5.0}, "planning_margin": 0.2})   # this layout
+    cfg = vista.study.explore.episode_config(hydra_cfg)   # from the composed explore config
+    cfg = EpisodeConfig()                                  # the library defaults
 
-`from_dict` picks the episode's keys out of the study's config (the study's `method`, `scene`,
-`seed`, ... live beside them) and converts them with vista.config.to_config, which raises
-ConfigError (a ValueError) for an unknown key or a bad value inside a group, naming its path.
+`episode_config` picks the episode's keys out of the study's config (`planning.margin`,
+`splat.streaming`; the study's `method`, `scene`, `seed`, ... live beside them); to_config
+raises ConfigError (a ValueError) for an unknown key or a bad value inside a group, naming its path.
 """
 
 from __future__ import annotations
@@ -22,7 +24,6 @@ import typing
 from dataclasses import dataclass, field
 
 from vista.checks import require_ints, require_non_negative, require_positive
-from vista.config import _plain, to_config
 from vista.online.config import MapConfig, check_perception
 from vista.plan.config import DetectConfig
 from vista.semantic.config import SemanticConfig
@@ -112,10 +113,6 @@ class TraceConfig:
         require_ints(self, 1, "min_pixels")
 
 
-_GROUPS = ("sim", "init", "camera", "map", "detect", "success", "trace", "semantic", "encoder", "text_cache",
-           "perception", "detect_band")
-
-
 @dataclass(frozen=True)
 class EpisodeConfig:
     """Every parameter of an episode. `streaming` and `semantic` are configs/splat's `streaming`
@@ -170,23 +167,6 @@ class EpisodeConfig:
                              f"got {self.text_cache!r}")
         if not isinstance(self.encoder, typing.Mapping) or "name" not in self.encoder:
             raise ValueError(f"encoder: expected a mapping with a 'name' (configs/encoder), got {self.encoder!r}")
-
-    @classmethod
-    def from_dict(cls, values) -> EpisodeConfig:
-        """From the composed explore config (a node or a mapping); see the module docstring."""
-        values = _plain(values)
-        if not isinstance(values, typing.Mapping):
-            raise ValueError(f"config: expected a mapping, got {type(values).__name__}")
-        picked = {name: values[name] for name in _GROUPS if name in values}
-        splat = values.get("splat") or {}
-        if not isinstance(splat, typing.Mapping):
-            raise ValueError(f"splat: expected a mapping, got {type(splat).__name__}")
-        if "streaming" in splat:
-            picked["streaming"] = splat["streaming"]
-        planning = values.get("planning") or {}
-        if "margin" in planning:
-            picked["planning_margin"] = planning["margin"]
-        return to_config(cls, picked, "")
 
     def to_dict(self) -> dict:
         """Plain data (tuples as lists): what results.json records as the episode's protocol."""

@@ -31,9 +31,12 @@ import logging
 import math
 import threading
 import time
+from collections.abc import Mapping
+from dataclasses import dataclass
 
 import numpy as np
 
+from vista.config import to_config
 from vista.robot.interface import wrap
 from vista.robot.px4 import ARMED_FLAG, CUSTOM_MODE_FLAG, MAV_FRAME_LOCAL_NED, MSG_ATTITUDE, MSG_LOCAL_POSITION_NED, \
     POSITION_YAW_MASK, PX4_OFFBOARD, enu_to_ned_setpoint, mavutil
@@ -43,22 +46,47 @@ log = logging.getLogger(__name__)
 PX4_POSCTL = 3
 
 
-class FakeVehicle:
-    """Vehicle side of a MAVLink link (see the module docstring).
+@dataclass(frozen=True)
+class FakeVehicleConfig:
+    """Settings of the fake vehicle (configs/robot/mavlink.yaml's `vehicle` starts from these).
 
-    Args:
-        url: pymavlink connection string (the bridge's peer).
-        start: initial ENU position (metres); yaw: initial ENU heading (radians).
+    Attributes:
         max_speed, max_vertical_speed: m/s; max_yaw_rate: rad/s; gain, yaw_gain: 1/s.
         state_rate_hz: LOCAL_POSITION_NED / ATTITUDE rate until the bridge asks for another.
         physics_hz: integration rate; offboard_loss_timeout: seconds (PX4 COM_OF_LOSS_T).
         tilt: radians of tilt per m/s of horizontal speed.
     """
 
-    def __init__(self, url: str, start=(0.0, 0.0, 0.0), yaw: float = 0.0, *, max_speed: float = 2.0,
-                 max_vertical_speed: float = 1.0, max_yaw_rate: float = 2.0, gain: float = 2.0, yaw_gain: float = 3.0,
-                 state_rate_hz: float = 30.0, physics_hz: float = 100.0, offboard_loss_timeout: float = 1.0,
-                 tilt: float = 0.1):
+    max_speed: float = 2.0
+    max_vertical_speed: float = 1.0
+    max_yaw_rate: float = 2.0
+    gain: float = 2.0
+    yaw_gain: float = 3.0
+    state_rate_hz: float = 30.0
+    physics_hz: float = 100.0
+    offboard_loss_timeout: float = 1.0
+    tilt: float = 0.1
+
+    def __post_init__(self) -> None:
+        for name in ("max_speed", "max_vertical_speed", "max_yaw_rate", "gain", "yaw_gain", "state_rate_hz",
+                     "physics_hz", "offboard_loss_timeout"):
+            value = getattr(self, name)
+            if not (value > 0 and math.isfinite(value)):
+                raise ValueError(f"{name}: expected a positive number, got {value!r}")
+
+
+class FakeVehicle:
+    """Vehicle side of a MAVLink link (see the module docstring).
+
+    Args:
+        url: pymavlink connection string (the bridge's peer).
+        start: initial ENU position (metres); yaw: initial ENU heading (radians).
+        config: a FakeVehicleConfig, a mapping of its fields, or None (its defaults).
+    """
+
+    def __init__(self, url: str, start=(0.0, 0.0, 0.0), yaw: float = 0.0,
+                 config: FakeVehicleConfig | Mapping | None = None):
+        config = to_config(FakeVehicleConfig, config)
         start = np.asarray(start, dtype=np.float64).reshape(-1)
         if start.shape != (3,) or not np.isfinite(start).all() or not math.isfinite(yaw):
             raise ValueError(f"start, yaw: expected a finite ENU position [3] and heading, got {start.tolist()}, {yaw!r}")
@@ -75,11 +103,13 @@ class FakeVehicle:
         self.ground = float(ned[2])
         self.armed = False
         self.main_mode = PX4_POSCTL
-        self.max_speed, self.max_vertical_speed, self.max_yaw_rate = float(max_speed), float(max_vertical_speed), float(max_yaw_rate)
-        self.gain, self.yaw_gain, self.tilt = float(gain), float(yaw_gain), float(tilt)
-        self.state_period = 1.0 / float(state_rate_hz)
-        self.physics_dt = 1.0 / float(physics_hz)
-        self.offboard_loss_timeout = float(offboard_loss_timeout)
+        self.config = config
+        self.max_speed, self.max_vertical_speed = float(config.max_speed), float(config.max_vertical_speed)
+        self.max_yaw_rate, self.gain, self.yaw_gain = float(config.max_yaw_rate), float(config.gain), float(config.yaw_gain)
+        self.tilt = float(config.tilt)
+        self.state_period = 1.0 / float(config.state_rate_hz)
+        self.physics_dt = 1.0 / float(config.physics_hz)
+        self.offboard_loss_timeout = float(config.offboard_loss_timeout)
         self.setpoint: tuple[np.ndarray, float] | None = None
         self.setpoint_at = -math.inf
         self.setpoints: list[tuple[float, float, float, float, float]] = []

@@ -107,7 +107,9 @@ class BridgeConfig:
         state_rate_hz: LOCAL_POSITION_NED / ATTITUDE rate asked of the vehicle.
         state_timeout, heartbeat_timeout, planner_timeout: failsafe ages, seconds.
         geofence: [[xmin, ymin, zmin], [xmax, ymax, zmax]] ENU metres, or None.
-        altitude: z (ENU, metres) of [K, 3] (x, y, yaw) waypoints.
+        altitude: z (ENU, metres) of [K, 3] (x, y, yaw) waypoints, or None: the flying height of
+            whoever builds the bridge, to be filled in before it is (make_robot sets the robot's
+            camera height; configs/robot/mavlink.yaml has null). OffboardBridge needs a number.
         lookahead: pure-pursuit distance along the trajectory, metres.
         tolerance, yaw_tolerance: goal reached within these (metres, radians).
         connect_timeout, command_timeout: seconds to wait for the vehicle / a COMMAND_ACK.
@@ -124,7 +126,7 @@ class BridgeConfig:
     heartbeat_timeout: float = 1.5
     planner_timeout: float = 0.5
     geofence: list | None = None
-    altitude: float = 1.5
+    altitude: float | None = 1.5
     lookahead: float = 1.0
     tolerance: float = 0.15
     yaw_tolerance: float = 0.1
@@ -230,6 +232,9 @@ class OffboardBridge(RobotInterface):
         if isinstance(config, str):
             config = BridgeConfig(url=config)
         self.config = to_config(BridgeConfig, config, "bridge")
+        if self.config.altitude is None:
+            raise ValueError("bridge.altitude: expected metres; null (the caller's flying height) is for make_robot "
+                             "to fill in with the robot's camera height")
         self.default_height = float(self.config.altitude)
         self._mavutil = mavutil()
         try:

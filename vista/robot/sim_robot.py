@@ -1,6 +1,6 @@
 """The simulated robot behind the RobotInterface: vista.sim's RobotModel driven by a PathFollower.
 
-    robot = SimulatedRobot(robot_for(scene), scene.start_state, scene=scene)
+    robot = SimulatedRobot(robot_for(scene), scene.start_state, scene=scene)   # SimRobotConfig() settings
     robot.send_trajectory(waypoints)      # [K, 3] (x, y, yaw) ...
     state = robot.advance(0.5)            # 0.5 s of simulated time, in steps of at most `step`
 
@@ -15,12 +15,38 @@ The base is on the floor (z = 0): waypoint z values are ignored.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
+from dataclasses import dataclass
 
 import numpy as np
 import torch
 
+from vista.config import to_config
+
 from vista.robot.interface import RobotInterface, RobotState, check_dt
 from vista.sim.robot import PathFollower, RobotModel
+
+
+@dataclass(frozen=True)
+class SimRobotConfig:
+    """Settings of the simulated robot (configs/robot/sim.yaml starts from these).
+
+    Attributes:
+        step: longest integration step inside advance(dt), seconds.
+        tolerance: waypoint switching distance, metres (the PathFollower's).
+        gain, yaw_gain: position and heading gains, 1/s (saturated by the model's limits).
+        yaw_tolerance: final heading reached within this, radians.
+    """
+
+    step: float = 0.05
+    tolerance: float = 0.1
+    gain: float = 2.0
+    yaw_gain: float = 2.0
+    yaw_tolerance: float = 0.05
+
+    def __post_init__(self) -> None:
+        if not (self.step > 0 and math.isfinite(self.step)):
+            raise ValueError(f"step: expected a positive number of seconds, got {self.step!r}")
 
 
 class SimulatedRobot(RobotInterface):
@@ -30,25 +56,23 @@ class SimulatedRobot(RobotInterface):
         model: limits and camera mount (vista.sim.robot.RobotModel; `robot_for(scene)`).
         start: initial state [3] (x, y, psi).
         scene: a vista.sim Scene for collision checks, or None (no obstacles).
-        step: longest integration step, seconds.
-        tolerance, gain, yaw_gain, yaw_tolerance: the PathFollower's.
+        config: a SimRobotConfig, a mapping of its fields, or None (its defaults).
     """
 
     clock = "sim"
     default_height = 0.0
 
-    def __init__(self, model: RobotModel, start, scene=None, *, step: float = 0.05, tolerance: float = 0.1,
-                 gain: float = 2.0, yaw_gain: float = 2.0, yaw_tolerance: float = 0.05):
+    def __init__(self, model: RobotModel, start, scene=None, config: SimRobotConfig | Mapping | None = None):
         super().__init__()
+        config = to_config(SimRobotConfig, config)
         if not isinstance(model, RobotModel):
             raise ValueError(f"model: expected a vista.sim.RobotModel, got {type(model).__name__}")
         start = torch.as_tensor(np.asarray(start, dtype=np.float64)).reshape(-1)
         if start.shape != (3,) or not bool(torch.isfinite(start).all()):
             raise ValueError(f"start: expected a finite state [3] (x, y, psi), got {start.tolist()}")
-        if not (step > 0 and math.isfinite(step)):
-            raise ValueError(f"step: expected a positive number of seconds, got {step!r}")
-        self.model, self.scene, self.step = model, scene, float(step)
-        self._follower_options = dict(tolerance=tolerance, gain=gain, yaw_gain=yaw_gain, yaw_tolerance=yaw_tolerance)
+        self.model, self.scene, self.config, self.step = model, scene, config, float(config.step)
+        self._follower_options = dict(tolerance=config.tolerance, gain=config.gain, yaw_gain=config.yaw_gain,
+                                      yaw_tolerance=config.yaw_tolerance)
         if scene is not None and bool(model.collides(scene, start)):
             raise ValueError(f"start: state {start.tolist()} collides with the scene (robot radius {model.radius} m)")
         self._s = start

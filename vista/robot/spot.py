@@ -25,10 +25,13 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 
+from vista.config import to_config
 from vista.robot.interface import RobotInterface, RobotState, check_dt, wrap
 
 
@@ -70,29 +73,66 @@ def leg_times(start: np.ndarray, points: np.ndarray, max_speed: float, max_yaw_r
     return np.cumsum(np.maximum(distance / max_speed, turn / max_yaw_rate))
 
 
-class SpotAdapter(RobotInterface):
-    """RobotInterface over a SpotClient (see the module docstring).
+@dataclass(frozen=True)
+class SpotConfig:
+    """Settings of the Spot adapter (configs/robot/spot.yaml starts from these).
 
-    Args:
-        client: a SpotClient.
+    Attributes:
         max_speed, max_yaw_rate: used to time the trajectory (m/s, rad/s; below Spot's limits).
         tolerance, yaw_tolerance: goal reached within these (metres, radians).
         end_slack: seconds added to the trajectory's duration for its end time.
     """
 
-    default_height = 0.0
+    max_speed: float = 0.5
+    max_yaw_rate: float = 0.8
+    tolerance: float = 0.1
+    yaw_tolerance: float = 0.1
+    end_slack: float = 3.0
 
-    def __init__(self, client: SpotClient, *, max_speed: float = 0.5, max_yaw_rate: float = 0.8,
-                 tolerance: float = 0.1, yaw_tolerance: float = 0.1, end_slack: float = 3.0):
-        super().__init__()
-        for name, value in (("max_speed", max_speed), ("max_yaw_rate", max_yaw_rate), ("tolerance", tolerance),
-                            ("yaw_tolerance", yaw_tolerance), ("end_slack", end_slack)):
+    def __post_init__(self) -> None:
+        for name in ("max_speed", "max_yaw_rate", "tolerance", "yaw_tolerance", "end_slack"):
+            value = getattr(self, name)
             if not (value > 0 and math.isfinite(value)):
                 raise ValueError(f"{name}: expected a positive number, got {value!r}")
+
+
+@dataclass(frozen=True)
+class SimulatedSpotConfig:
+    """Settings of SimulatedSpotClient: speed `max_speed` (m/s), yaw rate `max_yaw_rate` (rad/s),
+    proportional `gain` (1/s), integration `step` (s) and the body's `height` above the floor (m)."""
+
+    max_speed: float = 1.6
+    max_yaw_rate: float = 1.5
+    gain: float = 3.0
+    step: float = 0.02
+    height: float = 0.5
+
+    def __post_init__(self) -> None:
+        for name in ("max_speed", "max_yaw_rate", "gain", "step"):
+            value = getattr(self, name)
+            if not (value > 0 and math.isfinite(value)):
+                raise ValueError(f"{name}: expected a positive number, got {value!r}")
+
+
+class SpotAdapter(RobotInterface):
+    """RobotInterface over a SpotClient (see the module docstring).
+
+    Args:
+        client: a SpotClient.
+        config: a SpotConfig, a mapping of its fields, or None (its defaults).
+    """
+
+    default_height = 0.0
+
+    def __init__(self, client: SpotClient, config: SpotConfig | Mapping | None = None):
+        super().__init__()
+        config = to_config(SpotConfig, config)
         self.client = client
         self.clock = getattr(client, "clock", "wall")
-        self.max_speed, self.max_yaw_rate = float(max_speed), float(max_yaw_rate)
-        self.tolerance, self.yaw_tolerance, self.end_slack = float(tolerance), float(yaw_tolerance), float(end_slack)
+        self.config = config
+        self.max_speed, self.max_yaw_rate = float(config.max_speed), float(config.max_yaw_rate)
+        self.tolerance, self.yaw_tolerance = float(config.tolerance), float(config.yaw_tolerance)
+        self.end_slack = float(config.end_slack)
         self._start = client.now()
         self._goal: np.ndarray | None = None
         self._hold_reason: str | None = "start"
@@ -144,18 +184,21 @@ class SpotAdapter(RobotInterface):
 class SimulatedSpotClient:
     """A SpotClient on a simulated clock: tracks the time-parameterised SE2 trajectory (the
     reference interpolated linearly between points) with a saturated proportional controller
-    (speed `max_speed`, yaw rate `max_yaw_rate`), integrated in steps of `step` seconds;
-    after the end time it stands still."""
+    (SimulatedSpotConfig: speed `max_speed`, yaw rate `max_yaw_rate`), integrated in steps of
+    `step` seconds; after the end time it stands still. `config`: a SimulatedSpotConfig, a
+    mapping of its fields, or None (its defaults)."""
 
     clock = "sim"
 
-    def __init__(self, start=(0.0, 0.0, 0.0), *, max_speed: float = 1.6, max_yaw_rate: float = 1.5, gain: float = 3.0,
-                 step: float = 0.02, height: float = 0.5):
+    def __init__(self, start=(0.0, 0.0, 0.0), config: SimulatedSpotConfig | Mapping | None = None):
+        config = to_config(SimulatedSpotConfig, config)
         start = np.asarray(start, dtype=np.float64).reshape(-1)
         if start.shape != (3,) or not np.isfinite(start).all():
             raise ValueError(f"start: expected a finite (x, y, heading), got {start.tolist()}")
         self.state = start.copy()
-        self.max_speed, self.max_yaw_rate, self.gain, self.step, self.height = max_speed, max_yaw_rate, gain, step, height
+        self.config = config
+        self.max_speed, self.max_yaw_rate, self.gain = config.max_speed, config.max_yaw_rate, config.gain
+        self.step, self.height = config.step, config.height
         self.time = 0.0
         self._command: tuple[float, np.ndarray, np.ndarray, float] | None = None
         self.commands: list[tuple[float, np.ndarray, np.ndarray, float]] = []

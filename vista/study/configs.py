@@ -25,23 +25,64 @@ import pathlib
 VERSION_BASE = "1.3"
 
 
+# Where an EpisodeConfig field sits in the composed explore config where that is not the root
+# under the field's own name (vista.study.explore.episode_config picks the fields from there).
+EPISODE_KEYS = {"planning_margin": "planning.margin", "streaming": "splat.streaming"}
+# EpisodeConfig's own values, which no group of their own supplies: schema/episode holds their
+# defaults at their keys (the other fields come from configs/map, splat, semantic, encoder and
+# the schemas sim, init, camera, detect, success, trace).
+EPISODE_OWN = ("planning_margin", "detect_band", "text_cache", "perception")
+# The explore baselines' `name` is their key under `method` (the study's MethodContext gives it).
+_NAMED = ("rtguide", "semantic_planner", "frontier", "random_planner")
+
+
 def schemas() -> dict:
-    """name -> dataclass: what `register_schemas` stores as `schema/<name>`."""
+    """name -> dataclass: what `register_schemas` stores as `schema/<name>` (with `schema/episode`,
+    EpisodeConfig's own values; see `schema_nodes`)."""
     from vista.explore.config import CameraConfig, InitConfig, SimConfig, SuccessConfig, TraceConfig
     from vista.online.config import MapConfig
     from vista.plan.baselines import FrontierPlannerConfig, RandomPlannerConfig, RTGuideConfig, SemanticPlannerConfig
     from vista.plan.config import DetectConfig, VistaPlannerConfig
     from vista.plan.config import MapConfig as PlanMapConfig
     from vista.robot.bag.topics import BagTopics
+    from vista.robot.factory import MavlinkRobotConfig, SimRobotConfig, SpotRobotConfig
     from vista.semantic.config import SemanticConfig
     from vista.splat.streaming import StreamingConfig
     from vista.splat.trainer import TrainConfig
+    from vista.study.nbv.methods import BayesRaysMethod, FisherRFMethod, UniformMethod, VistaMethod
 
     return {"map": MapConfig, "train": TrainConfig, "streaming": StreamingConfig, "semantic": SemanticConfig,
             "plan": VistaPlannerConfig, "plan_map": PlanMapConfig, "detect": DetectConfig,
             "rtguide": RTGuideConfig, "semantic_planner": SemanticPlannerConfig, "frontier": FrontierPlannerConfig,
             "random_planner": RandomPlannerConfig, "sim": SimConfig, "init": InitConfig, "camera": CameraConfig,
-            "success": SuccessConfig, "trace": TraceConfig, "topics": BagTopics}
+            "success": SuccessConfig, "trace": TraceConfig, "topics": BagTopics,
+            "robot_sim": SimRobotConfig, "robot_mavlink": MavlinkRobotConfig, "robot_spot": SpotRobotConfig,
+            "nbv_vista": VistaMethod, "nbv_fisherrf": FisherRFMethod, "nbv_bayesrays": BayesRaysMethod,
+            "nbv_uniform": UniformMethod}
+
+
+def episode_defaults() -> dict:
+    """EpisodeConfig's own values (EPISODE_OWN) at their keys in the explore config: schema/episode."""
+    from vista.config import defaults_of
+    from vista.explore.config import EpisodeConfig
+
+    defaults, node = defaults_of(EpisodeConfig), {}
+    for name in EPISODE_OWN:
+        *parents, leaf = EPISODE_KEYS.get(name, name).split(".")
+        where = node
+        for key in parents:
+            where = where.setdefault(key, {})
+        where[leaf] = defaults[name]
+    return node
+
+
+def schema_nodes() -> dict:
+    """name -> the plain node `register_schemas` stores as `schema/<name>`."""
+    from vista.config import defaults_of
+
+    nodes = {name: defaults_of(cls, ("name",) if name in _NAMED else ()) for name, cls in schemas().items()}
+    nodes["episode"] = episode_defaults()
+    return nodes
 
 
 @functools.cache
@@ -50,13 +91,9 @@ def register_schemas() -> None:
     ConfigStore; once per process."""
     from hydra.core.config_store import ConfigStore
 
-    from vista.config import defaults_of
-
     store = ConfigStore.instance()
-    for name, cls in schemas().items():
-        # A baseline's `name` is its key under `method` (the study's MethodContext gives it).
-        exclude = ("name",) if name in ("rtguide", "semantic_planner", "frontier", "random_planner") else ()
-        store.store(group="schema", name=name, node=defaults_of(cls, exclude))
+    for name, node in schema_nodes().items():
+        store.store(group="schema", name=name, node=node)
 
 
 @functools.cache

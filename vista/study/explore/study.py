@@ -21,17 +21,20 @@ distances and queries is a sweep; `python -m experiments.explore report DIR` agg
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import pathlib
+from collections.abc import Mapping
 
 from omegaconf import DictConfig, OmegaConf
 
+from vista.config import ConfigError, to_config
 from vista.explore.config import EpisodeConfig
 from vista.explore.episode import Episode, episode_budget
 from vista.explore.truth import SearchTruth
 from vista.sim.capture import robot_for
-from vista.study.configs import VERSION_BASE, config_dir
+from vista.study.configs import EPISODE_KEYS, VERSION_BASE, config_dir
 from vista.study.explore.results import SCHEMA, Results, episode_table
 from vista.study.methods import MethodContext, build_method, method_configs, method_params
 from vista.study.progress import Progress
@@ -89,10 +92,24 @@ def _plain(node) -> dict:
     return json.loads(json.dumps(OmegaConf.to_container(node, resolve=True)))
 
 
-def episode_config(cfg: DictConfig) -> EpisodeConfig:
-    """The EpisodeConfig of a composed explore config (its episode part: sim, init, camera, map,
-    detect, success, trace, planning.margin, perception, splat.streaming, semantic, encoder)."""
-    return EpisodeConfig.from_dict(_plain(cfg))
+def episode_config(cfg: DictConfig | Mapping) -> EpisodeConfig:
+    """The EpisodeConfig of a composed explore config (a node or a mapping): each field from its
+    key (vista.study.configs.EPISODE_KEYS: planning.margin, splat.streaming; every other field at
+    the root under its own name), converted by vista.config.to_config; a missing key keeps the
+    field's default."""
+    values = _plain(cfg) if OmegaConf.is_config(cfg) else cfg
+    picked = {}
+    for name in (f.name for f in dataclasses.fields(EpisodeConfig)):
+        node, path = values, EPISODE_KEYS.get(name, name).split(".")
+        for depth, key in enumerate(path):
+            if not isinstance(node, Mapping):
+                raise ConfigError(f"{'.'.join(path[:depth]) or 'config'}: expected a mapping, got {node!r}")
+            if key not in node:
+                break
+            node = node[key]
+        else:
+            picked[name] = node
+    return to_config(EpisodeConfig, picked, "")
 
 
 def validate(cfg: DictConfig) -> None:

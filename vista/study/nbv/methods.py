@@ -2,6 +2,11 @@
 
 Every target is called as target(context, **parameters) and returns a `vista.score.Scorer`
 (see `vista.study.methods`). `NBVContext` adds the simulated scene's box to the generic context.
+A method's parameters are the fields of its dataclass (`VistaMethod`, `FisherRFMethod`,
+`BayesRaysMethod`, `UniformMethod`; `random` has none): the schema its YAML starts from
+(schema/nbv_<name>), converted by vista.config.to_config (bad input names `method.<name>.<key>`).
+Where a field is a scorer's keyword, its default is the scorer's own (read from its signature),
+so the library's value is written once; the YAMLs change only sizes.
 A new method is one module with such a callable (or a Scorer whose __init__ takes the context
 first) and one YAML:
 
@@ -19,10 +24,17 @@ the two differ only by the batch rule (and at k = 1 pick alike).
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass
+from typing import Literal
 
 import torch
 
+from vista.config import to_config
+from vista.score.bayesrays import BayesRaysScorer
+from vista.score.fisherrf import FisherRFScorer
+from vista.score.simple import RandomScorer, UniformScorer
+from vista.score.vista_gain import VistaScorer
 from vista.study.methods import MethodContext
 
 RANDOM_STREAM = 7919
@@ -36,52 +48,93 @@ class NBVContext(MethodContext):
     scene_bounds: tuple | None = None
 
 
-def vista(context: NBVContext, *, scene_bounds: bool = True, greedy: bool = False, tie_break: str = "random", **scorer):
-    """VISTA's gain G_I (`vista.score.VistaScorer`; `scorer` are its keyword parameters).
+def _library(scorer, keyword: str):
+    """The default of `scorer`'s keyword argument `keyword`: the library's value, written there only."""
+    return inspect.signature(scorer).parameters[keyword].default
 
-    scene_bounds: on simulated scenes the grid spans the scene's box, as a robot's map does
-        (rays that leave the grid gain 0, so a grid fitted to the splat would call the never-seen
-        parts of a room worthless); real datasets have no known box and use the splat's.
-    greedy: integrate each pick as a training camera and rescore (`GreedyBatch`), k times.
-    tie_break: "random" (seeded, the default) or "index" (lowest pool index).
-    `scorer["batch_aware"]` (configs/method/vista-batch.yaml) is the other batch rule: each pick
-    counts as seen where its rays stop before the next is scored; the two exclude each other.
+
+@dataclass(frozen=True)
+class VistaMethod:
+    """Parameters of the `vista` target (configs/method/vista.yaml and vista-batch.yaml).
+
+    Attributes:
+        resolution, min_opacity, tie_break, batch_aware: VistaScorer's (the longest side of the
+            grid box in voxels; the point cloud's opacity threshold; "random" (seeded) or
+            "index" (lowest pool index) among equal gains; the batch-aware gain).
+        scene_bounds: on simulated scenes the grid spans the scene's box, as a robot's map does
+            (rays that leave the grid gain 0, so a grid fitted to the splat would call the
+            never-seen parts of a room worthless); real datasets have no known box and use the splat's.
+        greedy: integrate each pick as a training camera and rescore (`GreedyBatch`), k times.
+            `batch_aware` is the other batch rule (each pick counts as seen where its rays stop
+            before the next is scored); the two exclude each other.
     """
-    from vista.score.vista_gain import VistaScorer
 
-    if greedy and scorer.get("batch_aware"):
-        raise ValueError(f"method.{context.name}: greedy and batch_aware are two batch rules; set at most one of them true")
-    bounds = context.scene_bounds if scene_bounds else None
-    made = VistaScorer(**scorer, bounds=bounds, tie_break=tie_break, seed=context.generator(TIE_STREAM), device=context.device)
-    return GreedyBatch(made) if greedy else made
+    resolution: int = _library(VistaScorer, "resolution")
+    min_opacity: float = _library(VistaScorer, "min_opacity")
+    tie_break: Literal["random", "index"] = _library(VistaScorer, "tie_break")
+    scene_bounds: bool = True
+    greedy: bool = False
+    batch_aware: bool = _library(VistaScorer, "batch_aware")
+
+    def __post_init__(self) -> None:
+        if self.greedy and self.batch_aware:
+            raise ValueError("greedy and batch_aware are two batch rules; set at most one of them true")
+
+
+@dataclass(frozen=True)
+class FisherRFMethod:
+    """Parameters of the `fisherrf` target: FisherRFScorer's `params` (the Gaussian parameters
+    whose Fisher diagonal counts) and `damping`."""
+
+    params: tuple[str, ...] = _library(FisherRFScorer, "params")
+    damping: float = _library(FisherRFScorer, "damping")
+
+
+@dataclass(frozen=True)
+class BayesRaysMethod:
+    """Parameters of the `bayesrays` target: BayesRaysScorer's `lod` (2^lod grid cells per axis)."""
+
+    lod: int = _library(BayesRaysScorer, "lod")
+
+
+@dataclass(frozen=True)
+class UniformMethod:
+    """Parameters of the `uniform` target: UniformScorer's `angle_weight`."""
+
+    angle_weight: float = _library(UniformScorer, "angle_weight")
+
+
+def vista(context: NBVContext, **parameters):
+    """VISTA's gain G_I (`vista.score.VistaScorer`) with `VistaMethod`'s parameters."""
+    config = to_config(VistaMethod, parameters, f"method.{context.name}")
+    bounds = context.scene_bounds if config.scene_bounds else None
+    made = VistaScorer(resolution=config.resolution, min_opacity=config.min_opacity, batch_aware=config.batch_aware,
+                       bounds=bounds, tie_break=config.tie_break, seed=context.generator(TIE_STREAM),
+                       device=context.device)
+    return GreedyBatch(made) if config.greedy else made
 
 
 def fisherrf(context: NBVContext, **parameters):
-    """FisherRF's expected information gain (`vista.score.FisherRFScorer` keyword parameters)."""
-    from vista.score.fisherrf import FisherRFScorer
-
-    return FisherRFScorer(**parameters)
+    """FisherRF's expected information gain (`vista.score.FisherRFScorer`) with `FisherRFMethod`'s parameters."""
+    config = to_config(FisherRFMethod, parameters, f"method.{context.name}")
+    return FisherRFScorer(params=config.params, damping=config.damping)
 
 
 def bayesrays(context: NBVContext, **parameters):
-    """Bayes' Rays' spatial uncertainty (`vista.score.BayesRaysScorer` keyword parameters)."""
-    from vista.score.bayesrays import BayesRaysScorer
-
-    return BayesRaysScorer(**parameters)
+    """Bayes' Rays' spatial uncertainty (`vista.score.BayesRaysScorer`) with `BayesRaysMethod`'s parameters."""
+    config = to_config(BayesRaysMethod, parameters, f"method.{context.name}")
+    return BayesRaysScorer(lod=config.lod)
 
 
 def random(context: NBVContext):
     """Uniformly random picks from the trial's own random stream."""
-    from vista.score.simple import RandomScorer
-
     return RandomScorer(context.generator(RANDOM_STREAM))
 
 
 def uniform(context: NBVContext, **parameters):
     """Farthest-point coverage of camera positions and directions (`vista.score.UniformScorer`)."""
-    from vista.score.simple import UniformScorer
-
-    return UniformScorer(**parameters)
+    config = to_config(UniformMethod, parameters, f"method.{context.name}")
+    return UniformScorer(angle_weight=config.angle_weight)
 
 
 class GreedyBatch:
