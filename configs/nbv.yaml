@@ -4,8 +4,8 @@
 # LPIPS on fixed test views every `eval_every` iterations. The defaults below are sized for a
 # 2-core CPU (all five methods in a few minutes); `+preset=paper` is the paper-sized protocol.
 # Each parameter has one home: the data sizes here, a dataset's identity in configs/dataset, a
-# method's parameters in configs/method/<name>.yaml (which restate the library's defaults;
-# presets change sizes), training in configs/splat.
+# method's parameters in configs/method/<name>.yaml (on their dataclasses' defaults,
+# vista.study.nbv.methods; presets change sizes), training in configs/splat.
 defaults:
   - dataset: sim          # sim (generated in-process from `scene`) | blender | nerfstudio | your own
   - scene: default        # the simulated scene (configs/scene), read by dataset=sim only
