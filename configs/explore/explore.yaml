@@ -28,13 +28,13 @@ defaults:
 seed: 0                   # training noise, the field, the planners' draws
 scene_seed: ${seed}       # scene generation: every seed is a new scene by default
 device: null              # null: vista.device.default() (cuda:0 when Warp sees a GPU)
-# From schema/episode (vista.explore.EpisodeConfig's defaults; vista.study.configs.EPISODE_KEYS):
-#   perception: learned   the perception ladder, every method alike: learned | oracle_semantics (the learned
-#                         splat, the simulator's labels as relevance) | oracle_map (the simulator's depth and
-#                         labels of the captured frames, no splat); docs/explore.md
-#   text_cache: null      path of cached text embeddings (vista/explore/minilm_texts.json): no text model needed
-#   detect_band: [0.1, 2.3]   m: voxels with centres in this height range form detections (not the floor's layers)
-#   planning.margin: 0.1  m added to the robot radius when planners inflate obstacles (docs/explore.md)
+# From schema/episode (vista.explore.EpisodeConfig's defaults and docstring; vista.study.configs.EPISODE_KEYS):
+#   perception         the perception ladder, every method alike: learned | oracle_semantics (the learned
+#                      splat, the simulator's labels as relevance) | oracle_map (the simulator's depth and
+#                      labels of the captured frames, no splat); docs/explore.md
+#   text_cache         path of cached text embeddings (vista/explore/minilm_texts.json): no text model needed
+#   detect_band        m: voxels with centres in this height range form detections (not the floor's layers)
+#   planning.margin    m added to the robot radius when planners inflate obstacles (docs/explore.md)
 
 scene:                    # on top of configs/scene/<name>.yaml (vista.sim.SceneLayout fields)
   layout:
@@ -66,7 +66,7 @@ detect:                   # the stopping rule every method shares (vista.plan.De
 
 planning:                 # what every method shares: the map it plans on, its horizon and camera
   # margin: schema/episode's (above); map: vista.plan.config.MapConfig's defaults (z_band [0.2, 1.2] m,
-  # optimistic false, blind_spot true)
+  # optimistic false, blind_spot true), through /schema/plan_map
   waypoints: 8
   period: ${sim.replan_period}   # s between waypoints
   camera:                 # scoring / visibility camera of the planners

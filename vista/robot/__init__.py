@@ -3,8 +3,9 @@ adapter) and ROS 2 bags in MCAP (read into the online map, write the simulator's
 
 - `make_robot(cfg.robot, scene=..., height=...)` -> RobotInterface: `state()`,
   `send_trajectory(waypoints)`, `hold()`, `advance(dt)` (vista.robot.interface).
-- `SimulatedRobot`, `OffboardBridge` + `BridgeConfig` (PX4 offboard), `FakeVehicle` (the
-  vehicle side, for tests), `SpotAdapter` with `SimulatedSpotClient` / `BosdynSpotClient`.
+- `SimulatedRobot` + `SimRobotConfig`, `OffboardBridge` + `BridgeConfig` (PX4 offboard),
+  `FakeVehicle` (the vehicle side, for tests), `SpotAdapter` + `SpotConfig` with
+  `SimulatedSpotClient` (+ `SimulatedSpotConfig`) / `BosdynSpotClient`.
 - `BagReader` / `read_bag` (PosedFrames streamed from an MCAP bag), `BagWriter` / `write_bag`,
   `BagTopics`, `BagError` / `BagReadError`.
 See docs/robot.md.
@@ -14,8 +15,8 @@ from vista.robot.bag import BagError, BagReadError, BagReader, BagReport, BagTop
 from vista.robot.factory import make_robot
 from vista.robot.interface import RobotEvent, RobotInterface, RobotState, check_waypoints
 from vista.robot.px4 import BridgeConfig, OffboardBridge
-from vista.robot.sim_robot import SimulatedRobot
-from vista.robot.spot import BosdynSpotClient, SimulatedSpotClient, SpotAdapter, SpotClient
+from vista.robot.sim_robot import SimRobotConfig, SimulatedRobot
+from vista.robot.spot import BosdynSpotClient, SimulatedSpotClient, SimulatedSpotConfig, SpotAdapter, SpotClient, SpotConfig
 
 __all__ = [
     "BagError",
@@ -30,10 +31,13 @@ __all__ = [
     "RobotEvent",
     "RobotInterface",
     "RobotState",
+    "SimRobotConfig",
     "SimulatedRobot",
     "SimulatedSpotClient",
+    "SimulatedSpotConfig",
     "SpotAdapter",
     "SpotClient",
+    "SpotConfig",
     "check_waypoints",
     "make_robot",
     "read_bag",
