@@ -113,6 +113,17 @@ def test_hard_scene_hides_target(seed, target, distance):
     assert not (_start_panorama_labels(scene) == scene.target.label_id).any()
 
 
+def test_an_attempt_without_target_room_tries_again():
+    """The CPU study's hard map, far wagon, seed 2: an attempt whose candidate centres all lie
+    inside obstacles' margins once crashed (an empty reshape); it must yield no candidate, so the
+    next attempt runs, and the scene keeps the distance class and the hidden target."""
+    scene = make_scene("hard", seed=2, target="wagon", distance="far", rooms=(2, 1), room_size=(4.0, 4.0),
+                       door_width=1.2)
+    assert scene.target.name == "wagon" and scene.target.distance_class == "far"
+    assert scene.target.path_distance >= scene.layout.distance_bounds[1] - 0.3
+    assert scene.target.visible_fraction == 0.0
+
+
 @pytest.mark.parametrize("seed", [0, 2])
 def test_easy_scene_shows_target(seed):
     scene = make_scene("easy", seed=seed)

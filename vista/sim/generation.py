@@ -322,6 +322,8 @@ def _target_candidates(layout: SceneLayout, builder: MeshBuilder, grid: Occupanc
         return index
     obstacles = builder.footprints()
     index = index[obstacles.clearance(centres[index]) > 0.1]
+    if len(index) == 0:  # every candidate centre is inside an obstacle's margin: this attempt has none
+        return index
     u = np.linspace(-1.0, 1.0, 7)
     lattice = np.stack(np.meshgrid(u * half[0], u * half[1]), -1).reshape(-1, 2) @ rotation[:2, :2].T
     samples = (centres[index][:, None, :] + lattice[None]).reshape(-1, 2)
