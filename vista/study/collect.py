@@ -30,18 +30,27 @@ def results_files(root: str | pathlib.Path) -> list[pathlib.Path]:
     return files
 
 
+def read_document(path: str | pathlib.Path, validate: Callable[[dict], None]) -> dict:
+    """The results.json document at `path`, checked by `validate`; errors name the file."""
+    path = pathlib.Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"results: {path} does not exist")
+    try:
+        document = json.loads(path.read_text())
+    except json.JSONDecodeError as error:
+        raise ValueError(f"{path}: not valid JSON ({error})") from error
+    try:
+        validate(document)
+    except ValueError as error:
+        raise ValueError(f"{path}: {error}") from error
+    return document
+
+
 def collect_trials(root: str | pathlib.Path, *, validate: Callable[[dict], None], key: Callable[[dict], tuple]) -> dict[tuple, dict]:
     """{key(trial): trial} of the complete trials under `root` (documents checked by `validate`)."""
     trials: dict[tuple, dict] = {}
     for path in results_files(root):
-        try:
-            document = json.loads(path.read_text())
-        except json.JSONDecodeError as error:
-            raise ValueError(f"{path}: not valid JSON ({error})") from error
-        try:
-            validate(document)
-        except ValueError as error:
-            raise ValueError(f"{path}: {error}") from error
+        document = read_document(path, validate)
         code = code_of(document)
         for trial in document["trials"]:
             if not trial["complete"]:

@@ -33,7 +33,6 @@ current one, and a rerun never keeps trials of another version, vista.study.resu
 from __future__ import annotations
 
 import copy
-import json
 import pathlib
 
 from vista.explore.state import FAILURES
@@ -241,18 +240,9 @@ class Results:
 
 def read_episodes(path) -> list[dict]:
     """The episode records of a results.json file (validated)."""
-    path = pathlib.Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"results: {path} does not exist")
-    try:
-        document = json.loads(path.read_text())
-    except json.JSONDecodeError as error:
-        raise ValueError(f"{path}: not valid JSON ({error})") from error
-    try:
-        validate_results(document)
-    except ValueError as error:
-        raise ValueError(f"{path}: {error}") from error
-    return document["trials"]
+    from vista.study.collect import read_document
+
+    return read_document(path, validate_results)["trials"]
 
 
 def _fmt(value, digits: int = 2, unit: str = "") -> str:
