@@ -146,22 +146,30 @@ def test_learned_relevance_is_voxel_relevance_and_oracle_semantics_keeps_the_spl
 
 def test_observed_relevance_is_every_pixels_relevance_pooled_per_voxel(runs, frames):
     """MapUpdate.observed against brute force: every pixel of every frame lifted with its sensor
-    depth (the torch twin of the targets kernel), scored by the query on the encoder's own features
-    and summed into the voxel holding it."""
+    depth (the torch twin of the targets kernel), scored by the query on the encoder's own features,
+    averaged over the pixel's surface within one patch (the all-pairs reference of
+    tests/test_online_observations.py) and summed into the voxel holding it."""
+    from tests.test_online_observations import surface_reference
     from vista.semantic.field import distillation_targets_torch
 
     mapper, update = runs["learned"]
     vmap = update.voxel_map
     field = mapper.field_trainer.field
+    tolerance = mapper.config.observed_depth_tolerance
+    patch = mapper.image_encoder.patch_size
+    assert tolerance is not None and patch > 1  # the surface mean is on: the reference below checks it
     points, values = [], []
     for frame in frames:
         features = mapper.image_encoder.encode(frame.rgb[None], frame=frame)[0]
         pixels = torch.arange(frame.height * frame.width)
         xyz, targets, weights = distillation_targets_torch(frame.depth, pixels, features, frame.K, frame.c2w,
                                                            field.lower, field.upper)
-        keep = weights > 0
-        points.append(xyz[keep].numpy())
-        values.append(mapper.query.relevance(targets[keep], mode="lerf", temperature=10.0).numpy())
+        keep = (weights > 0).numpy()
+        relevance = mapper.query.relevance(targets, mode="lerf", temperature=10.0).numpy()
+        relevance = surface_reference(relevance.reshape(frame.height, frame.width), frame.depth.numpy(), patch - 1,
+                                      tolerance).reshape(-1)
+        points.append(xyz.numpy()[keep])
+        values.append(relevance[keep])
     points, values = np.concatenate(points).astype(np.float64), np.concatenate(values).astype(np.float64)
     ijk = np.floor((points - np.asarray(vmap.lower, dtype=np.float64)) / vmap.voxel_size).astype(np.int64)
     occupied = vmap.occupied_indices().cpu().numpy()

@@ -1,5 +1,7 @@
 """vista.online.ObservedRelevance: per-voxel sums of observed relevance on the VoxelMap's lattice,
-against a brute-force binning, through a rolling grid's moves, and bad input."""
+against a brute-force binning, through a rolling grid's moves, and bad input; surface_relevance
+against an all-pairs reference; the depth-edge halo (docs/explore.md item 8) on its synthetic
+reproduction (benchmarks/observed_halo.py)."""
 
 from __future__ import annotations
 
@@ -8,7 +10,7 @@ import pytest
 import torch
 
 from vista.map.voxel_map import VoxelMap
-from vista.online.observations import ObservedRelevance
+from vista.online.observations import ObservedRelevance, surface_relevance
 
 
 def test_sums_and_counts_are_the_brute_force_binning_and_follow_the_rolling_grid():
@@ -50,3 +52,65 @@ def test_bad_input_names_it():
         observed.add(torch.zeros(4, 3), torch.zeros(3))
     with pytest.raises(ValueError, match="weights"):
         observed.add(torch.zeros(4, 3), torch.zeros(4), -torch.ones(4))
+
+
+def surface_reference(values: np.ndarray, depth: np.ndarray, radius: int, tolerance: float) -> np.ndarray:
+    """surface_relevance by all pixel pairs: p's value is the mean over the pixels q with
+    |row_q - row_p| <= radius, |col_q - col_p| <= radius, depth_q > 0 and
+    |depth_q - depth_p| <= tolerance * depth_p; a pixel without depth keeps its value."""
+    height, width = values.shape
+    rows, cols = np.divmod(np.arange(height * width), width)
+    z, v = depth.reshape(-1).astype(np.float64), values.reshape(-1).astype(np.float64)
+    near = (np.abs(rows[:, None] - rows[None]) <= radius) & (np.abs(cols[:, None] - cols[None]) <= radius)
+    same = near & (z[None] > 0) & (np.abs(z[None] - z[:, None]) <= tolerance * z[:, None])
+    out = (same * v[None]).sum(1) / np.maximum(same.sum(1), 1)
+    return np.where(z > 0, out, v).reshape(height, width)
+
+
+@pytest.mark.parametrize("radius, tolerance", [(1, 0.05), (3, 0.05), (2, 0.5), (0, 0.1)])
+def test_surface_relevance_is_the_all_pairs_surface_mean(radius, tolerance):
+    rng = np.random.default_rng(1)
+    depth = rng.choice([1.0, 1.03, 2.0, 3.5, 0.0], size=(11, 13)) * rng.uniform(0.99, 1.01, (11, 13))
+    values = rng.uniform(0.0, 1.0, (11, 13))
+    out = surface_relevance(torch.as_tensor(values), torch.as_tensor(depth), radius=radius, tolerance=tolerance)
+    assert out.dtype == torch.float32 and tuple(out.shape) == (11, 13)
+    np.testing.assert_allclose(out.numpy(), surface_reference(values, depth, radius, tolerance), rtol=1e-5, atol=1e-6)
+    with pytest.raises(ValueError, match="radius"):
+        surface_relevance(values, depth, radius=-1, tolerance=tolerance)
+    with pytest.raises(ValueError, match="tolerance"):
+        surface_relevance(values, depth, radius=radius, tolerance=float("nan"))
+    with pytest.raises(ValueError, match="depth"):
+        surface_relevance(values, depth[:, :4], radius=radius, tolerance=tolerance)
+
+
+def test_a_jamb_in_front_of_the_sofa_is_not_observed_as_the_sofa_and_the_ladder_still_is():
+    """The halo reproduction (benchmarks/observed_halo.py, development seed 100): an initialisation
+    turn in front of a door with the sofa 2 m behind it; the explore CPU default's camera and
+    encoder through OnlineMapper.add_frame. With each pixel's own relevance (the old observation)
+    the door wall's cells that it scores >= 0.65 pool to >= 0.8 (a confirmable wrong detection);
+    on the pixel's surface they pool below 0.8, and a ladder seen from 3 m keeps >= 0.8."""
+    from benchmarks import observed_halo as R
+    from vista.labels import DEFAULT_LABELS
+
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        old, new = (R.episode_config(o) for o in (["map.observed_depth_tolerance=null"], []))
+        scene = R.door_scene(100)
+        frames = R.render(scene, R.turns(100)["turn A"])
+        mapper, majority = R.observe(scene, frames, "find the sofa", old)
+        door = R.door_wall_voxels(mapper.observations, majority)
+        before = mapper.observations
+        halo = door & (before.sums / before.counts.clamp(min=1e-12) >= 0.65)
+        assert int(halo.sum()) >= 4 and R.pooled(before, halo) >= 0.8  # the reproduction reproduces
+        encoders = (mapper.image_encoder, mapper.text_encoder)
+        after = R.observe(scene, frames, "find the sofa", new, encoders)[0].observations
+        assert R.pooled(after, halo) < 0.8
+        sofa = (majority == DEFAULT_LABELS.by_name("sofa").id) & (after.counts > 0)
+        assert int(sofa.sum()) >= 20 and R.pooled(after, sofa) > 0.95
+        scene = R.ladder_scene(100)
+        mapper, majority = R.observe(scene, R.render(scene, R.ladder_states(100, 3.0)), "find the ladder", new)
+        ladder = (majority == DEFAULT_LABELS.by_name("ladder").id) & (mapper.observations.counts > 0)
+        assert int(ladder.sum()) >= 20 and R.pooled(mapper.observations, ladder) >= 0.85
+    finally:
+        torch.set_num_threads(previous)

@@ -33,7 +33,12 @@ class MapConfig:
     update, for a bag whose world z is not the floor); splat points of opacity >= min_opacity;
     the training cameras' rays every `pixel_stride` pixels (at most `max_cameras` cameras, the
     paper's N), traversed up to `far` metres (None: to the grid's edge); `max_directions`
-    direction bins per voxel (vista.map.VoxelMap)."""
+    direction bins per voxel (vista.map.VoxelMap). `observed_depth_tolerance`: the relevance the
+    camera observed at a pixel (the stopping rule's evidence, vista.online.observations) is the
+    mean over the pixels within one encoder patch of it whose depth lies within this fraction of
+    its own, its surface (`surface_relevance`: a patch feature that bled across a depth edge, a
+    jamb reading the sofa seen through the door, is averaged with the near surface's own
+    patches; docs/explore.md); None: each pixel's own relevance."""
 
     voxel_size: float = 0.1
     extent: tuple[float, float, float] = (10.0, 10.0, 2.4)
@@ -43,6 +48,7 @@ class MapConfig:
     max_cameras: int = 64
     far: float | None = 6.0
     max_directions: int = 486
+    observed_depth_tolerance: float | None = 0.05
 
     def __post_init__(self) -> None:
         require_positive(self, "voxel_size")
@@ -58,3 +64,5 @@ class MapConfig:
         require_ints(self, 1, "pixel_stride", "max_cameras", "max_directions")
         if self.far is not None:
             require_positive(self, "far")
+        if self.observed_depth_tolerance is not None:
+            require_positive(self, "observed_depth_tolerance")

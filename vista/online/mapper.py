@@ -25,7 +25,9 @@ Decisions:
 - Beside the field's relevance, every update carries the relevance the camera observed in each
   occupied voxel (`MapUpdate.observed`, vista.online.observations): every pixel of every frame,
   lifted with its sensor depth, scored by the query on the image encoder's own features at that
-  pixel (the features the field is trained on, encoded once per frame). The stopping rule's
+  pixel (the features the field is trained on, encoded once per frame) and averaged over the
+  pixel's own surface within one patch (`map.observed_depth_tolerance`: a patch's feature does
+  not bleed across a depth edge onto the near layer; vista.online.observations). The stopping rule's
   "observed" test reads it (vista.plan.detect), so the field's extrapolation cannot confirm a
   target by itself. On the oracle rungs the observation is the label relevance itself.
 - `perception` (the ablation ladder, vista.online.config.PERCEPTIONS): "learned" as above;
@@ -50,7 +52,7 @@ from vista.data.frame import PosedFrame
 from vista.data.streaming import StreamingDataset
 from vista.map.voxel_map import VoxelMap
 from vista.online.config import MapConfig, check_perception
-from vista.online.observations import ObservedRelevance
+from vista.online.observations import ObservedRelevance, surface_relevance
 from vista.online.oracle import CapturedSurfaces, label_relevance
 from vista.splat.snapshot import MapSnapshot
 from vista.splat.streaming import StreamingConfig, StreamingTrainer
@@ -228,6 +230,11 @@ class OnlineMapper:
         values = self.query.relevance(targets, mode=self.relevance.mode, temperature=self.relevance.temperature)
         if self.relevance.mode == "cosine":
             values = values.clamp(min=0.0)
+        tolerance = self.config.observed_depth_tolerance
+        if tolerance is not None:  # each pixel's surface within one patch (vista.online.observations)
+            patch = max(-(-frame.height // features.shape[0]), -(-frame.width // features.shape[1]))
+            values = surface_relevance(values.reshape(frame.height, frame.width), depth, radius=patch - 1,
+                                       tolerance=tolerance).reshape(-1)
         self.observations.add(points, values, weights)
 
     def poll(self) -> None:

@@ -15,6 +15,18 @@ The grid is dense over the box [lower, upper] (the semantic field's box: the fie
 outside it either), on the lattice of cells `voxel_size` wide through `origin`, so the cells are
 the VoxelMap's voxels however the rolling grid moves (it shifts by whole voxels). Points outside
 the box add nothing; `outside` counts those of positive weight.
+
+    values = surface_relevance(values, depth, radius=3, tolerance=0.05)   # [H, W] before `add`
+
+`surface_relevance` is what the mapper records per pixel (vista.online.mapper): a dense encoder's
+feature covers a patch, so at a depth edge the near layer's pixels carry what the far layer shows
+(a door jamb with the sofa seen through the door reads "sofa", docs/explore.md). Each pixel's
+value becomes the mean over the pixels within `radius` of it (a patch either side) whose depth
+lies within `tolerance` (relative) of its own: its own surface, a depth-guided box filter (joint
+bilateral with a hard range kernel). A feature that bled across the edge is then averaged with
+the near surface's own patches; a thin object (a ladder rail one pixel wide, every pixel of it on
+an edge) keeps its value, its surface's pixels all carrying it. No depth-edge mask: no pixel is
+dropped.
 """
 
 from __future__ import annotations
@@ -27,7 +39,7 @@ import torch
 from vista import device as vista_device
 from vista.checks import as_tensor
 
-__all__ = ["ObservedRelevance"]
+__all__ = ["ObservedRelevance", "surface_relevance"]
 
 
 class ObservedRelevance:
@@ -91,3 +103,44 @@ class ObservedRelevance:
         flat, inside = self._cells(centers)
         zero = torch.zeros((), dtype=torch.float64, device=self.device)
         return torch.where(inside, self.sums[flat], zero), torch.where(inside, self.counts[flat], zero)
+
+
+def surface_relevance(values, depth, *, radius: int, tolerance: float) -> torch.Tensor:
+    """Per-pixel relevance averaged over the pixel's own surface (module docstring).
+
+    Args:
+        values: [H, W] per-pixel relevance.
+        depth: [H, W] metres, 0 (or non-finite) = no depth: such pixels are nobody's neighbours
+            and keep their own value.
+        radius: pixels, the window's half side (0: `values` unchanged).
+        tolerance: a neighbour q joins pixel p's mean when |z_q - z_p| <= tolerance * z_p.
+
+    Returns:
+        [H, W] float32 on values' device: mean of values[q] over the window's q on p's surface
+        (p itself always among them). One tensor op per window offset, over all pixels at once.
+    """
+    device = values.device if isinstance(values, torch.Tensor) else "cpu"
+    values = as_tensor(values, "values", (None, None), device=device)
+    depth = as_tensor(depth, "depth", tuple(values.shape), device=device, finite=False)
+    if isinstance(radius, bool) or not isinstance(radius, int) or radius < 0:
+        raise ValueError(f"radius: expected an int >= 0 of pixels, got {radius!r}")
+    if isinstance(tolerance, bool) or not isinstance(tolerance, (int, float)) or not tolerance >= 0 \
+            or not math.isfinite(tolerance):
+        raise ValueError(f"tolerance: expected a finite relative depth tolerance >= 0, got {tolerance!r}")
+    if radius == 0:
+        return values.clone()
+    height, width = values.shape
+    valid = torch.isfinite(depth) & (depth > 0)
+    z = torch.where(valid, depth, torch.zeros_like(depth))
+    padded_z = torch.nn.functional.pad(z, (radius,) * 4)  # 0: no depth, never a neighbour
+    padded_v = torch.nn.functional.pad(values, (radius,) * 4)
+    sums = torch.zeros_like(values)
+    counts = torch.zeros_like(values)
+    limit = tolerance * z
+    for dy in range(2 * radius + 1):  # window offsets, each over every pixel at once
+        for dx in range(2 * radius + 1):
+            zq = padded_z[dy:dy + height, dx:dx + width]
+            same = (zq > 0) & ((zq - z).abs() <= limit) & valid
+            sums += torch.where(same, padded_v[dy:dy + height, dx:dx + width], 0.0)
+            counts += same
+    return torch.where(valid, sums / counts.clamp(min=1), values)
