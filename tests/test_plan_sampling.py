@@ -100,6 +100,88 @@ def test_gmm_degenerate_cases():
         fit_gmm(np.ones((3, 2)), np.zeros((0, 2)), bic_range=(3, 1))
 
 
+def _gmm_data(kind: str, rng: np.random.Generator, n: int = 1024) -> np.ndarray:
+    """[n, 2] points: four anisotropic blobs, a collinear frontier with three repeated semantic
+    cells (degenerate-ish), or uniform over a room."""
+    if kind == "clustered":
+        centres = rng.uniform(0.0, 12.0, (4, 2))
+        return centres[rng.integers(0, 4, n)] + rng.normal(0.0, 0.3, (n, 2)) @ rng.normal(0.0, 1.0, (2, 2))
+    if kind == "degenerate":
+        line = np.stack([np.round(rng.uniform(0.0, 6.0, n - 300), 1) + 0.05, np.full(n - 300, 3.05)], axis=1)
+        cells = np.array([[8.05, 1.05], [8.15, 1.05], [2.05, 9.95]])[rng.integers(0, 3, 300)]
+        return np.concatenate([line, cells])
+    return rng.uniform(0.0, 10.0, (n, 2))
+
+
+@pytest.mark.parametrize("kind", ["clustered", "degenerate", "uniform"])
+def test_em_matches_scikit_learn_from_the_same_start(kind):
+    # Independent reference: scikit-learn's GaussianMixture from the same weights, means and
+    # covariances reaches the same parameters after the same iterations.
+    import warnings
+
+    from sklearn.mixture import GaussianMixture
+
+    from vista.plan.sampling import _bic, _em, _kmeans_plusplus
+
+    rng = np.random.default_rng({"clustered": 0, "degenerate": 1, "uniform": 2}[kind])
+    points = _gmm_data(kind, rng)
+    reg = 0.2**2
+    for size, tol, max_iter in ((2, 1e-3, 50), (4, 1e-3, 50), (6, 1e-3, 50), (4, 0.0, 7)):
+        seeds = points[_kmeans_plusplus(points, size, rng)]
+        weights, covariances = np.full(size, 1.0 / size), np.broadcast_to(reg * np.eye(2), (size, 2, 2))
+        ours = _em(points, weights, seeds, covariances, reg_covar=reg, max_iter=max_iter, tol=tol)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the max_iter case warns by design
+            ref = GaussianMixture(size, covariance_type="full", reg_covar=reg, max_iter=max_iter, tol=tol,
+                                  weights_init=weights, means_init=seeds,
+                                  precisions_init=np.linalg.inv(covariances)).fit(points)
+        assert (ours.iterations, ours.converged) == (ref.n_iter_, ref.converged_)
+        np.testing.assert_allclose(ours.weights, ref.weights_, rtol=0, atol=1e-6)
+        np.testing.assert_allclose(ours.means, ref.means_, rtol=0, atol=1e-6)
+        np.testing.assert_allclose(ours.covariances, ref.covariances_, rtol=0, atol=1e-6)
+        assert ours.log_likelihood == pytest.approx(ref.score(points), abs=1e-6)
+        assert _bic(ours, len(points)) == pytest.approx(ref.bic(points), rel=1e-9)
+    assert not ours.converged and ours.iterations == 7
+
+
+def test_fit_gmm_is_em_from_seeded_kmeans_plusplus():
+    from vista.plan.sampling import _em, _kmeans_plusplus
+
+    rng = np.random.default_rng(5)
+    points = _gmm_data("clustered", rng, 600)
+    gmm = fit_gmm(points[:400], points[400:], components=4, min_std=0.2, seed=11)
+    seeds = points[_kmeans_plusplus(points, 4, np.random.default_rng(11))]  # fit_gmm's first draws
+    direct = _em(points, np.full(4, 0.25), seeds, np.broadcast_to(0.2**2 * np.eye(2), (4, 2, 2)),
+                 reg_covar=0.2**2, max_iter=50)
+    np.testing.assert_array_equal(gmm.means, direct.means)
+    np.testing.assert_array_equal(gmm.covariances, direct.covariances)
+    assert gmm.converged == direct.converged and gmm.num_points == 600
+    np.testing.assert_allclose(gmm.weights.sum(), 1.0)
+    # k-means++ seeds: distinct, one in each of four far-apart tight blobs.
+    blobs = np.array([[0.0, 0.0], [10.0, 0.0], [0.0, 10.0], [10.0, 10.0]])
+    tight = blobs[np.arange(400) % 4] + rng.normal(0.0, 0.1, (400, 2))
+    index = _kmeans_plusplus(tight, 4, np.random.default_rng(0))
+    assert sorted(np.argmin(np.linalg.norm(tight[index, None] - blobs[None], axis=-1), axis=1)) == [0, 1, 2, 3]
+    np.testing.assert_array_equal(index, _kmeans_plusplus(tight, 4, np.random.default_rng(0)))
+
+
+@pytest.mark.parametrize("blobs", [1, 2, 3, 5])
+def test_bic_chooses_what_scikit_learn_chooses(blobs):
+    import warnings
+
+    from sklearn.mixture import GaussianMixture
+
+    rng = np.random.default_rng(blobs)
+    centres = np.array([[1.0, 1.0], [6.0, 1.5], [2.0, 7.0], [8.0, 8.0], [4.5, 4.5]])[:blobs]
+    points = centres[rng.integers(0, blobs, 800)] + rng.normal(0.0, 0.3, (800, 2))
+    chosen = fit_gmm(points, np.zeros((0, 2)), bic_range=(1, 6), min_std=0.1, seed=0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        bic = [GaussianMixture(k, covariance_type="full", reg_covar=0.01, init_params="k-means++", random_state=0)
+               .fit(points).bic(points) for k in range(1, 7)]
+    assert chosen.case == "bic" and chosen.num_components == 1 + int(np.argmin(bic)) == blobs
+
+
 def test_headings_respect_the_yaw_rate_limit():
     rng = np.random.default_rng(0)
     xy = np.cumsum(rng.normal(0, 0.4, (40, 8, 2)), axis=1)

@@ -7,13 +7,16 @@
     poses = full_poses(trajectories.xy, yaw, z=1.0, pitch=0.0)       # [T, P, 6]
 
 Every function is vectorised over cells, samples and trajectories; the only Python loops run
-over the P waypoints of the horizon (the yaw-rate recursion) and over the few GMM sizes that
-BIC compares.
+over the P waypoints of the horizon (the yaw-rate recursion), over the few GMM sizes that BIC
+compares, the EM iterations and the k-means++ seeds.
 
 Decisions (GMM, `fit_gmm`):
 - The mixture is fitted to the frontier cells and the semantic samples together (paper), at
   most `max_points` of them (a seeded subset when there are more; the EM cost grows with them).
-- The EM runs with one BLAS thread (see the comment in fit_gmm).
+- The EM is our own numpy code for 2-D full covariances (`_em`), scikit-learn's GaussianMixture
+  iteration (k-means++ seeds, reg_covar, tol 1e-3 on the mean log-likelihood, BIC) without its
+  per-call overhead: the tests compare it with scikit-learn from the same start. Each replan
+  fits from scratch (no warm start from the last mixture: the planner keeps no state).
 - `min_std` is added to every covariance's diagonal as variance (scikit-learn's `reg_covar`):
   no component is narrower than about one cell, so repeated points (categorical samples of the
   same cell) and collinear frontiers stay well conditioned.
@@ -29,9 +32,7 @@ robot's current yaw first, differ by at most `max_yaw_step` = yaw-rate limit x t
 
 from __future__ import annotations
 
-import functools
 import math
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -80,24 +81,127 @@ def semantic_samples(top: TopDownMap, m: int, n: int, seed, *, min_value: float 
     return top.centres_of(cells)
 
 
-@functools.cache
-def _blas_threads():
-    """A threadpoolctl controller, made once (threadpool_limits rescans the libraries: ~3 ms a call)."""
-    from threadpoolctl import ThreadpoolController
-
-    return ThreadpoolController()
+_LOG_2PI = math.log(2 * math.pi)
 
 
-def _from_sklearn(model, case: str, num_points: int, converged: bool) -> GaussianMixture2D:
-    return GaussianMixture2D(weights=np.asarray(model.weights_, dtype=np.float64),
-                             means=np.asarray(model.means_, dtype=np.float64),
-                             covariances=np.asarray(model.covariances_, dtype=np.float64),
-                             case=case, num_points=num_points, converged=converged)
+def _kmeans_plusplus(points: np.ndarray, k: int, rng: np.random.Generator) -> np.ndarray:
+    """[k] int64 indices into points [N, 2] of k-means++ seeds (greedy k-means++ as in
+    scikit-learn's `kmeans_plusplus`: 2 + floor(ln k) candidates per seed, the one leaving the
+    smallest potential kept). The loop runs over the k seeds, each step vectorised over points."""
+    n = len(points)
+    x, y = points[:, 0], points[:, 1]
+    trials = 2 + int(math.log(k))
+    index = np.empty(k, dtype=np.int64)
+    index[0] = rng.integers(n)
+    closest = (x - x[index[0]]) ** 2 + (y - y[index[0]]) ** 2  # [N] squared distance to the nearest seed
+    for c in range(1, k):
+        cumulative = np.cumsum(closest)
+        # side="right": a candidate always carries potential (never a point already at a seed).
+        candidates = np.minimum(np.searchsorted(cumulative, rng.random(trials) * cumulative[-1], side="right"), n - 1)
+        distances = np.minimum(closest, (x - x[candidates, None]) ** 2 + (y - y[candidates, None]) ** 2)  # [trials, N]
+        best = int(np.argmin(distances.sum(1)))
+        closest = distances[best]
+        index[c] = candidates[best]
+    return index
+
+
+def _features(centred: np.ndarray) -> np.ndarray:
+    """[6, N] (x^2, xy, y^2, x, y, 1) of points [N, 2]: a 2-D Gaussian's log density is linear in them."""
+    x, y = centred[:, 0], centred[:, 1]
+    return np.stack([x * x, x * y, y * y, x, y, np.ones_like(x)])
+
+
+def _log_density_coefficients(weights, mx, my, cxx, cxy, cyy) -> np.ndarray:
+    """[6, C]: coefficients.T @ features = log(w_c N(x | mu_c, Sigma_c)) [C, N], from the weights,
+    mean coordinates and covariance entries [C] of the components."""
+    det = cxx * cyy - cxy * cxy
+    p00, p01, p11 = cyy / det, -cxy / det, cxx / det  # the precision matrix
+    lx, ly = p00 * mx + p01 * my, p01 * mx + p11 * my  # precision @ mean
+    const = np.log(weights) - _LOG_2PI - 0.5 * np.log(det) - 0.5 * (mx * lx + my * ly)
+    return np.array([-0.5 * p00, -p01, -0.5 * p11, lx, ly, const])
+
+
+def _responsibilities(features: np.ndarray, coefficients: np.ndarray) -> tuple[np.ndarray, float]:
+    """(responsibilities [C, N], mean log-likelihood of the points) (EM's E-step) of features
+    [6, N] under the mixture of `_log_density_coefficients` [6, C]."""
+    log_prob = coefficients.T @ features  # [C, N]
+    top = log_prob.max(axis=0)
+    prob = np.exp(log_prob - top)
+    total = prob.sum(axis=0)
+    prob /= total
+    return prob, float((top.sum() + np.log(total).sum()) / features.shape[1])
+
+
+@dataclass
+class _EMResult:
+    weights: np.ndarray  # [C]
+    means: np.ndarray  # [C, 2]
+    covariances: np.ndarray  # [C, 2, 2]
+    converged: bool
+    iterations: int
+    log_likelihood: float  # mean over the points, at the returned parameters
+
+
+def _em(points: np.ndarray, weights, means, covariances, *, reg_covar: float, max_iter: int,
+        tol: float = 1e-3) -> _EMResult:
+    """EM for a 2-D full-covariance Gaussian mixture from the given start, scikit-learn's
+    GaussianMixture iteration: at most max_iter (E-step, M-step) rounds, reg_covar added to
+    every covariance's diagonal, stop once the mean log-likelihood of the E-step changes by
+    less than tol. Every step is vectorised over points and components (in the features of
+    `_features` each step is one [C, 6] x [6, N] or [C, N] x [N, 6] product).
+
+    Args:
+        points: [N, 2]; weights: [C]; means: [C, 2]; covariances: [C, 2, 2] (the start).
+    """
+    centre = points.mean(axis=0)  # moments about the data's mean: no cancellation far from the origin
+    features = _features(points - centre)  # [6, N]
+    features_t = np.ascontiguousarray(features.T)  # [N, 6]
+    weights = np.asarray(weights, dtype=np.float64)
+    mx, my = (np.asarray(means, dtype=np.float64) - centre).T
+    covariances = np.asarray(covariances, dtype=np.float64)
+    cxx, cxy, cyy = covariances[:, 0, 0], covariances[:, 0, 1], covariances[:, 1, 1]
+    eps = 10 * np.finfo(np.float64).eps  # scikit-learn's guard against empty components
+    lower_bound, converged, iteration = -np.inf, False, 0
+    for iteration in range(1, max_iter + 1):  # EM iterations, not data
+        resp, mean_log_likelihood = _responsibilities(features, _log_density_coefficients(weights, mx, my, cxx, cxy,
+                                                                                          cyy))
+        sxx, sxy, syy, sx, sy, mass = (resp @ features_t).T  # [C] each: sums of r x^2, r xy, r y^2, r x, r y, r
+        count = mass + eps
+        weights = count / count.sum()
+        mx, my = sx / count, sy / count
+        # sum_n r (x - m)(x - m)^T / count, expanded in the moments.
+        cxx = (sxx - 2 * mx * sx + mx * mx * mass) / count + reg_covar
+        cxy = (sxy - mx * sy - my * sx + mx * my * mass) / count
+        cyy = (syy - 2 * my * sy + my * my * mass) / count + reg_covar
+        change = mean_log_likelihood - lower_bound
+        lower_bound = mean_log_likelihood
+        if abs(change) < tol:
+            converged = True
+            break
+    _, log_likelihood = _responsibilities(features, _log_density_coefficients(weights, mx, my, cxx, cxy, cyy))
+    return _EMResult(weights=weights, means=np.stack([mx, my], axis=1) + centre,
+                     covariances=np.stack([cxx, cxy, cxy, cyy], axis=1).reshape(-1, 2, 2), converged=converged,
+                     iterations=iteration, log_likelihood=log_likelihood)
+
+
+def _fit_mixture(points: np.ndarray, size: int, reg_covar: float, max_iter: int, rng: np.random.Generator) -> _EMResult:
+    """EM from k-means++ seeds: each seed a component with weight 1 / size and covariance reg_covar I."""
+    seeds = points[_kmeans_plusplus(points, size, rng)]
+    return _em(points, np.full(size, 1.0 / size), seeds, np.broadcast_to(reg_covar * np.eye(2), (size, 2, 2)),
+               reg_covar=reg_covar, max_iter=max_iter)
+
+
+def _bic(fit: _EMResult, num_points: int) -> float:
+    """Bayesian information criterion of a 2-D full-covariance mixture (scikit-learn's `bic`):
+    C - 1 weights, 2 C mean and 3 C covariance parameters."""
+    size = len(fit.weights)
+    return -2 * fit.log_likelihood * num_points + (6 * size - 1) * math.log(num_points)
 
 
 def fit_gmm(frontier_xy, semantic_xy, *, components: int = 4, bic_range=None, min_std: float = 0.2,
             max_points: int = 1024, max_iter: int = 50, reachable_xy=None, seed=0) -> GaussianMixture2D:
-    """scikit-learn GaussianMixture (full covariances) over frontier cells and semantic samples.
+    """A full-covariance Gaussian mixture over frontier cells and semantic samples (EM from
+    k-means++ seeds, scikit-learn's GaussianMixture iteration: `_em`).
 
     Args:
         frontier_xy: [F, 2] frontier cell centres, metres.
@@ -108,12 +212,9 @@ def fit_gmm(frontier_xy, semantic_xy, *, components: int = 4, bic_range=None, mi
         max_points: fit to at most this many points (seeded subset).
         max_iter: EM iterations.
         reachable_xy: [R, 2] reachable cell centres for the uniform case.
-        seed: int or numpy Generator (subset, k-means++ initialisation).
+        seed: int or numpy Generator (subset, k-means++ seeds).
     See the module docstring for the degenerate cases.
     """
-    from sklearn.exceptions import ConvergenceWarning
-    from sklearn.mixture import GaussianMixture
-
     frontier_xy = _finite_array(frontier_xy, "frontier_xy", (None, 2))
     semantic_xy = _finite_array(semantic_xy, "semantic_xy", (None, 2))
     components = _count(components, "components")
@@ -126,7 +227,7 @@ def fit_gmm(frontier_xy, semantic_xy, *, components: int = 4, bic_range=None, mi
         if hi < lo:
             raise ValueError(f"bic_range: expected (lowest, highest) with lowest <= highest, got {list(bic_range)}")
     rng = _rng(seed)
-    points = np.concatenate([frontier_xy, semantic_xy])
+    points = np.concatenate([frontier_xy, semantic_xy]).astype(np.float64)
     if len(points) == 0:
         if reachable_xy is None or len(reachable_xy) == 0:
             raise ValueError("fit_gmm: no frontier cell, no semantic sample and no reachable cell to spread "
@@ -136,30 +237,26 @@ def fit_gmm(frontier_xy, semantic_xy, *, components: int = 4, bic_range=None, mi
                                  case="uniform", num_points=0)
     if len(points) > max_points:
         points = points[np.sort(rng.choice(len(points), size=max_points, replace=False))]
-    distinct = np.unique(points, axis=0)
-    if len(distinct) == 1:
-        return GaussianMixture2D(np.ones(1), distinct.copy(), (min_std**2 * np.eye(2))[None], case="single_point",
+    # Distinct points: rows as complex numbers sort lexicographically (np.unique(axis=0) sorts
+    # structured rows, ~1 ms for 1024 points).
+    ordered = np.sort(np.ascontiguousarray(points).view(np.complex128)[:, 0])
+    distinct = 1 + int(np.count_nonzero(ordered[1:] != ordered[:-1]))
+    if distinct == 1:
+        return GaussianMixture2D(np.ones(1), points[:1].copy(), (min_std**2 * np.eye(2))[None], case="single_point",
                                  num_points=len(points))
     sizes = [components] if bic_range is None else list(range(lo, hi + 1))
-    capped = [min(c, len(distinct)) for c in sizes]
+    capped = [min(c, distinct) for c in sizes]
     case = "bic" if bic_range is not None else "fit"
     if capped != sizes:
         case = "fewer_points"
-    best, best_bic, converged = None, np.inf, True
-    random_state = int(rng.integers(0, 2**31 - 1))
+    best, best_bic = None, np.inf
     for size in sorted(set(capped)):  # a few mixture sizes, not data
-        model = GaussianMixture(n_components=size, covariance_type="full", reg_covar=min_std**2, max_iter=max_iter,
-                                init_params="k-means++", random_state=random_state)
-        # 2D points and 2 x 2 covariances: BLAS threads only add synchronisation (on 2 busy
-        # cores one fit took 0.48 s with OpenBLAS's 2 threads against 0.02 s with one).
-        with warnings.catch_warnings(record=True) as caught, _blas_threads().limit(limits=1, user_api="blas"):
-            warnings.simplefilter("always", ConvergenceWarning)
-            model.fit(points)
-        ok = not any(issubclass(w.category, ConvergenceWarning) for w in caught)
-        score = model.bic(points) if len(set(capped)) > 1 else 0.0
+        fit = _fit_mixture(points, size, min_std**2, max_iter, rng)
+        score = _bic(fit, len(points)) if len(set(capped)) > 1 else 0.0
         if score < best_bic:
-            best, best_bic, converged = model, score, ok
-    return _from_sklearn(best, case, len(points), converged)
+            best, best_bic = fit, score
+    return GaussianMixture2D(weights=best.weights, means=best.means, covariances=best.covariances, case=case,
+                             num_points=len(points), converged=best.converged)
 
 
 @dataclass

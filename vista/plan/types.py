@@ -180,7 +180,7 @@ class GaussianMixture2D:
         support: [M, 2] points sampled uniformly when C = 0 (the reachable cell centres), else None.
         case: the rule that produced the distribution.
         num_points: points it was fitted to (frontier + semantic).
-        converged: False when scikit-learn's EM stopped at max_iter before its tolerance.
+        converged: False when the EM stopped at max_iter before its tolerance.
     """
 
     weights: np.ndarray
