@@ -138,6 +138,64 @@ def test_horizon_waypoints_stay_clear_and_evenly_spaced():
     assert far.any()
 
 
+def _stepwise_horizon(paths, goals, count, spacing):
+    """The reference of horizon_waypoints: its recursion written waypoint by waypoint."""
+    top = paths.top
+    n = len(goals)
+    length = paths.distance[goals[:, 0], goals[:, 1]]
+    steps = max(2, int(math.ceil(2.0 * spacing / top.cell_size)) + 1)
+    fractions = np.arange(steps, 0, -1) / steps
+    previous_xy, previous_arc = np.broadcast_to(paths.start_xy, (n, 2)).copy(), np.zeros(n)
+    out, pulled = np.zeros((n, count, 2)), 0
+    for k in range(count):
+        mask = paths.first_segment_mask if k == 0 else paths.mask
+        arc = np.minimum(previous_arc + spacing, length)
+        point = paths.points_at(goals, arc[:, None])[:, 0]
+        bad = np.flatnonzero(~segments_clear(mask, top.lower, top.cell_size, previous_xy, point))
+        if len(bad):
+            arcs = np.minimum(previous_arc[bad, None] + spacing * fractions[None, 1:], length[bad, None])
+            points = paths.points_at(goals[bad], arcs)
+            ok = segments_clear(mask, top.lower, top.cell_size,
+                                np.broadcast_to(previous_xy[bad, None], points.shape).reshape(-1, 2),
+                                points.reshape(-1, 2)).reshape(len(bad), steps - 1)
+            found, first = ok.any(axis=1), np.argmax(ok, axis=1)
+            arc[bad] = np.where(found, arcs[np.arange(len(bad)), first], previous_arc[bad])
+            point[bad] = np.where(found[:, None], points[np.arange(len(bad)), first], previous_xy[bad])
+            pulled += len(bad)
+        out[:, k] = point
+        previous_xy, previous_arc = point, arc
+    return out, pulled
+
+
+def test_horizon_waypoints_equal_the_stepwise_recursion():
+    # Bit for bit, on a maze (many pull-backs), random clutter and an escaped start.
+    rng = np.random.default_rng(4)
+    big = np.kron(maze(), np.ones((3, 3), dtype=np.int8))
+    clutter = np.where(rng.random((40, 30)) < 0.12, O, F).astype(np.int8)
+    clutter[18:23, 13:18] = F
+    wall = np.full((12, 10), F, dtype=np.int8)
+    wall[6, 1:] = O
+    cases = [(top_from_classes(big, radius=0.06), [4, 16]), (top_from_classes(clutter, radius=0.04), [20, 15]),
+             (top_from_classes(wall, radius=0.12), [5, 3])]
+    total_pulled, escaped = 0, []
+    for top, cell in cases:
+        start = top.centres_of(np.array(cell)) + rng.uniform(-0.03, 0.03, 2)
+        paths = shortest_paths(top, start)
+        escaped.append(paths.escaped)
+        reachable = np.argwhere(paths.reachable)
+        goals = reachable[rng.choice(len(reachable), size=min(300, len(reachable)), replace=False)]
+        for count, spacing in ((8, 0.35), (5, 0.5), (8, 0.13), (3, 0.3), (1, 0.7)):
+            xy, pulled = horizon_waypoints(paths, goals, count=count, spacing=spacing)
+            ref_xy, ref_pulled = _stepwise_horizon(paths, goals, count, spacing)
+            np.testing.assert_array_equal(xy, ref_xy)
+            assert pulled == ref_pulled
+            total_pulled += pulled
+    assert escaped == [False, False, True]  # the first chords use the escape's mask
+    assert total_pulled > 100  # the rounds after a pull-back ran
+    xy, pulled = horizon_waypoints(paths, np.zeros((0, 2), dtype=np.int64), count=4, spacing=0.5)
+    assert xy.shape == (0, 4, 2) and pulled == 0
+
+
 def test_start_errors_and_escape():
     classes = np.full((12, 10), F, dtype=np.int8)
     classes[6, :] = O

@@ -249,3 +249,15 @@ def test_sample_trajectories_collapse_equals_brute_force():
     np.testing.assert_allclose(got.xy, xy[np.sort(first)], atol=1e-12)
     assert got.duplicates == 200 - len(first) and got.drawn == 200
     assert len(first) < 200  # targets beyond the horizon share path prefixes
+
+
+def test_first_of_equal_rows_is_uniques_first_occurrences():
+    from vista.plan.sampling import _first_of_equal_rows
+
+    rng = np.random.default_rng(8)
+    for n, d in ((1, 16), (50, 4), (300, 16)):
+        rows = np.round(rng.integers(0, 3, (n, d)) * 0.1 + rng.integers(0, 2, (n, 1)) * 1e-7, 6)
+        rows[rows == 0.0] = -0.0 if n == 50 else 0.0  # -0.0 equals 0.0, as in np.unique
+        _, first = np.unique(rows, axis=0, return_index=True)
+        np.testing.assert_array_equal(_first_of_equal_rows(rows), np.sort(first))
+    assert len(_first_of_equal_rows(np.zeros((0, 16)))) == 0

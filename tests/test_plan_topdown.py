@@ -109,13 +109,16 @@ def test_flatten_matches_numpy_twin(device, radius):
 def test_footprint_mask_brute_force():
     rng = np.random.default_rng(3)
     xy = rng.uniform(-0.2, 1.3, (9, 2))
-    mask = footprint_mask((10, 12), (0.0, 0.1), 0.1, xy, 0.23)
-    expected = np.zeros((10, 12), dtype=bool)
-    for i in range(10):
-        for j in range(12):
-            centre = np.array([(i + 0.5) * 0.1, 0.1 + (j + 0.5) * 0.1])
-            expected[i, j] = (np.linalg.norm(xy - centre, axis=1) <= 0.23).any()
-    np.testing.assert_array_equal(mask, expected)
+    # Repeated points (a long path) and points outside the grid too.
+    many = np.concatenate([xy, xy[::-1], xy[:4] + 0.002, [[-3.0, 0.5], [0.5, 9.0]]])
+    for points in (xy, many):
+        mask = footprint_mask((10, 12), (0.0, 0.1), 0.1, points, 0.23)
+        expected = np.zeros((10, 12), dtype=bool)
+        for i in range(10):
+            for j in range(12):
+                centre = np.array([(i + 0.5) * 0.1, 0.1 + (j + 0.5) * 0.1])
+                expected[i, j] = (np.linalg.norm(points - centre, axis=1) <= 0.23).any()
+        np.testing.assert_array_equal(mask, expected)
 
 
 def test_blind_spot_clears_only_inside_the_cones():

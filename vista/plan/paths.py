@@ -145,7 +145,7 @@ class ShortestPaths:
         xy [N, 2]; points outside the grid are first moved to the nearest cell."""
         cells, _ = self.top.to_cell(np.asarray(xy, dtype=np.float64).reshape(-1, 2))
         reach = self.reachable
-        _, nearest = ndimage.distance_transform_edt(~reach, return_indices=True)
+        nearest = ndimage.distance_transform_edt(~reach, return_distances=False, return_indices=True)
         return np.stack([nearest[0][cells[:, 0], cells[:, 1]], nearest[1][cells[:, 0], cells[:, 1]]], axis=-1)
 
     def depth(self, cells) -> np.ndarray:
@@ -279,6 +279,13 @@ def horizon_waypoints(paths: ShortestPaths, goals, count: int, spacing: float) -
     waypoint back along the path to the farthest point whose chord is clear (searched on a grid
     of arc positions finer than half a cell), and the next waypoint continues from there.
 
+    The rule is a recursion along the horizon, waypoint by waypoint. It runs in rounds: each
+    round places, for every path still open, all its remaining waypoints as if no chord cut a
+    corner (one batched `points_at` and `segments_clear`), keeps them up to the first chord that
+    does, and pulls that one back; a path is open for as many rounds as it has pull-backs, plus
+    one. Every operation is elementwise per path and waypoint, so the result is bit for bit the
+    waypoint-by-waypoint one (tests/test_plan_paths.py keeps that loop as the reference).
+
     Returns:
         (xy [N, count, 2], number of waypoints pulled back).
     """
@@ -288,30 +295,64 @@ def horizon_waypoints(paths: ShortestPaths, goals, count: int, spacing: float) -
     length = paths.distance[goals[:, 0], goals[:, 1]]
     steps = max(2, int(math.ceil(2.0 * spacing / top.cell_size)) + 1)
     fractions = np.arange(steps, 0, -1) / steps  # farthest first
-    previous_xy = np.broadcast_to(paths.start_xy, (n, 2)).copy()
-    previous_arc = np.zeros(n)
     out = np.zeros((n, count, 2))
     pulled = 0
+    column = np.arange(count)
+    # The open paths: their rows, first waypoint still to place, and the position and arc before it.
     rows = np.arange(n)
-    for k in range(count):  # a fixed horizon of waypoints; every step is vectorised over paths
-        mask = paths.first_segment_mask if k == 0 else paths.mask
-        arc = np.minimum(previous_arc + spacing, length)
-        point = paths.points_at(goals, arc[:, None])[:, 0]
-        clear = segments_clear(mask, top.lower, top.cell_size, previous_xy, point)
+    first = np.zeros(n, dtype=np.int64)
+    previous_xy = np.broadcast_to(paths.start_xy, (n, 2)).copy()
+    previous_arc = np.zeros(n)
+    while len(rows):  # one round per pull-back along a path, not per path or waypoint
+        r = len(rows)
+        ends = length[rows]
+        # Arcs without a pull-back: spacing added waypoint by waypoint (the same floating-point
+        # sums as the recursion), clipped to the path's length.
+        arcs = np.empty((r, count))
+        total = previous_arc
+        for k in range(count):  # the P waypoints of the horizon
+            total = np.where(k >= first, total + spacing, total)
+            arcs[:, k] = np.minimum(total, ends)
+        points = paths.points_at(goals[rows], arcs)  # [R, P, 2]
+        starts = np.concatenate([points[:, :1], points[:, :-1]], axis=1)  # chord starts
+        starts[np.arange(r), first] = previous_xy
+        todo = column[None] >= first[:, None]
+        clear = np.ones((r, count), dtype=bool)
+        groups = [(paths.mask, todo)] if paths.first_segment_mask is paths.mask else [
+            (paths.first_segment_mask, todo & (column[None] == 0)), (paths.mask, todo & (column[None] > 0))]
+        for mask, chords in groups:
+            if chords.any():
+                clear[chords] = segments_clear(mask, top.lower, top.cell_size, starts[chords], points[chords])
+        cut = ~clear
+        bad = np.where(cut.any(axis=1), np.argmax(cut, axis=1), count)  # first chord that cuts a corner
+        keep = todo & (column[None] < bad[:, None])
+        placed, at = np.nonzero(keep)
+        out[rows[placed], at] = points[placed, at]
+        hit = np.flatnonzero(bad < count)
+        if len(hit) == 0:
+            break
+        k = bad[hit]
+        from_xy = starts[hit, k]
+        from_arc = np.where(k == first[hit], previous_arc[hit], arcs[hit, np.maximum(k - 1, 0)])
         # Chords that cut a corner: the farthest clear point on a grid of shorter arcs.
-        bad = rows[~clear]
-        if len(bad):
-            arcs = np.minimum(previous_arc[bad, None] + spacing * fractions[None, 1:], length[bad, None])
-            points = paths.points_at(goals[bad], arcs)  # [B, S - 1, 2]
-            ok = segments_clear(mask, top.lower, top.cell_size,
-                                np.broadcast_to(previous_xy[bad, None], points.shape).reshape(-1, 2),
-                                points.reshape(-1, 2)).reshape(len(bad), steps - 1)
-            found = ok.any(axis=1)
-            first = np.argmax(ok, axis=1)
-            # Staying put is always clear.
-            arc[bad] = np.where(found, arcs[np.arange(len(bad)), first], previous_arc[bad])
-            point[bad] = np.where(found[:, None], points[np.arange(len(bad)), first], previous_xy[bad])
-            pulled += len(bad)
-        out[:, k] = point
-        previous_xy, previous_arc = point, arc
+        grid = np.minimum(from_arc[:, None] + spacing * fractions[None, 1:], ends[hit, None])
+        candidates = paths.points_at(goals[rows[hit]], grid)  # [B, S - 1, 2]
+        ok = np.zeros((len(hit), steps - 1), dtype=bool)
+        for mask, which in ((paths.first_segment_mask, k == 0), (paths.mask, k > 0)):
+            if which.any():
+                ends_b = candidates[which]
+                starts_b = np.broadcast_to(from_xy[which, None], ends_b.shape)
+                ok[which] = segments_clear(mask, top.lower, top.cell_size, starts_b.reshape(-1, 2),
+                                           ends_b.reshape(-1, 2)).reshape(-1, steps - 1)
+        found = ok.any(axis=1)
+        best = np.argmax(ok, axis=1)
+        picked = np.arange(len(hit))
+        # Staying put is always clear.
+        arc = np.where(found, grid[picked, best], from_arc)
+        point = np.where(found[:, None], candidates[picked, best], from_xy)
+        out[rows[hit], k] = point
+        pulled += len(hit)
+        going = k + 1 < count
+        rows, first = rows[hit[going]], k[going] + 1
+        previous_xy, previous_arc = point[going], arc[going]
     return out, pulled

@@ -279,6 +279,18 @@ class TrajectorySamples:
     pulled_back: int
 
 
+def _first_of_equal_rows(rows: np.ndarray) -> np.ndarray:
+    """Sorted indices of the first occurrence of each distinct row of rows [N, D]
+    (np.unique(rows, axis=0, return_index=True)'s indices, sorted)."""
+    if len(rows) == 0:
+        return np.zeros(0, dtype=np.int64)
+    order = np.lexsort(rows.T[::-1])  # stable: equal rows keep their order
+    ordered = rows[order]
+    starts = np.ones(len(rows), dtype=bool)
+    starts[1:] = np.any(ordered[1:] != ordered[:-1], axis=1)
+    return np.sort(order[starts])
+
+
 def sample_trajectories(paths: ShortestPaths, gmm: GaussianMixture2D, *, count: int, waypoints: int,
                         spacing: float, seed) -> TrajectorySamples:
     """T targets from the GMM, snapped to the nearest reachable cell; the shortest path to each
@@ -298,12 +310,13 @@ def sample_trajectories(paths: ShortestPaths, gmm: GaussianMixture2D, *, count: 
     goals = paths.snap(drawn)
     # Paths whose horizon ends between the same two cells share every waypoint (the paths come
     # from one shortest-path tree): compute one of each.
+    # (np.unique(axis=0) sorts structured rows, slow: the pairs become one int64 key, the
+    # waypoint rows a stable lexsort; both keep each row's first occurrence, as unique did.)
     before, after, _ = paths.locate(goals, np.full((count, 1), waypoints * spacing))
-    _, first = np.unique(np.stack([before[:, 0], after[:, 0]], 1), axis=0, return_index=True)
+    _, first = np.unique(before[:, 0] * paths.predecessors.shape[0] + after[:, 0], return_index=True)
     goals = goals[np.sort(first)]
     xy, pulled = horizon_waypoints(paths, goals, waypoints, spacing)
-    _, first = np.unique(np.round(xy.reshape(len(xy), -1), 6), axis=0, return_index=True)
-    keep = np.sort(first)
+    keep = _first_of_equal_rows(np.round(xy.reshape(len(xy), -1), 6))
     return TrajectorySamples(xy=xy[keep], goals=goals[keep], targets=paths.top.centres_of(goals[keep]), drawn=count,
                              duplicates=int(count - len(keep)), pulled_back=pulled)
 

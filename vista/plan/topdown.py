@@ -111,16 +111,21 @@ def footprint_mask(shape, lower, cell_size: float, xy, radius: float) -> np.ndar
     if len(xy) == 0:
         return mask
     lower = np.asarray(lower, dtype=np.float64)
-    # A long path revisits the same spots: points closer than 1 mm are one stamp.
-    xy = np.unique(np.round(xy, 3), axis=0)
+    # A long path revisits the same spots: points closer than 1 mm are one stamp (rows as
+    # complex numbers: a 1-D unique, much cheaper than np.unique(axis=0)).
+    x, y = np.unique(np.ascontiguousarray(np.round(xy, 3)).view(np.complex128)[:, 0]).view(np.float64).reshape(-1, 2).T
     reach = int(math.ceil(radius / cell_size)) + 1
-    offsets = np.stack(np.meshgrid(np.arange(-reach, reach + 1), np.arange(-reach, reach + 1), indexing="ij"),
-                       -1).reshape(-1, 2)
-    cells = np.floor((xy - lower) / cell_size).astype(np.int64)[:, None, :] + offsets[None]  # [N, S, 2]
-    centres = lower + (cells + 0.5) * cell_size
-    hit = np.linalg.norm(centres - xy[:, None, :], axis=-1) <= radius
-    hit &= np.all((cells >= 0) & (cells < shape), axis=-1)
-    mask[cells[hit][:, 0], cells[hit][:, 1]] = True
+    offsets = np.arange(-reach, reach + 1)
+    # [N, S, S] cells around each point, one array per axis (reductions over a length-2 last
+    # axis are slow in numpy).
+    i = (np.floor((x - lower[0]) / cell_size).astype(np.int64)[:, None] + offsets)[:, :, None]
+    j = (np.floor((y - lower[1]) / cell_size).astype(np.int64)[:, None] + offsets)[:, None, :]
+    dx = lower[0] + (i + 0.5) * cell_size - x[:, None, None]
+    dy = lower[1] + (j + 0.5) * cell_size - y[:, None, None]
+    hit = np.sqrt(dx * dx + dy * dy) <= radius
+    hit &= (i >= 0) & (i < shape[0]) & (j >= 0) & (j < shape[1])
+    i, j = np.broadcast_arrays(i, j)
+    mask[i[hit], j[hit]] = True
     return mask
 
 
