@@ -134,6 +134,8 @@ def _responsibilities(features: np.ndarray, coefficients: np.ndarray) -> tuple[n
 
 @dataclass
 class _EMResult:
+    """The mixture `_em` ends with, and how it ended."""
+
     weights: np.ndarray  # [C]
     means: np.ndarray  # [C, 2]
     covariances: np.ndarray  # [C, 2, 2]
@@ -163,8 +165,8 @@ def _em(points: np.ndarray, weights, means, covariances, *, reg_covar: float, ma
     eps = 10 * np.finfo(np.float64).eps  # scikit-learn's guard against empty components
     lower_bound, converged, iteration = -np.inf, False, 0
     for iteration in range(1, max_iter + 1):  # EM iterations, not data
-        resp, mean_log_likelihood = _responsibilities(features, _log_density_coefficients(weights, mx, my, cxx, cxy,
-                                                                                          cyy))
+        coefficients = _log_density_coefficients(weights, mx, my, cxx, cxy, cyy)
+        resp, mean_log_likelihood = _responsibilities(features, coefficients)
         sxx, sxy, syy, sx, sy, mass = (resp @ features_t).T  # [C] each: sums of r x^2, r xy, r y^2, r x, r y, r
         count = mass + eps
         weights = count / count.sum()

@@ -12,8 +12,8 @@ and tracks the returned `Plan` (chosen poses [P, 6] and times [P]). VISTA-Plan
 the frontiers, the GMM and per-step timings; a baseline fills what it has (a single
 candidate is fine).
 
-Conventions: planning data lives on the host as numpy arrays (the graph search, the GMM and
-the clustering are scipy / scikit-learn); the VoxelMap and scoring stay on their device.
+Conventions: planning data lives on the host as numpy arrays (the graph search and the
+clustering are scipy, the GMM numpy); the VoxelMap and scoring stay on their device.
 Top-down grids are indexed [i, j] = [x, y], the same as VoxelMap's first two axes: cell (i, j)
 covers [lower + (i, j) * cell_size, lower + (i + 1, j + 1) * cell_size) and its centre is at
 lower + ((i, j) + 0.5) * cell_size. Poses are [x, y, z, roll, pitch, yaw] (vista.geometry),
