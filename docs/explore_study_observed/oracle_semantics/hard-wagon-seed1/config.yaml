@@ -43,6 +43,55 @@ method:
       view_sectors: 12
       confirm_observed: null
     _target_: vista.explore.methods.vista
+  rtguide:
+    seed: 1
+    map:
+      z_band:
+      - 0.2
+      - 1.2
+      optimistic: false
+      blind_spot: true
+    horizon:
+      waypoints: 8
+      period: 1.0
+    view:
+      width: 32
+      height: 24
+      fov_deg: 70.0
+      far: 6.0
+    frontiers:
+      min_cluster_size: 3
+    gmm:
+      components: 4
+      bic_range: null
+      min_std: 0.2
+      max_points: 1024
+      max_iter: 50
+    count: 64
+    k: 0.5
+    lam: 1.0
+    still: 0.0001
+    max_gaussians: 20000
+    min_look_distance: 0.5
+    camera_chunk: 64
+    _target_: vista.explore.methods.rtguide
+  semantic:
+    seed: 1
+    map:
+      z_band:
+      - 0.2
+      - 1.2
+      optimistic: false
+      blind_spot: true
+    horizon:
+      waypoints: 8
+      period: 1.0
+    view:
+      width: 32
+      height: 24
+      fov_deg: 70.0
+      far: 6.0
+    _target_: vista.explore.methods.semantic
 scene:
   name: hard
   layout:
