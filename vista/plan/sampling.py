@@ -239,10 +239,7 @@ def fit_gmm(frontier_xy, semantic_xy, *, components: int = 4, bic_range=None, mi
                                  case="uniform", num_points=0)
     if len(points) > max_points:
         points = points[np.sort(rng.choice(len(points), size=max_points, replace=False))]
-    # Distinct points: rows as complex numbers sort lexicographically (np.unique(axis=0) sorts
-    # structured rows, ~1 ms for 1024 points).
-    ordered = np.sort(np.ascontiguousarray(points).view(np.complex128)[:, 0])
-    distinct = 1 + int(np.count_nonzero(ordered[1:] != ordered[:-1]))
+    distinct = len(_first_of_equal_rows(points))
     if distinct == 1:
         return GaussianMixture2D(np.ones(1), points[:1].copy(), (min_std**2 * np.eye(2))[None], case="single_point",
                                  num_points=len(points))
