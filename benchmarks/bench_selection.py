@@ -1,7 +1,9 @@
 """Selection time of every next-best-view method on one pool of candidates (issue 6, Sec. 5).
 
 A simulated scene ("default" preset), a splat initialised from the depth of the training views
-(the timing depends on the splat's size and the images, not on how well it is trained), and a
+(the timing depends on the splat's size and the images, not on how well it is trained; its
+opacity is set to a trained surface's 0.9, since the initial 0.1 lies below VISTA's min_opacity
+and would leave VISTA's map empty), and a
 pool of candidate cameras. Each method's full `select(state, candidates, k)` is timed: VISTA
 builds its VoxelMap from the splat's means and training cameras and renders gain for every
 candidate; FisherRF accumulates the Fisher diagonal over the training views and every candidate
@@ -32,6 +34,8 @@ from vista.splat.model import GaussianModel
 # GPU sizes follow the VISTA authors' own check (100^3 grid, 200x200 pinhole with f = 100, 100
 # training and 100 candidate cameras) with a 100k-Gaussian splat.
 GPU = dict(width=200, height=200, fov=90.0, train=100, candidates=100, k=4, points=100_000, stride=2, resolution=100, lod=7)
+# Trained surface Gaussians are nearly opaque; VistaScorer keeps those above min_opacity (0.3).
+SURFACE_OPACITY = 0.9
 CPU = dict(width=48, height=36, fov=70.0, train=3, candidates=8, k=2, points=1500, stride=2, resolution=32, lod=4)
 
 
@@ -43,7 +47,8 @@ def setup(size: dict, device: str, seed: int = 0, memo_path: str | None = None):
     scene, c2w = memo(memo_path, ("selection", seed, tuple(sorted(size.items()))), scene_and_poses)
     K = intrinsics_from_fov(size["fov"], size["width"], size["height"])
     frames = render_frames(scene, Cameras(K, c2w[: size["train"]], size["width"], size["height"]), device=device)
-    model = GaussianModel.from_depth(frames, stride=size["stride"], max_points=size["points"], seed=seed, sh_degree=3, device=device)
+    model = GaussianModel.from_depth(frames, stride=size["stride"], max_points=size["points"], seed=seed, sh_degree=3,
+                                     opacity=SURFACE_OPACITY, device=device)
     train = Cameras(K.to(device), c2w[: size["train"]].to(device), size["width"], size["height"])
     candidates = Cameras(K.to(device), c2w[size["train"]:].to(device), size["width"], size["height"])
     return model, frames, train, candidates
@@ -54,6 +59,9 @@ def main() -> None:
     device = vista_device.resolve(args.device)
     size = CPU if args.small else GPU
     model, frames, train, candidates = setup(size, device, memo_path=args.memo)
+    occupied = VistaScorer(resolution=size["resolution"], device=device).voxel_map(ScoringState(model, train, frames)).occupied_indices()
+    if occupied.numel() == 0:
+        raise RuntimeError("bench_selection: VISTA's map of the benchmark splat has no occupied voxel; its time would be an empty map's")
     scorers = {
         "vista": lambda: VistaScorer(resolution=size["resolution"], device=device),
         "vista-batch": lambda: VistaScorer(resolution=size["resolution"], batch_aware=True, device=device),
@@ -80,7 +88,8 @@ def main() -> None:
     headers = ["method", "Gaussians", "train views", "candidates", "image", "k", "select s", "ms / candidate", "x VISTA"]
     verdict = "VISTA is cheaper than FisherRF" if seconds["vista"] < seconds["fisherrf"] else "VISTA is NOT cheaper than FisherRF"
     notes = (
-        f"Full select() per method on one pool (VoxelMap resolution {size['resolution']}, Bayes' Rays lod {size['lod']}); "
+        f"Full select() per method on one pool (VoxelMap resolution {size['resolution']}, {occupied.numel()} occupied voxels; "
+        f"Bayes' Rays lod {size['lod']}; splat opacity {SURFACE_OPACITY}); "
         f"{verdict} on this device ({seconds['vista']:.4g} s vs {seconds['fisherrf']:.4g} s)."
     )
     report("bench_selection: next-best-view selection time", device, table(headers, rows), args.record, notes)

@@ -7,8 +7,8 @@
 #
 #   JOBS=12 SEEDS="0 1" bash experiments/explore_sweep.sh [OUT_DIR [overrides...]]
 #
-# SEEDS="0 1" gives 2 maps x 3 targets x 2 seeds = 12 episodes per method per map (the paper had
-# 6); SEEDS="0 1 2 3 4" gives 30. Restarting keeps every finished episode (same code, protocol
+# SEEDS="0 1" gives 3 targets x 2 seeds = 6 episodes per method per map, 12 jobs (as the paper:
+# 6 per map); SEEDS="0 1 2 3 4" gives 15 per map. Restarting keeps every finished episode (same code, protocol
 # and method parameters: vista.study.resume), so a sweep can grow over several sessions. The
 # text model is not needed: queries and labels come from vista/explore/minilm_texts.json.
 # A first job (`+preset=tiny` on cuda:0, seconds) checks the GPU path before the sweep starts.
