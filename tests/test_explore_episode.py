@@ -480,3 +480,21 @@ def test_rerun_never_keeps_episodes_of_the_earlier_schema(tmp_path):
     assert record["trace"]["frames"]["time"] and record["wall_seconds"] != old["wall_seconds"]
     assert json.loads((tmp_path / "results.json").read_text())["schema"] == "vista.explore/3"
     assert read_episodes(tmp_path / "results.json") == [record]
+
+
+def test_study_rule_confirms_one_well_observed_view_sector():
+    """explore.yaml's stopping rule: one view sector suffices where the camera itself saw the query
+    (docs/explore.md item 10); the observed test, not a second sector, keeps a halo out."""
+    from vista.plan import Detection, confirmed, failed_rules
+    from vista.study.explore import compose
+
+    rule = compose(["log.rerun=false"]).detect
+    one_sector = Detection(centroid=np.zeros(3), lower=np.zeros(3), upper=np.ones(3), voxel_count=rule.min_voxels,
+                           mean_relevance=rule.confirm_relevance, max_relevance=0.95, view_bins=1,
+                           voxels=np.zeros((rule.min_voxels, 3), dtype=np.int64),
+                           observed_relevance=rule.confirm_observed, observations=6.0)
+    assert confirmed(one_sector, rule)
+    halo = Detection(**{**one_sector.__dict__, "observed_relevance": rule.confirm_observed - 0.1})
+    assert failed_rules(halo, rule) == ("observed",)
+    unseen = Detection(**{**one_sector.__dict__, "view_bins": 0})
+    assert failed_rules(unseen, rule) == ("view_sectors",)

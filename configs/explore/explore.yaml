@@ -61,7 +61,7 @@ sim:                      # simulated time (vista.explore.config.SimConfig: dt 0
 detect:                   # the stopping rule every method shares (vista.plan.DetectConfig; detect_targets / confirmed)
   threshold: 0.65         # relevance a voxel must exceed to join a detection
   confirm_relevance: 0.8  # mean relevance of a confirmed detection (docs/explore.md: why 0.8)
-  min_view_bins: 2        # seen from 2 of 12 azimuth sectors (30 degrees each; docs/explore.md: why not 3)
+  min_view_bins: 1        # seen from 1 of 12 azimuth sectors, the observed test below guarding it (docs/explore.md items 4 and 10: why not 2 or 3)
   confirm_observed: 0.8   # and the camera itself saw the query there (vista.online.observations; docs/explore.md: why)
 
 planning:                 # what every method shares: the map it plans on, its horizon and camera
