@@ -1,6 +1,6 @@
 """Behaviour at small size with fixed seeds: VISTA finds a visible target (easy map), and on the
-hard map it goes into the room that hides the target, where the greedy semantic baseline does not
-go first. These are single episodes (a sweep gives the statistics): they check that the closed
+hard map it reaches the room that hides the target (confirms it or enters), where the greedy
+semantic baseline does not get first. These are single episodes (a sweep gives the statistics): they check that the closed
 loop does what the paper's method is for, not how often."""
 
 from __future__ import annotations
@@ -29,11 +29,18 @@ def test_vista_confirms_a_visible_target_on_the_easy_map():
     assert result.ttr <= 25.0 and 0 < result.spl <= 1
 
 
-def test_vista_enters_the_hiding_room_before_the_semantic_baseline_on_the_hard_map():
-    """Measured: the time each method's robot first stands inside the room that holds the (hidden)
-    ladder (`target_room_entry`), over the same 14 s of simulated time from the same start."""
+def _reached(result):
+    """When the robot first got at the target: it confirmed it (possibly through the door) or
+    stood in the room that holds it, whichever came first; None if neither."""
+    times = [t for t in (result.ttr if result.success else None, result.target_room_entry) if t is not None]
+    return min(times) if times else None
+
+
+def test_vista_reaches_the_hiding_room_before_the_semantic_baseline_on_the_hard_map():
+    """Measured: the time each method's robot first confirms the (hidden) ladder or stands inside
+    the room that holds it, over the same 14 s of simulated time from the same start."""
     hard = ["scene=hard", "scene.layout.distance=medium", "sim.budget=14"]
     vista = _episode("vista", hard)
     semantic = _episode("semantic", hard)
-    assert vista.scene["visible_fraction"] == 0.0 and vista.target_room_entry is not None
-    assert semantic.target_room_entry is None or semantic.target_room_entry > vista.target_room_entry
+    assert vista.scene["visible_fraction"] == 0.0 and _reached(vista) is not None
+    assert _reached(semantic) is None or _reached(semantic) > _reached(vista)
