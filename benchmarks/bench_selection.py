@@ -3,8 +3,7 @@
 A simulated scene ("default" preset), a splat initialised from the depth of the training views
 (the timing depends on the splat's size and the images, not on how well it is trained; its
 opacity is set to a trained surface's 0.9, since the initial 0.1 lies below VISTA's min_opacity
-and would leave VISTA's map empty), and a
-pool of candidate cameras. Each method's full `select(state, candidates, k)` is timed: VISTA
+and would leave VISTA's map empty), and a pool of candidate cameras. Each method's full `select(state, candidates, k)` is timed: VISTA
 builds its VoxelMap from the splat's means and training cameras and renders gain for every
 candidate; FisherRF accumulates the Fisher diagonal over the training views and every candidate
 and selects greedily; Bayes' Rays accumulates its Hessian over the training views and renders
@@ -31,11 +30,11 @@ from vista.sim.capture import candidate_poses, render_frames
 from vista.sim.scene import make_scene
 from vista.splat.model import GaussianModel
 
+# Trained surface Gaussians are nearly opaque; VistaScorer keeps those above min_opacity (0.3).
+SURFACE_OPACITY = 0.9
 # GPU sizes follow the VISTA authors' own check (100^3 grid, 200x200 pinhole with f = 100, 100
 # training and 100 candidate cameras) with a 100k-Gaussian splat.
 GPU = dict(width=200, height=200, fov=90.0, train=100, candidates=100, k=4, points=100_000, stride=2, resolution=100, lod=7)
-# Trained surface Gaussians are nearly opaque; VistaScorer keeps those above min_opacity (0.3).
-SURFACE_OPACITY = 0.9
 CPU = dict(width=48, height=36, fov=70.0, train=3, candidates=8, k=2, points=1500, stride=2, resolution=32, lod=4)
 
 
