@@ -19,6 +19,7 @@ from vista.plan import (
     geometric_weight,
     semantic_samples,
 )
+from vista.plan.config import ScoreConfig
 
 
 def _semantic_top():
@@ -230,6 +231,17 @@ def test_c_decays_as_the_papers_text():
         assert geometric_weight(2.0, 0.9, i + 1) / geometric_weight(2.0, 0.9, i) == pytest.approx(0.9)
     with pytest.raises(ValueError, match="replan_index"):
         geometric_weight(1.0, 0.9, -1)
+
+
+def test_c_floor_holds_the_geometric_weight_once_the_decay_reaches_it():
+    floor = 0.5
+    crossing = math.ceil(math.log(floor / 2.0) / math.log(0.9))  # first i with 2 * 0.9^i <= floor
+    for i in range(crossing + 5):
+        assert geometric_weight(2.0, 0.9, i, floor) == pytest.approx(max(2.0 * 0.9**i, floor), rel=1e-12)
+    assert geometric_weight(2.0, 0.9, crossing - 1, floor) > floor
+    assert geometric_weight(2.0, 0.9, crossing, floor) == floor
+    with pytest.raises(ValueError, match=r"c_min: expected a floor in \[0, c"):
+        ScoreConfig(c=1.0, c_min=1.5)
 
 
 def test_sample_trajectories_collapse_equals_brute_force():

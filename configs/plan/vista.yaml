@@ -7,7 +7,8 @@
 #   gmm                        components, bic_range, min_std, max_points, max_iter
 #   trajectories               count, waypoints, period
 #   headings                   min_look_distance
-#   score                      c, beta, gamma (G = sum_k gamma^(P-k) (c_i G_I + G_S), c_i = c beta^i),
+#   score                      c, beta, c_min, gamma (G = sum_k gamma^(P-k) (c_i G_I + G_S),
+#                              c_i = max(c beta^i, c_min): c_min 0 is the paper's schedule),
 #                              width, height, fov_deg, far, pixel_stride (the scoring camera)
 #   detect                     threshold, confirm_relevance, min_voxels, min_view_bins, view_sectors,
 #                              confirm_observed

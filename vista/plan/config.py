@@ -114,12 +114,14 @@ class HeadingConfig:
 
 @dataclass(frozen=True)
 class ScoreConfig:
-    """VISTA-Score: G = sum_k gamma^(P-k) (c_i G_I + G_S), c_i = c * beta^i; the scoring camera
+    """VISTA-Score: G = sum_k gamma^(P-k) (c_i G_I + G_S), c_i = max(c * beta^i, c_min) (c_min 0: the
+    paper's schedule); the scoring camera
     (width x height pixels, horizontal fov_deg), its draw distance `far` (None: to the grid's
     edge) and ray stride."""
 
     c: float = 1.0
     beta: float = 0.95
+    c_min: float = 0.0
     gamma: float = 0.9
     width: int = 64
     height: int = 48
@@ -132,6 +134,8 @@ class ScoreConfig:
             raise ValueError(f"c: expected a finite weight >= 0, got {self.c!r}")
         if not (math.isfinite(self.beta) and 0 < self.beta <= 1):
             raise ValueError(f"beta: expected a decay in (0, 1], got {self.beta!r}")
+        if not (math.isfinite(self.c_min) and 0 <= self.c_min <= self.c):
+            raise ValueError(f"c_min: expected a floor in [0, c = {self.c!r}], got {self.c_min!r}")
         if not (math.isfinite(self.gamma) and self.gamma >= 0):
             raise ValueError(f"gamma: expected a discount >= 0, got {self.gamma!r}")
         require_ints(self, 1, "width", "height", "pixel_stride")

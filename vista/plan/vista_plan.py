@@ -10,7 +10,7 @@ sample_trajectories -> feasible_headings -> full_poses -> trajectory_scores (one
 -> the best trajectory.
 
 Decisions:
-- c decay: c_i = c_0 beta^i (`geometric_weight`), the paper's text ("decay c with parameter
+- c decay: c_i = c_0 beta^i (`geometric_weight`; `score.c_min` can put a floor under it), the paper's text ("decay c with parameter
   beta and replanning index i"), not Algorithm 1's compounding update (docs/decisions.md,
   vista/plan/vista_plan.py): a plan is a function of its input alone.
 - Randomness: numpy Generator seeded with (config.seed, replan_index): semantic samples, the
@@ -47,13 +47,14 @@ from vista.score.gain import trajectory_scores
 __all__ = ["VistaPlanner", "geometric_weight"]
 
 
-def geometric_weight(c0: float, beta: float, replan_index: int) -> float:
-    """c_i = c_0 beta^i, the geometric weight of VISTA-Score at replan i (see the module docstring)."""
+def geometric_weight(c0: float, beta: float, replan_index: int, floor: float = 0.0) -> float:
+    """c_i = max(c_0 beta^i, floor), the geometric weight of VISTA-Score at replan i (see the module
+    docstring; floor 0 is the paper's schedule)."""
     if isinstance(replan_index, bool) or not isinstance(replan_index, (int, np.integer)) or replan_index < 0:
         raise ValueError(f"replan_index: expected an int >= 0, got {replan_index!r}")
-    if not (math.isfinite(c0) and math.isfinite(beta)):
-        raise ValueError(f"c0, beta: expected finite numbers, got {c0!r}, {beta!r}")
-    return float(c0) * float(beta) ** int(replan_index)
+    if not (math.isfinite(c0) and math.isfinite(beta) and math.isfinite(floor)):
+        raise ValueError(f"c0, beta, floor: expected finite numbers, got {c0!r}, {beta!r}, {floor!r}")
+    return max(float(c0) * float(beta) ** int(replan_index), float(floor))
 
 
 class VistaPlanner:
@@ -117,7 +118,7 @@ class VistaPlanner:
                                 min_look_distance=cfg.headings.min_look_distance)
         lap("headings")
         poses = full_poses(samples.xy, yaw, inputs.camera_height, inputs.camera_pitch)
-        c = geometric_weight(cfg.score.c, cfg.score.beta, inputs.replan_index)
+        c = geometric_weight(cfg.score.c, cfg.score.beta, inputs.replan_index, cfg.score.c_min)
         sc = cfg.score
         c2w = pose6_to_c2w(torch.as_tensor(poses, dtype=torch.float32, device=vmap.device))
         cameras = Cameras(intrinsics_from_fov(sc.fov_deg, sc.width, sc.height), c2w.reshape(-1, 4, 4), sc.width,
