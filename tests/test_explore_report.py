@@ -74,6 +74,27 @@ def test_report_text_and_plot(tmp_path):
     assert (tmp_path / "sr.png").stat().st_size > 1000
 
 
+def test_paraphrases_get_a_per_query_table(tmp_path):
+    _sweep(tmp_path)  # "find the ladder": vista 4 of 6, semantic 1 of 6
+    assert "Per query" not in write_report(tmp_path)  # one query per target: no such table
+    for seed, success in enumerate((True, False)):
+        fields = dict(method="vista", seed=seed, scene={"seed": seed}, query="something to climb up",
+                      path_length=3.0, shortest_path=3.0)
+        fields.update(dict(success=True, ttr=12.0, end_time=12.0, spl=1.0) if success else
+                      dict(failure="timeout", end_time=40.0))
+        H.write_record(tmp_path / "climb" / f"seed{seed}", H.record(**fields))
+    text = write_report(tmp_path)
+    assert "| easy | vista | 8 | " + _sr_text(5, 8) + " |" in text  # the method table pools the queries
+    assert "| easy | ladder | find the ladder | vista | 6 | " + _sr_text(4, 6) + " |" in text
+    assert "| easy | ladder | something to climb up | vista | 2 | " + _sr_text(1, 2) + " | 12.0 ± 0.0 (n=1) | 0 |" in text
+    assert "| easy | ladder | find the ladder | semantic | 6 | " + _sr_text(1, 6) + " |" in text
+
+
+def _sr_text(successes, episodes):
+    sr, low, high = wilson_interval(successes, episodes)
+    return f"{100 * sr:.1f} [{100 * low:.1f}, {100 * high:.1f}]"
+
+
 def test_oracle_rungs_have_their_own_table_and_stay_out_of_the_method_tables(tmp_path):
     """The same episodes on three rungs: the method tables count the learned ones, the rung table
     each rung apart, and no rung's episode replaces another's (the key holds the rung)."""

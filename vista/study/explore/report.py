@@ -1,6 +1,7 @@
 """Aggregate a folder of search episodes: per method and map SR with 95 % Wilson intervals, TTR
 over successes, SPL, collisions, wrong detections and timeouts; Table I's per-target breakdown;
-VISTA against each baseline on the same episodes (exact McNemar test); the perception trace
+a per-query table where a target was searched under several queries (paraphrases); VISTA
+against each baseline on the same episodes (exact McNemar test); the perception trace
 (where the target was lost, `perception_rows`); the SR plot.
 
     python -m experiments.explore report outputs/explore/sweep        # report.md, sr.png in that folder
@@ -265,6 +266,17 @@ def write_report(root, out=None, *, treatment: str = "vista", level: float = 0.9
         ["map", "target", "distance", "method", "episodes", "SR %", "TTR s", "SPL %"],
         [[r["map"], r["target"], r["distance"], r["method"], r["episodes"], _sr(r), _ttr(r), _spl(r)]
          for r in target_rows]))
+    queries = defaultdict(set)
+    for record in records:
+        queries[record["target"]].add(record["query"])
+    if any(len(texts) > 1 for texts in queries.values()):
+        # Paraphrases pool with the plain query in the tables above; here each query apart.
+        query_rows = summary_rows(records, ("map", "target", "query", "method"), level)
+        lines += ["", "Per query (a target searched under several queries: each query apart):", ""]
+        lines.append(markdown_table(
+            ["map", "target", "query", "method", "episodes", "SR %", "TTR s", "wrong detections"],
+            [[r["map"], r["target"], r["query"], r["method"], r["episodes"], _sr(r), _ttr(r), r["wrong_detections"]]
+             for r in query_rows]))
     paired = paired_outcomes(records, treatment)
     if paired:
         lines += ["", f"{treatment} against each baseline on the same episodes (b: only {treatment} succeeded, "
