@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # One GPU session: CUDA variants of the kernel tests, then every benchmark on cuda:0.
 # Usage (on a CUDA machine with warp-lang importable):
-#   OUT=dir bash benchmarks/gpu_session.sh [tests|tests-tiled|bench|bench-new|stages|compare|train|plan|semantic-targets|gsplat-build|vs-gsplat|nbv-start|nbv-wait|explore-start|explore-wait|prepare]...
+#   OUT=dir bash benchmarks/gpu_session.sh [tests|tests-tiled|bench|bench-new|selection|stages|compare|train|plan|semantic-targets|gsplat-build|vs-gsplat|nbv-start|nbv-wait|explore-start|explore-wait|prepare]...
 # gsplat-build installs the gsplat wheels carried in .whl/ (optional benchmark dependency: gsplat,
 # rich, markdown-it-py, mdurl, pygments) under /tmp/gsplat-site and JIT-builds its CUDA extension
 # in the background (~70 s); vs-gsplat waits for that build, then runs bench_splat --vs-gsplat.
@@ -73,6 +73,8 @@ scene = memo(path, ('raycast-scene', 'hard', 0), lambda: make_scene('hard', seed
       while [ ! -f /tmp/gsplat-built ] && [ "$waited" -lt 300 ]; do sleep 5; waited=$((waited + 5)); done
       echo "== vs-gsplat: build waited ${waited} s"; cp /tmp/gsplat_build.log "$out/" 2>/dev/null; tail -n 5 /tmp/gsplat_build.log 2>/dev/null
       step bench_splat_vs_gsplat 300 python -m benchmarks.bench_splat --vs-gsplat --device cuda:0 --record --repeats 20 --warmup 3 ;;
+    selection)
+      step bench_selection 90 python -m benchmarks.bench_selection --device cuda:0 --record --repeats 5 ${memo:+--memo $memo} ;;
     stages)
       step bench_splat_stages 150 python -m benchmarks.bench_splat --stages --device cuda:0 --record ;;
     bench-new)
