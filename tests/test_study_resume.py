@@ -45,6 +45,12 @@ def test_other_code_is_stale_unless_ignored_and_legacy_is_never_kept():
     assert plan.rerun["vista"].startswith("the code changed (aaaaaaa -> bbbbbbb")
     kept = plan_resume(_previous(), protocol=PROTOCOL, code=other, params=params, ignore_code=True)
     assert kept.nothing_to_do
+    assert kept.keep[0]["code"] == CODE  # it names the code that ran it, not the rerun's
+    again = plan_resume({"code": other, "protocol": PROTOCOL, "trials": kept.keep}, protocol=PROTOCOL,
+                        code=dict(CODE, source="s3"), params=params, ignore_code=True)
+    assert again.keep[0]["code"] == CODE  # kept twice: still the first code
+    same = plan_resume(_previous(), protocol=PROTOCOL, code=CODE, params=params)
+    assert "code" not in same.keep[0]
     # A different commit with the same source (a commit of results or docs only) keeps the trial.
     assert plan_resume(_previous(), protocol=PROTOCOL, code=dict(CODE, commit="c" * 40), params=params).nothing_to_do
     legacy = plan_resume(_previous(code=None), protocol=PROTOCOL, code=CODE, params=params, ignore_code=True)

@@ -6,7 +6,8 @@
 
 Complete trials only. A trial found in several files (a single run and a sweep, or a copy) counts
 once: the file modified last wins, and a note goes to stderr. Each trial carries `_file` (its
-results.json) and `_code` (the document's code version, None for legacy files) for the report.
+results.json) and `_code` (the code version that ran it: the trial's own `code` when a resume kept
+it across a code change, else the document's; None for legacy files) for the report.
 """
 
 from __future__ import annotations
@@ -58,5 +59,5 @@ def collect_trials(root: str | pathlib.Path, *, validate: Callable[[dict], None]
             k = key(trial)
             if k in trials:
                 print(f"note: {k} in {trials[k]['_file']} and {path}; using the latter", file=sys.stderr)
-            trials[k] = dict(trial, _file=str(path), _code=code, _device=document.get("device"))
+            trials[k] = dict(trial, _file=str(path), _code=trial.get("code", code), _device=document.get("device"))
     return trials

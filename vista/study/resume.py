@@ -8,7 +8,8 @@
 A trial is kept when the previous document was written by the same code (`code.source`, see
 `vista.study.provenance`; `ignore_code=True` skips that test), with the same shared protocol
 (everything every trial's numbers depend on) and the same parameters of its own (a method's
-config), and it finished. Legacy documents (no code version) are never kept: their keys predate
+config), and it finished; a trial kept across a code change carries that code as its own `code`
+field (the document's `code` is the rerun's). Legacy documents (no code version) are never kept: their keys predate
 the current layout, so nothing can show they match. With `schema` given, a document of another
 schema version is never kept either (its trials lack the current fields, even with
 `ignore_code`). `force=True` reruns everything. The trial
@@ -68,6 +69,9 @@ def plan_resume(previous: dict | None, *, protocol: dict, code: dict, params: di
             plan.rerun[name] = "not finished"
         elif plain(finished[name].get("params")) != plain(params[name]):
             plan.rerun[name] = "its parameters changed"
+        elif old_code.get("source") != code.get("source"):
+            # Kept across a code change (ignore_code): the trial names the code that ran it.
+            plan.keep.append({"code": old_code, **finished[name]})
         else:
             plan.keep.append(finished[name])
     return plan
