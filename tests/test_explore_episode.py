@@ -498,3 +498,24 @@ def test_study_rule_confirms_one_well_observed_view_sector():
     assert failed_rules(halo, rule) == ("observed",)
     unseen = Detection(**{**one_sector.__dict__, "view_bins": 0})
     assert failed_rules(unseen, rule) == ("view_sectors",)
+
+
+def test_study_vista_keeps_a_floor_under_the_geometric_weight():
+    """explore.yaml's VISTA: c decays as the paper's beta^i down to method.vista.score.c_min and no
+    further (docs/explore.md item 12); the library's planner keeps the paper's schedule."""
+    from omegaconf import OmegaConf
+
+    from vista.config import to_config
+    from vista.plan import VistaPlannerConfig, geometric_weight
+    from vista.study.explore import compose
+
+    node = OmegaConf.to_container(compose(["log.rerun=false"]).method.vista, resolve=True)
+    node.pop("_target_")
+    study = to_config(VistaPlannerConfig, node, "method.vista").score
+    paper = VistaPlannerConfig().score
+    assert study.c_min == 0.5 and paper.c_min == 0.0
+    late = 40  # 40 s of replans: 0.95^40 = 0.13
+    assert geometric_weight(study.c, study.beta, late, study.c_min) == 0.5
+    assert geometric_weight(paper.c, paper.beta, late, paper.c_min) == pytest.approx(paper.beta**late)
+    early = 5
+    assert geometric_weight(study.c, study.beta, early, study.c_min) == pytest.approx(study.beta**early)

@@ -14,6 +14,7 @@ vista:
     waypoints: ${planning.waypoints}
     period: ${planning.period}
   score:
+    c_min: 0.5            # a floor under the decaying geometric weight (docs/explore.md, item 12)
     width: ${planning.camera.width}
     height: ${planning.camera.height}
     fov_deg: ${planning.camera.fov_deg}
