@@ -29,6 +29,7 @@ export TORCH_EXTENSIONS_DIR=/tmp/torch-extensions MAX_JOBS=${MAX_JOBS:-16}
 [ -d /tmp/gsplat-site ] && export PYTHONPATH=$PYTHONPATH:/tmp/gsplat-site
 memo=$([ -f bench-out/memo.pkl ] && echo bench-out/memo.pkl)
 compare=$([ -f bench-out/splat_cpu.pt ] && echo bench-out/splat_cpu.pt)
+selection_bench() { step bench_selection 90 python -m benchmarks.bench_selection --device cuda:0 --record --repeats 5 ${memo:+--memo $memo}; }
 for part in "${@:-tests bench}"; do
   case $part in
     tests)
@@ -59,7 +60,7 @@ scene = memo(path, ('raycast-scene', 'hard', 0), lambda: make_scene('hard', seed
       step bench_raycast 40 python -m benchmarks.bench_raycast --device cuda:0 --record ${memo:+--memo $memo}
       step bench_train 80 python -m benchmarks.bench_train --device cuda:0 --record
       step bench_semantic 60 python -m benchmarks.bench_semantic --device cuda:0 --record
-      step bench_selection 90 python -m benchmarks.bench_selection --device cuda:0 --record --repeats 5 ${memo:+--memo $memo} ;;
+      selection_bench ;;
     train)
       step bench_train 120 python -m benchmarks.bench_train --device cuda:0 --record ;;
     gsplat-build)
@@ -74,13 +75,13 @@ scene = memo(path, ('raycast-scene', 'hard', 0), lambda: make_scene('hard', seed
       echo "== vs-gsplat: build waited ${waited} s"; cp /tmp/gsplat_build.log "$out/" 2>/dev/null; tail -n 5 /tmp/gsplat_build.log 2>/dev/null
       step bench_splat_vs_gsplat 300 python -m benchmarks.bench_splat --vs-gsplat --device cuda:0 --record --repeats 20 --warmup 3 ;;
     selection)
-      step bench_selection 90 python -m benchmarks.bench_selection --device cuda:0 --record --repeats 5 ${memo:+--memo $memo} ;;
+      selection_bench ;;
     stages)
       step bench_splat_stages 150 python -m benchmarks.bench_splat --stages --device cuda:0 --record ;;
     bench-new)
       step bench_splat 240 python -m benchmarks.bench_splat --device cuda:0 --record
       step bench_raycast 40 python -m benchmarks.bench_raycast --device cuda:0 --record ${memo:+--memo $memo}
-      step bench_selection 90 python -m benchmarks.bench_selection --device cuda:0 --record --repeats 5 ${memo:+--memo $memo} ;;
+      selection_bench ;;
     nbv-start)
       mkdir -p "${NBV:-/tmp/nbv}"
       # NBV_FROM: a folder of finished jobs (e.g. docs/nbv_paper_h100) to resume from.

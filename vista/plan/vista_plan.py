@@ -10,9 +10,10 @@ sample_trajectories -> feasible_headings -> full_poses -> trajectory_scores (one
 -> the best trajectory.
 
 Decisions:
-- c decay: c_i = c_0 beta^i (`geometric_weight`; `score.c_min` can put a floor under it), the paper's text ("decay c with parameter
+- c decay: c_i = c_0 beta^i (`geometric_weight`), the paper's text ("decay c with parameter
   beta and replanning index i"), not Algorithm 1's compounding update (docs/decisions.md,
-  vista/plan/vista_plan.py): a plan is a function of its input alone.
+  vista/plan/vista_plan.py): a plan is a function of its input alone. `score.c_min` (default 0)
+  puts a floor under it.
 - Randomness: numpy Generator seeded with (config.seed, replan_index): semantic samples, the
   GMM's subset and initialisation, the targets. Same config and input, same plan.
 - Ties between equal scores go to the first candidate in sample order (np.argmax), i.e. to a
